@@ -1,0 +1,4 @@
+//! `dcoach`: the workstation command.
+fn main() {
+    eprintln!("dcoach: no subcommands yet");
+}

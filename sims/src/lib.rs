@@ -1,0 +1,2 @@
+//! Simulated worlds for D-COACH, their HAL implementations and simulated teachers.
+#![deny(missing_docs)]
