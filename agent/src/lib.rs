@@ -1,2 +1,34 @@
-//! The D-COACH agent.
+//! The D-COACH agent: learning a neural-network policy from a teacher's
+//! corrective feedback (Pérez-Dattari et al., ISER 2018).
+//!
+//! The core is `#![no_std]` without `alloc`: every array is sized by a const
+//! generic or a preset constant, so the compiler sizes all memory. The `std`
+//! feature adds the control-tick runtime, the real clock and the
+//! `dcoach-robot` binary.
 #![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+
+pub mod buffer;
+pub mod learner;
+pub mod mapping;
+pub mod math;
+pub mod model;
+pub mod nn;
+pub mod optim;
+pub mod preset;
+
+#[cfg(feature = "std")]
+pub mod alloc_count;
+#[cfg(feature = "std")]
+pub mod clock;
+#[cfg(feature = "desk")]
+pub mod desk;
+#[cfg(feature = "std")]
+pub mod runtime;
+
+pub use buffer::{Correction, CorrectionBuffer};
+pub use learner::{LearnReport, Learner, LearnerConfig, LearnerStats};
+pub use mapping::FeedbackMapping;
+pub use model::{ModelError, ModelKind, Shape};
+pub use nn::Mlp;
+pub use optim::{OptimizerConfig, OptimizerKind};

@@ -1,6 +1,9 @@
 //! Simulated worlds for D-COACH, their HAL implementations and simulated teachers.
 #![deny(missing_docs)]
 
+pub mod cartpole;
+pub mod clock;
 pub mod feedback;
 
+pub use clock::SimClock;
 pub use feedback::{FeedbackModel, FeedbackSettings};

@@ -1,1 +1,145 @@
-fn main() {}
+//! `dcoach-robot`: the D-COACH agent on the robot or, with `--sim`, on a
+//! simulated HAL with a simulated teacher.
+
+use dcoach_agent::alloc_count::CountingAllocator;
+use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+const USAGE: &str = "\
+dcoach-robot: teach a D-COACH policy from corrective feedback.
+
+USAGE:
+    dcoach-robot [--sim cartpole] [--teacher simulated] [OPTIONS]
+
+OPTIONS:
+    --sim WORLD        simulated world: cartpole (default)
+    --teacher KIND     simulated (default): the world's privileged controller
+                       wrapped in the paper's feedback model
+    --minutes M        teaching time, minutes (default 10)
+    --seed S           seed of every random stream (default 0)
+    --p-err P          probability that a correction is wrong (default 0)
+    --alpha A          feedback probability at the start (default 0.6)
+    --tau T            feedback decay per step (default: the preset's)
+    --lr LR            learning rate (default: the preset's, 0.003)
+    --no-buffer        the paper's ablation: no correction buffer
+    --realtime         pace ticks with the real clock (22.5 Hz for Cart-Pole)
+    --eval-episodes N  episodes to score the final policy without teacher (default 10)
+    --summary FILE     write a JSON summary of the run
+    --save FILE        write the learned policy (dcoach model file)
+    --quiet            no per-episode lines
+    -h, --help         this text
+";
+
+fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str, String> {
+    *i += 1;
+    args.get(*i)
+        .map(|s| s.as_str())
+        .ok_or_else(|| format!("{flag} needs a value (see --help)"))
+}
+
+fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T, String> {
+    s.parse()
+        .map_err(|_| format!("{flag}: \"{s}\" is not {what}"))
+}
+
+fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
+    let mut o = DeskOptions::default();
+    let mut i = 0;
+    while i < args.len() {
+        let a = args[i].as_str();
+        match a {
+            "-h" | "--help" => return Ok(None),
+            "--sim" => o.sim = SimKind::parse(value(args, &mut i, a)?)?,
+            "--teacher" => {
+                let v = value(args, &mut i, a)?;
+                if v != "simulated" {
+                    return Err(format!(
+                        "--teacher: \"{v}\" is not available on a desk run; expected: simulated"
+                    ));
+                }
+            }
+            "--minutes" => o.minutes = number(value(args, &mut i, a)?, a, "a number of minutes")?,
+            "--seed" => o.seed = number(value(args, &mut i, a)?, a, "a whole number")?,
+            "--p-err" => {
+                o.p_err = number(value(args, &mut i, a)?, a, "a probability")?;
+                if !(0.0..1.0).contains(&o.p_err) {
+                    return Err(format!("--p-err: {} is outside [0, 1)", o.p_err));
+                }
+            }
+            "--alpha" => o.alpha = Some(number(value(args, &mut i, a)?, a, "a probability")?),
+            "--tau" => o.tau = Some(number(value(args, &mut i, a)?, a, "a number")?),
+            "--lr" => o.lr = Some(number(value(args, &mut i, a)?, a, "a number")?),
+            "--no-buffer" => o.use_buffer = false,
+            "--realtime" => o.realtime = true,
+            "--eval-episodes" => {
+                o.eval_episodes = number(value(args, &mut i, a)?, a, "a whole number")?
+            }
+            "--summary" => o.summary = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--save" => o.save = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--quiet" => o.print_episodes = false,
+            other => return Err(format!("unknown argument \"{other}\" (see --help)")),
+        }
+        i += 1;
+    }
+    if o.minutes.is_nan() || o.minutes <= 0.0 {
+        return Err("--minutes must be positive".into());
+    }
+    Ok(Some(o))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let opts = match parse(&args) {
+        Ok(Some(o)) => o,
+        Ok(None) => {
+            print!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    eprintln!(
+        "dcoach-robot: {} with the simulated teacher, {} minutes, seed {}, p_err {}, buffer {}, {} clock",
+        opts.sim.name(),
+        opts.minutes,
+        opts.seed,
+        opts.p_err,
+        if opts.use_buffer { "on" } else { "off" },
+        if opts.realtime { "real" } else { "simulated" }
+    );
+    match desk::run(&opts) {
+        Ok(r) => {
+            let s = &r.summary;
+            println!(
+                "done: {} steps, {:.2} minutes, {} episodes, {} corrections; final policy {:.1} mean over {} episodes without teacher",
+                s["steps"],
+                r.report.run_seconds / 60.0,
+                r.report.episodes.len(),
+                s["corrections"],
+                s["final_policy_mean"].as_f64().unwrap_or(0.0),
+                r.final_returns.len()
+            );
+            println!(
+                "tick work p50 {:.1} us, p99 {:.1} us, max {:.1} us; deadline overruns {}; allocations during ticks {}{}",
+                s["tick_work_us"]["p50"].as_f64().unwrap_or(0.0),
+                s["tick_work_us"]["p99"].as_f64().unwrap_or(0.0),
+                s["tick_work_us"]["max"].as_f64().unwrap_or(0.0),
+                s["deadline_overruns"],
+                s["allocations_during_ticks"],
+                if r.report.allocation_counting { "" } else { " (counting allocator not installed)" }
+            );
+            println!("weights sha256 {}", r.weights_sha256);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,392 @@
+//! Desk runs: the agent on a simulated HAL with a simulated teacher, through
+//! the same runtime as on the robot (feature `desk`).
+
+use crate::learner::LearnerConfig;
+use crate::mapping::FeedbackMapping;
+use crate::model;
+use crate::preset::cartpole;
+use crate::runtime::{
+    self, EpisodeRecord, Hal, RunConfig, RunReport, StateObserver, TickSink, WorkStats,
+};
+use dcoach_hw::{Clock, EpisodeEnd};
+use dcoach_sims::cartpole::{
+    CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher,
+};
+use dcoach_sims::{FeedbackSettings, SimClock};
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+use std::cell::RefCell;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Which simulated world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimKind {
+    /// Continuous Cart-Pole.
+    CartPole,
+}
+
+impl SimKind {
+    /// Parses a `--sim` value.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "cartpole" | "cart-pole" => Ok(SimKind::CartPole),
+            other => Err(format!(
+                "--sim: unknown world \"{other}\"; expected one of: cartpole"
+            )),
+        }
+    }
+    /// The name used in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimKind::CartPole => "cartpole",
+        }
+    }
+}
+
+/// Options of one desk run (the `dcoach-robot --sim ...` flags).
+#[derive(Debug, Clone)]
+pub struct DeskOptions {
+    /// The world.
+    pub sim: SimKind,
+    /// Simulated (or, with `realtime`, real) minutes to teach.
+    pub minutes: f64,
+    /// Seed of every random stream of the run.
+    pub seed: u64,
+    /// Probability that a correction is wrong.
+    pub p_err: f64,
+    /// Feedback schedule `alpha` (None: the preset's).
+    pub alpha: Option<f64>,
+    /// Feedback schedule `tau` per step (None: the preset's).
+    pub tau: Option<f64>,
+    /// Use the correction buffer (false: the paper's ablation).
+    pub use_buffer: bool,
+    /// Learning rate (None: the preset's).
+    pub lr: Option<f32>,
+    /// Pace ticks with the real clock instead of the simulated one.
+    pub realtime: bool,
+    /// Episodes to evaluate the final policy without teacher.
+    pub eval_episodes: u32,
+    /// Print one line per episode.
+    pub print_episodes: bool,
+    /// Write the summary JSON here.
+    pub summary: Option<PathBuf>,
+    /// Write the learned policy here.
+    pub save: Option<PathBuf>,
+}
+
+impl Default for DeskOptions {
+    fn default() -> Self {
+        DeskOptions {
+            sim: SimKind::CartPole,
+            minutes: 10.0,
+            seed: 0,
+            p_err: 0.0,
+            alpha: None,
+            tau: None,
+            use_buffer: true,
+            lr: None,
+            realtime: false,
+            eval_episodes: 10,
+            print_episodes: true,
+            summary: None,
+            save: None,
+        }
+    }
+}
+
+/// The outcome of a desk run.
+#[derive(Debug, Clone)]
+pub struct DeskResult {
+    /// The summary as written to `--summary`.
+    pub summary: Value,
+    /// The runtime's report.
+    pub report: RunReport,
+    /// Returns of the final policy without teacher.
+    pub final_returns: Vec<f64>,
+    /// SHA-256 of the final policy parameters (little-endian f32).
+    pub weights_sha256: String,
+}
+
+/// SHA-256 of a parameter slice (little-endian f32), hex.
+pub fn params_sha256(params: &[f32]) -> String {
+    let mut h = Sha256::new();
+    for p in params {
+        h.update(p.to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn end_name(e: Option<EpisodeEnd>) -> &'static str {
+    match e {
+        Some(EpisodeEnd::Failed) => "failed",
+        Some(EpisodeEnd::TimeLimit) => "time_limit",
+        Some(EpisodeEnd::Completed) => "completed",
+        Some(EpisodeEnd::Teacher) => "teacher",
+        None => "run_end",
+    }
+}
+
+fn stats_us(w: &WorkStats) -> Value {
+    json!({
+        "p50": w.quantile_ns(0.5) as f64 / 1e3,
+        "p99": w.quantile_ns(0.99) as f64 / 1e3,
+        "max": w.max_ns as f64 / 1e3,
+        "mean": w.mean_ns() / 1e3,
+    })
+}
+
+/// Prints episodes from a fixed-capacity queue on a thread of its own, so
+/// the control thread never does I/O.
+struct EpisodeQueue<'q> {
+    producer: heapless::spsc::Producer<'q, EpisodeRecord>,
+    dropped: u64,
+}
+
+impl TickSink for EpisodeQueue<'_> {
+    fn episode(&mut self, ep: &EpisodeRecord) {
+        if self.producer.enqueue(*ep).is_err() {
+            self.dropped += 1;
+        }
+    }
+}
+
+fn print_episode(ep: &EpisodeRecord) {
+    println!(
+        "episode {:4}  minute {:6.2}  return {:8.2}  steps {:4}  corrections {:4}  end {}",
+        ep.index,
+        ep.end_minute,
+        ep.ret,
+        ep.steps,
+        ep.corrections,
+        end_name(ep.end)
+    );
+}
+
+/// Runs `f` with an episode sink that prints on a separate thread (or a
+/// silent one).
+fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> R) -> R {
+    if !print {
+        return f(&mut ());
+    }
+    let mut queue: heapless::spsc::Queue<EpisodeRecord, 1024> = heapless::spsc::Queue::new();
+    let (producer, mut consumer) = queue.split();
+    let done = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| loop {
+            let finished = done.load(Ordering::Acquire);
+            while let Some(ep) = consumer.dequeue() {
+                print_episode(&ep);
+            }
+            if finished {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        });
+        let mut sink = EpisodeQueue {
+            producer,
+            dropped: 0,
+        };
+        let r = f(&mut sink);
+        done.store(true, Ordering::Release);
+        if sink.dropped > 0 {
+            eprintln!(
+                "note: {} episode lines were not printed (queue full)",
+                sink.dropped
+            );
+        }
+        r
+    })
+}
+
+/// The Cart-Pole learner settings for these options.
+pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
+    let mut cfg = cartpole::config();
+    cfg.use_buffer = opts.use_buffer;
+    if let Some(lr) = opts.lr {
+        cfg.optimizer.lr = lr;
+    }
+    cfg
+}
+
+/// Runs one desk session and writes the summary and policy files asked for.
+pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
+    match opts.sim {
+        SimKind::CartPole => run_cartpole(opts),
+    }
+}
+
+fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
+    let rate = cartpole::RATE_HZ;
+    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    let params = CartPoleParams::default();
+    let settings = FeedbackSettings {
+        alpha: opts.alpha.unwrap_or(FeedbackSettings::CART_POLE.alpha),
+        tau: opts.tau.unwrap_or(FeedbackSettings::CART_POLE.tau),
+        p_err: opts.p_err,
+    };
+    let lcfg = cartpole_learner_config(opts);
+    let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.seed));
+    let run_cfg = RunConfig {
+        rate_hz: rate,
+        max_ticks: Some(ticks),
+        mapping: FeedbackMapping::decoupled(cartpole::A),
+        learning: true,
+        episode_capacity: ticks as usize + 1,
+    };
+    let (report, given, wrong) = std::thread::scope(|scope| {
+        let learner = &mut learner;
+        let handle = std::thread::Builder::new()
+            .name("dcoach-tick".into())
+            .stack_size(64 << 20)
+            .spawn_scoped(scope, move || {
+                // The world lives on the control thread; the HAL handles borrow it.
+                let world = RefCell::new(CartPole::new(params, opts.seed));
+                let teacher = CartPoleTeacher::new(&world, settings, opts.seed);
+                with_printer(opts.print_episodes, |sink| {
+                    if opts.realtime {
+                        let mut hal = Hal {
+                            observer: StateObserver(CartPoleSensor(&world)),
+                            actuator: CartPoleActuator(&world),
+                            input: teacher,
+                            monitor: CartPoleMonitor(&world),
+                            clock: crate::clock::RealClock,
+                        };
+                        let r = runtime::run(learner, &mut hal, &run_cfg, sink);
+                        (r, hal.input.feedback.given, hal.input.feedback.wrong)
+                    } else {
+                        let mut hal = Hal {
+                            observer: StateObserver(CartPoleSensor(&world)),
+                            actuator: CartPoleActuator(&world),
+                            input: teacher,
+                            monitor: CartPoleMonitor(&world),
+                            clock: SimClock::new(),
+                        };
+                        let _ = hal.clock.now();
+                        let r = runtime::run(learner, &mut hal, &run_cfg, sink);
+                        (r, hal.input.feedback.given, hal.input.feedback.wrong)
+                    }
+                })
+            })
+            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+        handle
+            .join()
+            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())
+    })?;
+
+    // The final policy, without teacher, from fresh random starts.
+    let mut eval_world = CartPole::new(params, opts.seed ^ 0xE7A1_0000_0000_0000);
+    let mut final_returns = Vec::with_capacity(opts.eval_episodes as usize);
+    for _ in 0..opts.eval_episodes {
+        eval_world.reset();
+        let mut ret = 0.0;
+        loop {
+            let mut a = [0.0f32; 1];
+            learner.act(&eval_world.observation(), &mut a);
+            let out = eval_world.step(a[0]);
+            ret += out.reward;
+            if out.end.is_some() {
+                break;
+            }
+        }
+        final_returns.push(ret);
+    }
+    let sha = params_sha256(learner.policy.params());
+    if let Some(path) = &opts.save {
+        let shape = cartpole::shape();
+        let mut buf = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
+        let n = model::write_model(&shape, learner.policy.params(), &mut buf)
+            .map_err(|e| e.to_string())?;
+        write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
+    }
+    let final_mean = if final_returns.is_empty() {
+        0.0
+    } else {
+        final_returns.iter().sum::<f64>() / final_returns.len() as f64
+    };
+    let episodes: Vec<Value> = report
+        .episodes
+        .iter()
+        .map(|e| {
+            json!({
+                "return": e.ret,
+                "steps": e.steps,
+                "corrections": e.corrections,
+                "end_minute": e.end_minute,
+                "end": end_name(e.end),
+            })
+        })
+        .collect();
+    let summary = json!({
+        "env": opts.sim.name(),
+        "seed": opts.seed,
+        "steps": report.ticks,
+        "sim_minutes": report.run_seconds / 60.0,
+        "realtime": opts.realtime,
+        "rate_hz": rate,
+        "config": {
+            "optimizer": format!("{:?}", lcfg.optimizer.kind),
+            "lr": lcfg.optimizer.lr,
+            "buffer_capacity": cartpole::K,
+            "batch_size": lcfg.batch_size,
+            "buffer_update_interval": lcfg.buffer_update_interval,
+            "min_replay": lcfg.min_replay,
+            "error_magnitude": lcfg.error_magnitude,
+            "use_buffer": lcfg.use_buffer,
+            "alpha": settings.alpha,
+            "tau": settings.tau,
+            "p_err": settings.p_err,
+        },
+        "episodes": episodes,
+        "corrections": learner.stats.corrections,
+        "corrections_wrong": wrong,
+        "feedback_given": given,
+        "updates": {"single": learner.stats.single_updates, "batch": learner.stats.batch_updates},
+        "tick_work_us": stats_us(&report.work),
+        "wake_lateness_us": stats_us(&report.lateness),
+        "deadline_overruns": report.deadline_overruns,
+        "sense_failures": report.sense_failures,
+        "allocations_during_ticks": report.allocations_during_ticks,
+        "frees_during_ticks": report.frees_during_ticks,
+        "allocation_counting": report.allocation_counting,
+        "final_policy_returns": final_returns,
+        "final_policy_mean": final_mean,
+        "weights_sha256": sha,
+    });
+    if let Some(path) = &opts.summary {
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    Ok(DeskResult {
+        summary,
+        report,
+        final_returns,
+        weights_sha256: sha,
+    })
+}
+
+/// Writes `bytes` to `path` atomically: temporary file, fsync, rename, fsync
+/// of the directory.
+pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    if let Ok(d) = std::fs::File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}

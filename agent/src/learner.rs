@@ -1,0 +1,241 @@
+//! Algorithm 1 of D-COACH: learning a policy from corrective feedback.
+
+use crate::buffer::{Correction, CorrectionBuffer};
+use crate::mapping::MAX_DIMS;
+use crate::math::clamp;
+use crate::nn::{Activations, Mlp, Scratch};
+use crate::optim::{self, OptimizerConfig, OptimizerState};
+use bytemuck::Zeroable;
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+/// Settings of Algorithm 1 (the paper's e, b, N, minimum replay size) and the
+/// action bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LearnerConfig {
+    /// Optimiser and learning rate.
+    pub optimizer: OptimizerConfig,
+    /// Error magnitude `e` in `y = a + e*h`.
+    pub error_magnitude: f32,
+    /// Mini-batch size `N` drawn from the buffer.
+    pub batch_size: u16,
+    /// Buffer update interval `b`: replay every `b` control steps.
+    pub buffer_update_interval: u32,
+    /// The buffer must hold at least this many pairs before any replay.
+    pub min_replay: u16,
+    /// `false` gives the paper's "without buffer" ablation: only the
+    /// single-pair update remains.
+    pub use_buffer: bool,
+    /// Lower action bound per dimension (labels and actions clipped to it).
+    pub action_low: [f32; MAX_DIMS],
+    /// Upper action bound per dimension.
+    pub action_high: [f32; MAX_DIMS],
+}
+
+/// What one call to [`Learner::learn`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LearnReport {
+    /// A correction was received (h != 0).
+    pub corrected: bool,
+    /// Gradient steps taken (0 to 3).
+    pub updates: u8,
+}
+
+/// Counters over the learner's life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct LearnerStats {
+    /// Corrections received.
+    pub corrections: u64,
+    /// Single-pair updates.
+    pub single_updates: u64,
+    /// Mini-batch updates from the buffer.
+    pub batch_updates: u64,
+}
+
+/// The D-COACH learner: policy network, optimiser state, correction buffer and
+/// its own seeded random stream. Every array is sized by the type; nothing
+/// allocates.
+pub struct Learner<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
+{
+    /// The policy `pi`.
+    pub policy: Mlp<S, H1, H2, A>,
+    grad: Mlp<S, H1, H2, A>,
+    adam_m: Mlp<S, H1, H2, A>,
+    adam_v: Mlp<S, H1, H2, A>,
+    opt_state: OptimizerState,
+    act: Activations<S, H1, H2, A>,
+    scratch: Scratch<H1, H2, A>,
+    /// The correction buffer `B`.
+    pub buffer: CorrectionBuffer<S, A, K>,
+    rng: Pcg64Mcg,
+    cfg: LearnerConfig,
+    /// Counters.
+    pub stats: LearnerStats,
+}
+
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
+    Learner<S, H1, H2, A, K>
+{
+    /// A learner with Glorot-uniform weights drawn from `seed`. Large presets
+    /// should be placed with [`Learner::new_boxed`]-style helpers of the std
+    /// runtime or in a `static`.
+    pub fn new(cfg: LearnerConfig, seed: u64) -> Self {
+        assert!(A <= MAX_DIMS, "at most MAX_DIMS action dimensions");
+        let mut l = Learner {
+            policy: Mlp::zeroed(),
+            grad: Mlp::zeroed(),
+            adam_m: Mlp::zeroed(),
+            adam_v: Mlp::zeroed(),
+            opt_state: OptimizerState::default(),
+            act: Activations::zeroed(),
+            scratch: Scratch::zeroed(),
+            buffer: CorrectionBuffer::new(),
+            rng: Pcg64Mcg::seed_from_u64(0),
+            cfg,
+            stats: LearnerStats::default(),
+        };
+        l.reset(seed);
+        l
+    }
+
+    /// Re-initialises weights, optimiser, buffer and random streams from `seed`.
+    pub fn reset(&mut self, seed: u64) {
+        let mut init = Pcg64Mcg::seed_from_u64(seed);
+        self.policy.init(&mut init);
+        self.adam_m.zero();
+        self.adam_v.zero();
+        self.opt_state = OptimizerState::default();
+        self.buffer.clear();
+        self.rng = Pcg64Mcg::seed_from_u64(seed ^ 0xB0FF_E85A_3917_0C4D);
+        self.stats = LearnerStats::default();
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LearnerConfig {
+        &self.cfg
+    }
+
+    /// Changes the configuration (e.g. the learning rate) without touching
+    /// weights or the buffer.
+    pub fn set_config(&mut self, cfg: LearnerConfig) {
+        self.cfg = cfg;
+    }
+
+    /// `a = clip(pi(s))` per dimension to the action bounds.
+    pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
+        self.policy.forward(s, &mut self.act);
+        for (d, ad) in a.iter_mut().enumerate() {
+            *ad = clamp(
+                self.act.y[d],
+                self.cfg.action_low[d],
+                self.cfg.action_high[d],
+            );
+        }
+    }
+
+    /// The label `y = clip(a + e*h)` per dimension.
+    pub fn label(&self, a: &[f32; A], h: &[f32; A]) -> [f32; A] {
+        let e = self.cfg.error_magnitude;
+        core::array::from_fn(|d| {
+            clamp(
+                a[d] + e * h[d],
+                self.cfg.action_low[d],
+                self.cfg.action_high[d],
+            )
+        })
+    }
+
+    /// One control step of Algorithm 1 at global step `t`: `s` is the state
+    /// the executed action `a` was computed from, `h` the teacher's
+    /// correction (all zero: none).
+    pub fn learn(&mut self, t: u64, s: &[f32; S], a: &[f32; A], h: &[f32; A]) -> LearnReport {
+        let mut rep = LearnReport::default();
+        let use_buffer = self.cfg.use_buffer;
+        let min = (self.cfg.min_replay as usize).max(1);
+        if h.iter().any(|v| *v != 0.0) {
+            rep.corrected = true;
+            self.stats.corrections += 1;
+            let pair = Correction {
+                state: *s,
+                label: self.label(a, h),
+            };
+            self.train_single(&pair);
+            rep.updates += 1;
+            if use_buffer && self.buffer.len() >= min {
+                self.train_batch();
+                rep.updates += 1;
+            }
+            if use_buffer {
+                self.buffer.push(pair);
+            }
+        }
+        let b = self.cfg.buffer_update_interval.max(1) as u64;
+        if use_buffer && t.is_multiple_of(b) && self.buffer.len() >= min {
+            self.train_batch();
+            rep.updates += 1;
+        }
+        rep
+    }
+
+    fn train_single(&mut self, pair: &Correction<S, A>) {
+        self.grad.zero();
+        self.accumulate(pair, 1.0 / A as f32);
+        self.apply_grad();
+        self.stats.single_updates += 1;
+    }
+
+    fn train_batch(&mut self) {
+        let n = self.cfg.batch_size.max(1) as usize;
+        self.grad.zero();
+        let scale = 1.0 / (n * A) as f32;
+        for _ in 0..n {
+            let pair = match self.buffer.sample(&mut self.rng) {
+                Some(p) => *p,
+                None => return,
+            };
+            self.accumulate(&pair, scale);
+        }
+        self.apply_grad();
+        self.stats.batch_updates += 1;
+    }
+
+    /// Adds the gradient of `scale * 0.5 * sum_d (pi(s)_d - y_d)^2` to `grad`.
+    fn accumulate(&mut self, pair: &Correction<S, A>, scale: f32) {
+        self.policy.forward(&pair.state, &mut self.act);
+        let dy: [f32; A] = core::array::from_fn(|d| (self.act.y[d] - pair.label[d]) * scale);
+        self.policy
+            .backward(&self.act, &dy, &mut self.grad, &mut self.scratch);
+    }
+
+    fn apply_grad(&mut self) {
+        optim::apply(
+            &self.cfg.optimizer,
+            &mut self.opt_state,
+            self.policy.params_mut(),
+            self.grad.params(),
+            self.adam_m.params_mut(),
+            self.adam_v.params_mut(),
+        );
+    }
+
+    /// Mean of `0.5 * (pi(s) - y)^2` over the buffer's pairs (a diagnostic).
+    pub fn buffer_loss(&mut self) -> f32 {
+        let mut total = 0.0f32;
+        let mut n = 0usize;
+        let mut act = Activations::zeroed();
+        for p in self.buffer.iter_oldest_first() {
+            self.policy.forward(&p.state, &mut act);
+            for d in 0..A {
+                let e = act.y[d] - p.label[d];
+                total += 0.5 * e * e;
+            }
+            n += A;
+        }
+        if n == 0 {
+            0.0
+        } else {
+            total / n as f32
+        }
+    }
+}

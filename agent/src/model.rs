@@ -1,0 +1,291 @@
+//! The versioned model file: magic, format version, kind, the network's
+//! shape descriptor, parameters, CRC-32.
+//!
+//! Layout (all integers little-endian):
+//! ```text
+//! offset size  field
+//! 0      8     magic  b"DCOACHMD"
+//! 8      2     format version (currently 1)
+//! 10     1     kind (1 policy, 2 encoder, 3 checkpoint payload)
+//! 11     1     number of shape entries n (<= 16)
+//! 12     4*n   shape entries (u32): the layer widths, e.g. 4,64,64,1
+//! ..     4     parameter count P (u32)
+//! ..     4*P   parameters (f32)
+//! ..     4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
+//! ```
+//! Loading checks, in order: length for the header, magic, version, the
+//! total length, the checksum (a damaged file), then the shape against the
+//! build's (a file of another preset), so each failure says what it is.
+
+use core::fmt;
+
+/// The file's first eight bytes.
+pub const MAGIC: [u8; 8] = *b"DCOACHMD";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u16 = 1;
+/// Most shape entries a descriptor holds.
+pub const MAX_SHAPE: usize = 8;
+
+const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// What a model file holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum ModelKind {
+    /// A policy network (tanh MLP).
+    Policy = 1,
+    /// A frozen convolutional encoder.
+    Encoder = 2,
+}
+
+impl ModelKind {
+    fn from_u8(v: u8) -> Option<Self> {
+        match v {
+            1 => Some(ModelKind::Policy),
+            2 => Some(ModelKind::Encoder),
+            _ => None,
+        }
+    }
+}
+
+/// A network's shape descriptor: kind plus up to 8 widths.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// What the file holds.
+    pub kind: ModelKind,
+    len: u8,
+    dims: [u32; MAX_SHAPE],
+}
+
+impl Shape {
+    /// A descriptor from `dims` (at most [`MAX_SHAPE`]).
+    pub fn new(kind: ModelKind, dims: &[u32]) -> Self {
+        assert!(dims.len() <= MAX_SHAPE);
+        let mut d = [0u32; MAX_SHAPE];
+        d[..dims.len()].copy_from_slice(dims);
+        Shape {
+            kind,
+            len: dims.len() as u8,
+            dims: d,
+        }
+    }
+    /// The widths.
+    pub fn dims(&self) -> &[u32] {
+        &self.dims[..self.len as usize]
+    }
+    /// Bytes a file of this shape with `params` parameters occupies.
+    pub fn file_len(&self, params: usize) -> usize {
+        12 + 4 * self.len as usize + 4 + 4 * params + 4
+    }
+}
+
+impl fmt::Debug for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let k = match self.kind {
+            ModelKind::Policy => "policy",
+            ModelKind::Encoder => "encoder",
+        };
+        write!(f, "{k} ")?;
+        for (i, d) in self.dims().iter().enumerate() {
+            if i > 0 {
+                write!(f, "-")?;
+            }
+            write!(f, "{d}")?;
+        }
+        Ok(())
+    }
+}
+
+/// Why a model file was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelError {
+    /// The output buffer is too small to hold the file.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+    },
+    /// Fewer bytes than the header or the declared contents need.
+    Truncated {
+        /// Bytes the file should have.
+        expected: usize,
+        /// Bytes it has.
+        found: usize,
+    },
+    /// Longer than its contents declare (trailing bytes).
+    TrailingBytes {
+        /// Bytes the file should have.
+        expected: usize,
+        /// Bytes it has.
+        found: usize,
+    },
+    /// Not a dcoach model file.
+    BadMagic,
+    /// A format version this build does not read.
+    UnsupportedVersion {
+        /// Version in the file.
+        found: u16,
+    },
+    /// Header fields out of range (unknown kind, shape too long).
+    BadHeader,
+    /// Contents do not match the checksum: the file is damaged.
+    Checksum {
+        /// CRC stored in the file.
+        stored: u32,
+        /// CRC of the contents.
+        computed: u32,
+    },
+    /// A valid file for another network shape.
+    ShapeMismatch {
+        /// Shape in the file.
+        file: Shape,
+        /// Shape this build uses.
+        expected: Shape,
+    },
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelError::BufferTooSmall { needed } => write!(f, "output buffer too small: {needed} bytes needed"),
+            ModelError::Truncated { expected, found } => write!(
+                f,
+                "model file truncated: {found} bytes, expected {expected}; copy the file again from its source"
+            ),
+            ModelError::TrailingBytes { expected, found } => write!(
+                f,
+                "model file has trailing bytes: {found} bytes, expected {expected}; it is not a single model file"
+            ),
+            ModelError::BadMagic => write!(f, "not a dcoach model file (bad magic); pass a file written by dcoach"),
+            ModelError::UnsupportedVersion { found } => write!(
+                f,
+                "model format version {found} is not supported (this build reads version {FORMAT_VERSION}); convert it or use a matching dcoach"
+            ),
+            ModelError::BadHeader => write!(f, "model file header is invalid (unknown kind or shape); the file is damaged"),
+            ModelError::Checksum { stored, computed } => write!(
+                f,
+                "model file is damaged: checksum {computed:08x} does not match stored {stored:08x}; restore it from a backup"
+            ),
+            ModelError::ShapeMismatch { file, expected } => write!(
+                f,
+                "model shape mismatch: the file holds {file} but this build expects {expected}; use a model trained for this preset"
+            ),
+        }
+    }
+}
+
+/// Writes `params` with `shape` into `out`; returns the bytes written.
+pub fn write_model(shape: &Shape, params: &[f32], out: &mut [u8]) -> Result<usize, ModelError> {
+    let needed = shape.file_len(params.len());
+    if out.len() < needed {
+        return Err(ModelError::BufferTooSmall { needed });
+    }
+    let mut w = 0usize;
+    let mut put = |bytes: &[u8]| {
+        out[w..w + bytes.len()].copy_from_slice(bytes);
+        w += bytes.len();
+    };
+    put(&MAGIC);
+    put(&FORMAT_VERSION.to_le_bytes());
+    put(&[shape.kind as u8, shape.len]);
+    for d in shape.dims() {
+        put(&d.to_le_bytes());
+    }
+    put(&(params.len() as u32).to_le_bytes());
+    for p in params {
+        put(&p.to_le_bytes());
+    }
+    let crc = CRC.checksum(&out[..w]);
+    out[w..w + 4].copy_from_slice(&crc.to_le_bytes());
+    Ok(w + 4)
+}
+
+fn u32_at(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+
+/// Reads the shape descriptor of a model file after checking magic, version,
+/// length and checksum.
+pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
+    if bytes.len() < 12 {
+        return Err(ModelError::Truncated {
+            expected: 12,
+            found: bytes.len(),
+        });
+    }
+    if bytes[..8] != MAGIC {
+        return Err(ModelError::BadMagic);
+    }
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    if version != FORMAT_VERSION {
+        return Err(ModelError::UnsupportedVersion { found: version });
+    }
+    let kind = ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)?;
+    let n = bytes[11] as usize;
+    if n > MAX_SHAPE {
+        return Err(ModelError::BadHeader);
+    }
+    let head = 12 + 4 * n + 4;
+    if bytes.len() < head {
+        return Err(ModelError::Truncated {
+            expected: head,
+            found: bytes.len(),
+        });
+    }
+    let mut dims = [0u32; MAX_SHAPE];
+    for (i, d) in dims.iter_mut().enumerate().take(n) {
+        *d = u32_at(bytes, 12 + 4 * i);
+    }
+    let count = u32_at(bytes, 12 + 4 * n) as usize;
+    let shape = Shape {
+        kind,
+        len: n as u8,
+        dims,
+    };
+    let expected = shape.file_len(count);
+    if bytes.len() < expected {
+        return Err(ModelError::Truncated {
+            expected,
+            found: bytes.len(),
+        });
+    }
+    if bytes.len() > expected {
+        return Err(ModelError::TrailingBytes {
+            expected,
+            found: bytes.len(),
+        });
+    }
+    let stored = u32_at(bytes, expected - 4);
+    let computed = CRC.checksum(&bytes[..expected - 4]);
+    if stored != computed {
+        return Err(ModelError::Checksum { stored, computed });
+    }
+    Ok(shape)
+}
+
+/// Reads a model file into `params`, refusing any file that is damaged or of
+/// another shape than `expected`.
+pub fn read_model(bytes: &[u8], expected: &Shape, params: &mut [f32]) -> Result<(), ModelError> {
+    let shape = read_shape(bytes)?;
+    let count = u32_at(bytes, 12 + 4 * shape.len as usize) as usize;
+    if shape != *expected || count != params.len() {
+        return Err(ModelError::ShapeMismatch {
+            file: shape,
+            expected: *expected,
+        });
+    }
+    let base = 12 + 4 * shape.len as usize + 4;
+    for (i, p) in params.iter_mut().enumerate() {
+        *p = f32::from_le_bytes(
+            bytes[base + 4 * i..base + 4 * i + 4]
+                .try_into()
+                .unwrap_or([0; 4]),
+        );
+    }
+    Ok(())
+}

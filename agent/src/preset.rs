@@ -1,0 +1,54 @@
+//! The paper's presets: network shapes, buffer sizes and Algorithm 1 settings.
+
+use crate::learner::LearnerConfig;
+use crate::mapping::MAX_DIMS;
+use crate::model::{ModelKind, Shape};
+use crate::nn::Mlp;
+use crate::optim::OptimizerConfig;
+
+/// Continuous Cart-Pole: state (x m, x' m/s, theta rad, theta' rad/s) →
+/// 64 tanh → 64 tanh → force fraction in [-1, 1] (force = 10 N * a).
+pub mod cartpole {
+    use super::*;
+
+    /// State dimension.
+    pub const S: usize = 4;
+    /// First hidden width.
+    pub const H1: usize = 64;
+    /// Second hidden width.
+    pub const H2: usize = 64;
+    /// Action dimension.
+    pub const A: usize = 1;
+    /// Buffer capacity `K`.
+    pub const K: usize = 200;
+    /// Control rate of the paper's simulated-teacher runs, ticks per second.
+    pub const RATE_HZ: f64 = 22.5;
+
+    /// The learner type of this preset.
+    pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
+    /// The policy network type of this preset.
+    pub type Policy = Mlp<S, H1, H2, A>;
+
+    /// The authors' final code: SGD lr 0.003, N 50, b 10, replay from 5, e 1.
+    pub const fn config() -> LearnerConfig {
+        let mut low = [0.0; MAX_DIMS];
+        let mut high = [0.0; MAX_DIMS];
+        low[0] = -1.0;
+        high[0] = 1.0;
+        LearnerConfig {
+            optimizer: OptimizerConfig::sgd(0.003),
+            error_magnitude: 1.0,
+            batch_size: 50,
+            buffer_update_interval: 10,
+            min_replay: 5,
+            use_buffer: true,
+            action_low: low,
+            action_high: high,
+        }
+    }
+
+    /// The policy's shape descriptor.
+    pub fn shape() -> Shape {
+        Shape::new(ModelKind::Policy, &Policy::SHAPE)
+    }
+}

@@ -1,0 +1,507 @@
+//! The control-tick runtime: sense, act, listen, learn, record, account.
+//!
+//! One tick, in this order (docs/architecture.md):
+//! 1. sense: the [`Observer`] fills the state (or latent) vector;
+//! 2. act: the policy computes `a`, the [`Actuator`] executes it;
+//! 3. listen: the [`CorrectionInput`] reports the teacher's signals, the
+//!    [`FeedbackMapping`] turns them into `h`;
+//! 4. learn: Algorithm 1 with `(s, a, h)`;
+//! 5. record: a [`TickRecord`] goes to the [`TickSink`] (which must not block);
+//! 6. account: work time, deadline, episode bookkeeping.
+//!
+//! Sense and act come first so a slow learning step never delays the
+//! actuator. Nothing here allocates during a tick: every buffer is sized
+//! before the first tick, which [`crate::alloc_count`] checks.
+
+use crate::alloc_count;
+use crate::learner::{LearnReport, Learner};
+use crate::mapping::{FeedbackMapping, MAX_DIMS};
+use dcoach_hw::{
+    Actuator, Clock, ControlEvents, CorrectionInput, EpisodeEnd, EpisodeMonitor, Error, ErrorKind,
+    Instant, Stamp, StateSensor, TeacherSignals,
+};
+
+/// Fills the learner's input vector each tick (a state sensor, or a camera
+/// followed by preprocessing and the frozen encoder).
+pub trait Observer<const S: usize> {
+    /// Writes the observation into `out`; an error stops the motors for the tick.
+    fn observe(&mut self, out: &mut [f32; S]) -> Result<Stamp, ErrorKind>;
+}
+
+/// An [`Observer`] that reads a low-dimensional [`StateSensor`].
+pub struct StateObserver<T>(pub T);
+
+impl<T: StateSensor, const S: usize> Observer<S> for StateObserver<T> {
+    fn observe(&mut self, out: &mut [f32; S]) -> Result<Stamp, ErrorKind> {
+        self.0.read_state(out).map_err(|e| e.kind())
+    }
+}
+
+/// What happened in one tick, handed to the [`TickSink`].
+#[derive(Debug, Clone, Copy)]
+pub struct TickRecord<'a> {
+    /// Global control step.
+    pub t: u64,
+    /// Scheduled time of the tick.
+    pub deadline: Instant,
+    /// Observation stamp (zero if sensing failed).
+    pub stamp: Stamp,
+    /// The learner's input vector.
+    pub state: &'a [f32],
+    /// The executed action.
+    pub action: &'a [f32],
+    /// Held teacher signals.
+    pub held: u32,
+    /// Control events seen this tick.
+    pub events: ControlEvents,
+    /// The correction `h`.
+    pub h: &'a [f32],
+    /// What the learner did.
+    pub learn: LearnReport,
+    /// Reward of the step (yardstick).
+    pub reward: f64,
+    /// Set when the episode ended with this tick.
+    pub end: Option<EpisodeEnd>,
+    /// Sensing failed; the motors were stopped.
+    pub sense_failed: bool,
+    /// Work time of the previous tick, nanoseconds.
+    pub prev_work_ns: u64,
+}
+
+/// One finished episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeRecord {
+    /// Episode number from 0.
+    pub index: u32,
+    /// Return (sum of rewards).
+    pub ret: f64,
+    /// Control steps in the episode.
+    pub steps: u32,
+    /// Corrections received in the episode.
+    pub corrections: u32,
+    /// Run time at the episode's end, minutes (simulated or real).
+    pub end_minute: f64,
+    /// Why it ended; `None`: the run ended during the episode.
+    pub end: Option<EpisodeEnd>,
+    /// Task progress at the end in [0, 1] (negative when the world has none).
+    pub progress: f64,
+}
+
+/// Receives tick and episode records on the control thread. Implementations
+/// must not allocate, lock or block: push into a fixed-capacity queue.
+pub trait TickSink {
+    /// Called once per tick after learning.
+    fn record(&mut self, _rec: &TickRecord<'_>) {}
+    /// Called when an episode ends.
+    fn episode(&mut self, _ep: &EpisodeRecord) {}
+}
+
+impl TickSink for () {}
+
+/// Tick work-time statistics in a fixed histogram (no allocation).
+#[derive(Debug, Clone)]
+pub struct WorkStats {
+    /// Ticks measured.
+    pub count: u64,
+    /// Longest work time, nanoseconds.
+    pub max_ns: u64,
+    /// Sum of work times, nanoseconds.
+    pub total_ns: u64,
+    bins: [u32; WORK_BINS],
+}
+
+const WORK_BINS: usize = 3000;
+
+impl Default for WorkStats {
+    fn default() -> Self {
+        WorkStats {
+            count: 0,
+            max_ns: 0,
+            total_ns: 0,
+            bins: [0; WORK_BINS],
+        }
+    }
+}
+
+impl WorkStats {
+    // Bins: 0.1 µs wide up to 100 µs, 1 µs up to 1.1 ms, then 100 µs up to ~101 ms, last bin open.
+    fn bin(ns: u64) -> usize {
+        if ns < 100_000 {
+            (ns / 100) as usize
+        } else if ns < 1_100_000 {
+            1000 + ((ns - 100_000) / 1000) as usize
+        } else {
+            (2000 + ((ns - 1_100_000) / 100_000) as usize).min(WORK_BINS - 1)
+        }
+    }
+    fn bin_upper_ns(b: usize) -> u64 {
+        if b < 1000 {
+            (b as u64 + 1) * 100
+        } else if b < 2000 {
+            100_000 + (b as u64 - 999) * 1000
+        } else {
+            1_100_000 + (b as u64 - 1999) * 100_000
+        }
+    }
+    /// Adds one tick's work time.
+    pub fn add(&mut self, ns: u64) {
+        self.count += 1;
+        self.total_ns += ns;
+        self.max_ns = self.max_ns.max(ns);
+        self.bins[Self::bin(ns)] += 1;
+    }
+    /// The `q` quantile (0..1), nanoseconds, at bin resolution (upper edge,
+    /// capped at the maximum).
+    pub fn quantile_ns(&self, q: f64) -> u64 {
+        if self.count == 0 {
+            return 0;
+        }
+        let target = ((q * self.count as f64).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (b, n) in self.bins.iter().enumerate() {
+            seen += *n as u64;
+            if seen >= target {
+                return Self::bin_upper_ns(b).min(self.max_ns);
+            }
+        }
+        self.max_ns
+    }
+    /// Mean work time, nanoseconds.
+    pub fn mean_ns(&self) -> f64 {
+        if self.count == 0 {
+            0.0
+        } else {
+            self.total_ns as f64 / self.count as f64
+        }
+    }
+}
+
+/// How the runtime runs.
+#[derive(Debug, Clone, Copy)]
+pub struct RunConfig {
+    /// Control rate, ticks per second.
+    pub rate_hz: f64,
+    /// Stop after this many ticks (`None`: until QUIT).
+    pub max_ticks: Option<u64>,
+    /// Signal table of the correction input.
+    pub mapping: FeedbackMapping,
+    /// Whether learning starts enabled (the teacher can toggle it).
+    pub learning: bool,
+    /// Episodes the report can hold (set before the run; no growth).
+    pub episode_capacity: usize,
+}
+
+impl RunConfig {
+    /// Period in nanoseconds.
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz).round() as u64
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// Ticks executed.
+    pub ticks: u64,
+    /// Finished episodes, plus the one open at the end (with `end: None`).
+    pub episodes: Vec<EpisodeRecord>,
+    /// Episodes that did not fit `episode_capacity` (counted, not kept).
+    pub episodes_dropped: u64,
+    /// Work time of the ticks.
+    pub work: WorkStats,
+    /// Lateness of wake-ups against the deadline (real clock only).
+    pub lateness: WorkStats,
+    /// Ticks whose work ran past the next deadline, or periods skipped.
+    pub deadline_overruns: u64,
+    /// Ticks where sensing failed and the motors were stopped.
+    pub sense_failures: u64,
+    /// Ticks the actuator reported an error.
+    pub actuator_errors: u64,
+    /// Allocations made on the control thread during ticks.
+    pub allocations_during_ticks: u64,
+    /// Frees made on the control thread during ticks.
+    pub frees_during_ticks: u64,
+    /// Whether the counting allocator was installed (else the counts mean nothing).
+    pub allocation_counting: bool,
+    /// Simulated or real run time, seconds.
+    pub run_seconds: f64,
+    /// How the run ended.
+    pub stop: StopReason,
+}
+
+/// Why the run loop stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// `max_ticks` reached.
+    TickLimit,
+    /// The teacher asked to quit.
+    Quit,
+    /// The clock failed.
+    ClockError,
+}
+
+/// The hardware (or simulated hardware) one run drives.
+pub struct Hal<O, M, C, E, K> {
+    /// Fills the observation.
+    pub observer: O,
+    /// Executes actions.
+    pub actuator: M,
+    /// The teacher's input.
+    pub input: C,
+    /// Episode bookkeeping.
+    pub monitor: E,
+    /// The tick clock.
+    pub clock: K,
+}
+
+/// Runs the control loop until `cfg.max_ticks` or the teacher's QUIT.
+///
+/// On every way out (including a panic in the learner) the actuator is
+/// stopped before this returns or unwinds.
+pub fn run<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    O,
+    M,
+    C,
+    E,
+    CK,
+>(
+    learner: &mut Learner<S, H1, H2, A, K>,
+    hal: &mut Hal<O, M, C, E, CK>,
+    cfg: &RunConfig,
+    sink: &mut dyn TickSink,
+) -> RunReport
+where
+    O: Observer<S>,
+    M: Actuator,
+    C: CorrectionInput,
+    E: EpisodeMonitor,
+    CK: Clock,
+{
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_loop(learner, hal, cfg, sink)
+    }));
+    let _ = hal.actuator.stop();
+    match result {
+        Ok(r) => r,
+        Err(p) => std::panic::resume_unwind(p),
+    }
+}
+
+fn run_loop<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    O,
+    M,
+    C,
+    E,
+    CK,
+>(
+    learner: &mut Learner<S, H1, H2, A, K>,
+    hal: &mut Hal<O, M, C, E, CK>,
+    cfg: &RunConfig,
+    sink: &mut dyn TickSink,
+) -> RunReport
+where
+    O: Observer<S>,
+    M: Actuator,
+    C: CorrectionInput,
+    E: EpisodeMonitor,
+    CK: Clock,
+{
+    assert!(A <= MAX_DIMS);
+    let counting = alloc_count::is_installed();
+    let allocs0 = alloc_count::allocations();
+    let frees0 = alloc_count::frees();
+    let mut report = RunReport {
+        ticks: 0,
+        episodes: Vec::with_capacity(cfg.episode_capacity),
+        episodes_dropped: 0,
+        work: WorkStats::default(),
+        lateness: WorkStats::default(),
+        deadline_overruns: 0,
+        sense_failures: 0,
+        actuator_errors: 0,
+        allocations_during_ticks: 0,
+        frees_during_ticks: 0,
+        allocation_counting: counting,
+        run_seconds: 0.0,
+        stop: StopReason::TickLimit,
+    };
+    let period = cfg.period_ns();
+    let start = hal.clock.now();
+    let mut deadline = start;
+    let mut s = [0.0f32; S];
+    let mut a = [0.0f32; A];
+    let mut h = [0.0f32; A];
+    let mut signals = TeacherSignals::NONE;
+    let mut learning = cfg.learning;
+    let mut estopped = false;
+    let mut ep_return = 0.0f64;
+    let mut ep_steps = 0u32;
+    let mut ep_corrections = 0u32;
+    let mut ep_index = 0u32;
+    let mut ep_progress = -1.0f64;
+    let mut prev_work = 0u64;
+    let mut t: u64 = 0;
+    loop {
+        if let Some(max) = cfg.max_ticks {
+            if t >= max {
+                break;
+            }
+        }
+        if hal.clock.wait_until(deadline).is_err() {
+            report.stop = StopReason::ClockError;
+            break;
+        }
+        let woke = hal.clock.now();
+        report.lateness.add(woke.since(deadline));
+        let work_start = std::time::Instant::now();
+        alloc_count::enter_tick();
+
+        // 1. sense
+        let (stamp, sense_failed) = match hal.observer.observe(&mut s) {
+            Ok(st) => (st, false),
+            Err(_) => (Stamp::default(), true),
+        };
+        // 2. act
+        if sense_failed || estopped {
+            if sense_failed {
+                report.sense_failures += 1;
+            }
+            a = [0.0; A];
+            if hal.actuator.stop().is_err() {
+                report.actuator_errors += 1;
+            }
+        } else {
+            learner.act(&s, &mut a);
+            if hal.actuator.command(&a).is_err() {
+                report.actuator_errors += 1;
+                let _ = hal.actuator.stop();
+            }
+        }
+        // 3. listen
+        signals.clear();
+        let listened = hal.input.poll(&a, &mut signals).is_ok();
+        let ev = signals.events;
+        if ev.contains(ControlEvents::EMERGENCY_STOP) {
+            estopped = true;
+            let _ = hal.actuator.stop();
+        }
+        if ev.contains(ControlEvents::START) {
+            estopped = false;
+        }
+        if ev.contains(ControlEvents::TOGGLE_PAUSE) {
+            learning = !learning;
+        }
+        let corrected =
+            listened && !sense_failed && !estopped && cfg.mapping.correction(signals.held, &mut h);
+        if !corrected {
+            h = [0.0; A];
+        }
+        // 4. learn
+        let rep = if learning && !sense_failed && !estopped {
+            learner.learn(t, &s, &a, &h)
+        } else {
+            LearnReport::default()
+        };
+        if rep.corrected {
+            ep_corrections += 1;
+        }
+        // 6a. episode bookkeeping (before the record so it carries the end)
+        let mut out = hal.monitor.outcome();
+        if out.end.is_none() && ev.contains(ControlEvents::END_EPISODE) {
+            out.end = Some(EpisodeEnd::Teacher);
+        }
+        ep_return += out.reward;
+        ep_steps += 1;
+        ep_progress = out.progress;
+        // 5. record
+        sink.record(&TickRecord {
+            t,
+            deadline,
+            stamp,
+            state: &s,
+            action: &a,
+            held: signals.held,
+            events: ev,
+            h: &h,
+            learn: rep,
+            reward: out.reward,
+            end: out.end,
+            sense_failed,
+            prev_work_ns: prev_work,
+        });
+        if let Some(end) = out.end {
+            let rec = EpisodeRecord {
+                index: ep_index,
+                ret: ep_return,
+                steps: ep_steps,
+                corrections: ep_corrections,
+                end_minute: (deadline.since(start) + period) as f64 / 60e9,
+                end: Some(end),
+                progress: ep_progress,
+            };
+            sink.episode(&rec);
+            if report.episodes.len() < report.episodes.capacity() {
+                report.episodes.push(rec);
+            } else {
+                report.episodes_dropped += 1;
+            }
+            ep_index += 1;
+            ep_return = 0.0;
+            ep_steps = 0;
+            ep_corrections = 0;
+            if hal.monitor.reset().is_err() {
+                let _ = hal.actuator.stop();
+            }
+        }
+        alloc_count::exit_tick();
+        // 7. account
+        let work = work_start.elapsed().as_nanos() as u64;
+        prev_work = work;
+        report.work.add(work);
+        t += 1;
+        report.ticks = t;
+        deadline = deadline.plus_nanos(period);
+        let now = hal.clock.now();
+        if now > deadline {
+            // Missed: skip to the next period boundary rather than bunching ticks.
+            report.deadline_overruns += 1;
+            let behind = now.since(deadline);
+            deadline = deadline.plus_nanos((behind / period + 1) * period);
+        }
+        if ev.contains(ControlEvents::QUIT) {
+            report.stop = StopReason::Quit;
+            break;
+        }
+    }
+    if ep_steps > 0 {
+        let rec = EpisodeRecord {
+            index: ep_index,
+            ret: ep_return,
+            steps: ep_steps,
+            corrections: ep_corrections,
+            end_minute: deadline.since(start) as f64 / 60e9,
+            end: None,
+            progress: ep_progress,
+        };
+        sink.episode(&rec);
+        if report.episodes.len() < report.episodes.capacity() {
+            report.episodes.push(rec);
+        } else {
+            report.episodes_dropped += 1;
+        }
+    }
+    report.run_seconds = deadline.since(start) as f64 * 1e-9;
+    report.allocations_during_ticks = alloc_count::allocations() - allocs0;
+    report.frees_during_ticks = alloc_count::frees() - frees0;
+    report
+}
