@@ -3,12 +3,21 @@
 # and Debian packages. Safe to run again; does nothing when all is there.
 set -euo pipefail
 
-need_targets=(thumbv7em-none-eabihf)
+need_targets=(thumbv7em-none-eabihf aarch64-unknown-linux-musl)
 installed=$(rustup target list --installed)
 for t in "${need_targets[@]}"; do
   if ! grep -qx "$t" <<<"$installed"; then
     echo "setup: adding rustup target $t"
     rustup target add "$t"
+  fi
+done
+# Wanted but not required (DB18/DB19 32-bit builds); the registry may not
+# serve it, so a failure only warns.
+want_targets=(armv7-unknown-linux-musleabihf)
+for t in "${want_targets[@]}"; do
+  if ! grep -qx "$t" <<<"$installed"; then
+    echo "setup: adding rustup target $t (optional)"
+    rustup target add "$t" >/dev/null 2>&1 || echo "setup: warning: rustup target $t unavailable; armv7 builds skipped"
   fi
 done
 
@@ -20,6 +29,14 @@ probe() { # probe PATH_OR_COMMAND PACKAGE
   else command -v "$1" >/dev/null 2>&1 || need_pkgs+=("$2"); fi
 }
 # (entries are added here as features need them)
+# hw: bindgen (v4l camera driver) needs libclang; cross linkers and kernel
+# headers for the robot targets; qemu-user runners for the cross binaries.
+compgen -G "/usr/lib/llvm-*/lib/libclang.so*" >/dev/null || compgen -G "/usr/lib/*/libclang-[0-9]*.so*" >/dev/null || need_pkgs+=(libclang-dev)
+probe aarch64-linux-gnu-gcc gcc-aarch64-linux-gnu
+probe /usr/aarch64-linux-gnu/include/linux/videodev2.h linux-libc-dev-arm64-cross
+probe arm-linux-gnueabihf-gcc gcc-arm-linux-gnueabihf
+probe /usr/arm-linux-gnueabihf/include/linux/videodev2.h linux-libc-dev-armhf-cross
+probe qemu-aarch64-static qemu-user-static
 
 if ((${#need_pkgs[@]})); then
   echo "setup: installing Debian packages: ${need_pkgs[*]}"

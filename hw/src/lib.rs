@@ -15,8 +15,31 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+#[cfg(test)]
+extern crate std;
+
+pub mod joystick;
+pub mod kinematics;
+pub mod protocol;
 pub mod signals;
 
+#[cfg(feature = "camera-v4l")]
+pub mod camera;
+#[cfg(feature = "config")]
+pub mod config;
+#[cfg(feature = "std")]
+pub mod device;
+pub mod frame;
+#[cfg(feature = "gamepad")]
+pub mod gamepad;
+#[cfg(feature = "motors-pca9685")]
+pub mod pca9685;
+#[cfg(feature = "motors-serial")]
+pub mod serial;
+#[cfg(feature = "motors-serial")]
+pub mod sim_controller;
+
+pub use kinematics::{DuckieDrive, Kinematics};
 pub use signals::{ControlEvents, TeacherSignals};
 
 /// A portable classification of a HAL error, so the runtime can react without

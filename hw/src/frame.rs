@@ -1,0 +1,1 @@
+//! Frame conversion: packed formats to luma, and area resizing (`no_std`).
