@@ -1,6 +1,7 @@
 //! Simulated worlds for D-COACH, their HAL implementations and simulated teachers.
 #![deny(missing_docs)]
 
+pub mod car_racing;
 pub mod cartpole;
 pub mod clock;
 pub mod feedback;
