@@ -34,9 +34,12 @@ probe() { # probe PATH_OR_COMMAND PACKAGE
 compgen -G "/usr/lib/llvm-*/lib/libclang.so*" >/dev/null || compgen -G "/usr/lib/*/libclang-[0-9]*.so*" >/dev/null || need_pkgs+=(libclang-dev)
 probe aarch64-linux-gnu-gcc gcc-aarch64-linux-gnu
 probe /usr/aarch64-linux-gnu/include/linux/videodev2.h linux-libc-dev-arm64-cross
+probe /usr/aarch64-linux-gnu/include/sys/time.h libc6-dev-arm64-cross
 probe arm-linux-gnueabihf-gcc gcc-arm-linux-gnueabihf
 probe /usr/arm-linux-gnueabihf/include/linux/videodev2.h linux-libc-dev-armhf-cross
+probe /usr/arm-linux-gnueabihf/include/sys/time.h libc6-dev-armhf-cross
 probe qemu-aarch64-static qemu-user-static
+probe file file
 
 if ((${#need_pkgs[@]})); then
   echo "setup: installing Debian packages: ${need_pkgs[*]}"
