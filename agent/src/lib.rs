@@ -23,6 +23,8 @@ pub mod alloc_count;
 pub mod clock;
 #[cfg(feature = "desk")]
 pub mod desk;
+#[cfg(feature = "desk")]
+pub mod experiment;
 #[cfg(feature = "std")]
 pub mod runtime;
 

@@ -1,0 +1,113 @@
+//! Experiments over seeds: run desk sessions on all cores and reduce them to
+//! the paper's learning curves (mean return per minute).
+
+use crate::desk::{self, DeskOptions, DeskResult};
+use crate::runtime::EpisodeRecord;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Mean return of the episodes that *ended* (not cut by the run's end) in
+/// each minute `m` = 1..=minutes, i.e. with end time in (m-1, m] minutes;
+/// `None` for a minute in which no episode ended.
+pub fn minute_means(episodes: &[EpisodeRecord], minutes: usize) -> Vec<Option<f64>> {
+    let mut sum = vec![0.0; minutes];
+    let mut n = vec![0usize; minutes];
+    for e in episodes.iter().filter(|e| e.end.is_some()) {
+        let m = (e.end_minute.ceil() as usize).clamp(1, minutes);
+        sum[m - 1] += e.ret;
+        n[m - 1] += 1;
+    }
+    sum.iter().zip(&n).map(|(s, c)| if *c > 0 { Some(s / *c as f64) } else { None }).collect()
+}
+
+/// The minute after which every finished episode returned at least
+/// `threshold`: the end time of the last finished episode below it (0 if
+/// none); `None` if the last finished episode is itself below it.
+pub fn settle_minute(episodes: &[EpisodeRecord], threshold: f64) -> Option<f64> {
+    let done: Vec<&EpisodeRecord> = episodes.iter().filter(|e| e.end.is_some()).collect();
+    let last = done.last()?;
+    if last.ret < threshold {
+        return None;
+    }
+    Some(done.iter().filter(|e| e.ret < threshold).map(|e| e.end_minute).fold(0.0, f64::max))
+}
+
+/// Runs `base` once per seed on `threads` worker threads; results in seed order.
+pub fn run_seeds(base: &DeskOptions, seeds: &[u64], threads: usize) -> Result<Vec<DeskResult>, String> {
+    let next = AtomicUsize::new(0);
+    let out: Mutex<Vec<Option<Result<DeskResult, String>>>> = Mutex::new((0..seeds.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads.max(1) {
+            s.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                if i >= seeds.len() {
+                    break;
+                }
+                let mut o = base.clone();
+                o.seed = seeds[i];
+                o.print_episodes = false;
+                o.summary = None;
+                o.save = None;
+                let r = desk::run(&o);
+                out.lock().unwrap()[i] = Some(r);
+            });
+        }
+    });
+    out.into_inner()
+        .unwrap()
+        .into_iter()
+        .map(|r| r.unwrap_or_else(|| Err("a worker did not finish".into())))
+        .collect()
+}
+
+/// Mean over runs of the per-minute means (minutes without data skipped per run).
+pub fn curve(results: &[DeskResult], minutes: usize) -> Vec<f64> {
+    let per: Vec<Vec<Option<f64>>> = results.iter().map(|r| minute_means(&r.report.episodes, minutes)).collect();
+    (0..minutes)
+        .map(|m| {
+            let v: Vec<f64> = per.iter().filter_map(|p| p[m]).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        })
+        .collect()
+}
+
+/// Median of `v` (NaN when empty); `None` entries count as +infinity.
+pub fn median(v: &[Option<f64>]) -> f64 {
+    let mut x: Vec<f64> = v.iter().map(|o| o.unwrap_or(f64::INFINITY)).collect();
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    x.sort_by(|a, b| a.total_cmp(b));
+    let n = x.len();
+    if n % 2 == 1 {
+        x[n / 2]
+    } else {
+        (x[n / 2 - 1] + x[n / 2]) / 2.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dcoach_hw::EpisodeEnd;
+
+    fn ep(ret: f64, m: f64, end: Option<EpisodeEnd>) -> EpisodeRecord {
+        EpisodeRecord { index: 0, ret, steps: 0, corrections: 0, end_minute: m, end, progress: -1.0 }
+    }
+
+    #[test]
+    fn minute_bins_and_settling() {
+        let f = Some(EpisodeEnd::Failed);
+        let t = Some(EpisodeEnd::TimeLimit);
+        let e = [ep(10.0, 0.5, f), ep(30.0, 0.9, f), ep(500.0, 1.5, t), ep(100.0, 1.7, f), ep(500.0, 2.0, t), ep(7.0, 2.1, None)];
+        let m = minute_means(&e, 3);
+        assert_eq!(m, vec![Some(20.0), Some(1100.0 / 3.0), None]);
+        assert_eq!(settle_minute(&e, 475.0), Some(1.7));
+        assert_eq!(settle_minute(&e[..4], 475.0), None);
+        assert_eq!(median(&[Some(1.0), None, Some(3.0)]), 3.0);
+    }
+}

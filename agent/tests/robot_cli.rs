@@ -1,0 +1,62 @@
+//! The robot binary's desk run: flags, per-episode lines, the summary file.
+
+use std::process::Command;
+
+fn robot() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dcoach-robot"))
+}
+
+#[test]
+fn desk_run_writes_the_summary_with_every_field() {
+    let dir = std::env::temp_dir().join(format!("dcoach-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("summary.json");
+    let policy = dir.join("policy.dcm");
+    let out = robot()
+        .args(["--sim", "cartpole", "--teacher", "simulated", "--minutes", "2", "--seed", "4", "--p-err", "0.1"])
+        .arg("--summary")
+        .arg(&summary)
+        .arg("--save")
+        .arg(&policy)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.lines().filter(|l| l.starts_with("episode")).count() >= 3, "{stdout}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(s["env"], "cartpole");
+    assert_eq!(s["seed"], 4);
+    assert_eq!(s["steps"], 2700);
+    assert!((s["sim_minutes"].as_f64().unwrap() - 2.0).abs() < 1e-6);
+    let eps = s["episodes"].as_array().unwrap();
+    assert!(!eps.is_empty());
+    for e in eps {
+        for k in ["return", "steps", "corrections", "end_minute", "end"] {
+            assert!(!e[k].is_null(), "episode field {k} missing: {e}");
+        }
+        assert!(["failed", "time_limit", "run_end"].contains(&e["end"].as_str().unwrap()));
+    }
+    assert_eq!(eps.last().unwrap()["end"], "run_end");
+    let steps: u64 = eps.iter().map(|e| e["steps"].as_u64().unwrap()).sum();
+    assert_eq!(steps, 2700);
+    for k in ["p50", "p99", "max"] {
+        assert!(s["tick_work_us"][k].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(s["deadline_overruns"], 0);
+    assert_eq!(s["allocations_during_ticks"], 0);
+    assert_eq!(s["allocation_counting"], true);
+    assert_eq!(s["weights_sha256"].as_str().unwrap().len(), 64);
+    assert!(std::fs::metadata(&policy).unwrap().len() > 4 * 4000);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_flags_are_refused_with_a_clear_message() {
+    let out = robot().args(["--sim", "pong"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--sim") && err.contains("cartpole"), "{err}");
+    let out = robot().args(["--p-err", "1.5"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--p-err"));
+}

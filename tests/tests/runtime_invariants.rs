@@ -1,0 +1,139 @@
+//! Invariants of the tick runtime: no allocation during ticks, bit-for-bit
+//! determinism, the motors stopped when the learner panics.
+
+use dcoach_agent::alloc_count::{self, CountingAllocator};
+use dcoach_agent::desk::{self, DeskOptions};
+use dcoach_agent::mapping::FeedbackMapping;
+use dcoach_agent::preset::cartpole;
+use dcoach_agent::runtime::{self, Hal, RunConfig, StateObserver, TickRecord, TickSink};
+use dcoach_hw::{Actuator, ErrorType};
+use dcoach_sims::cartpole::{CartPole, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher};
+use dcoach_sims::{FeedbackSettings, SimClock};
+use std::cell::RefCell;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+fn short(seed: u64) -> DeskOptions {
+    DeskOptions { minutes: 3.0, seed, print_episodes: false, eval_episodes: 2, ..DeskOptions::default() }
+}
+
+#[test]
+fn a_whole_learning_run_allocates_nothing_during_ticks() {
+    let r = desk::run(&short(3)).unwrap();
+    assert!(r.report.allocation_counting, "the counting allocator must be installed");
+    assert!(r.report.ticks > 4000);
+    assert!(r.summary["corrections"].as_u64().unwrap() > 500, "the run must learn, not idle");
+    assert_eq!(r.report.allocations_during_ticks, 0);
+    assert_eq!(r.report.frees_during_ticks, 0);
+    assert_eq!(r.summary["allocations_during_ticks"], 0);
+}
+
+/// A sink that allocates: the counter must see it (the test above can fail).
+struct Leaky(Vec<Vec<u8>>);
+impl TickSink for Leaky {
+    fn record(&mut self, rec: &TickRecord<'_>) {
+        if rec.t % 100 == 0 {
+            self.0.push(vec![0u8; 16]);
+        }
+    }
+}
+
+fn cartpole_hal_run(sink: &mut dyn TickSink, ticks: u64) -> runtime::RunReport {
+    let world = RefCell::new(CartPole::new(CartPoleParams::default(), 1));
+    let mut learner = Box::new(cartpole::Learner::new(cartpole::config(), 1));
+    let mut hal = Hal {
+        observer: StateObserver(CartPoleSensor(&world)),
+        actuator: dcoach_sims::cartpole::CartPoleActuator(&world),
+        input: CartPoleTeacher::new(&world, FeedbackSettings::CART_POLE, 1),
+        monitor: CartPoleMonitor(&world),
+        clock: SimClock::new(),
+    };
+    let cfg = RunConfig {
+        rate_hz: cartpole::RATE_HZ,
+        max_ticks: Some(ticks),
+        mapping: FeedbackMapping::decoupled(1),
+        learning: true,
+        episode_capacity: ticks as usize + 1,
+    };
+    runtime::run(&mut learner, &mut hal, &cfg, sink)
+}
+
+#[test]
+fn the_counter_sees_an_allocation_inside_a_tick() {
+    let mut leaky = Leaky(Vec::with_capacity(1));
+    let r = cartpole_hal_run(&mut leaky, 1000);
+    assert!(r.allocations_during_ticks >= 10, "counted {}", r.allocations_during_ticks);
+    // Outside ticks nothing is counted.
+    let before = alloc_count::allocations();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    drop(v);
+    assert_eq!(alloc_count::allocations(), before);
+}
+
+#[test]
+fn same_seed_same_weights_other_seed_other_weights() {
+    let a = desk::run(&short(11)).unwrap();
+    let b = desk::run(&short(11)).unwrap();
+    let c = desk::run(&short(12)).unwrap();
+    assert_eq!(a.weights_sha256, b.weights_sha256);
+    assert_eq!(a.summary["episodes"], b.summary["episodes"]);
+    assert_ne!(a.weights_sha256, c.weights_sha256);
+}
+
+/// An actuator that records stops, to check the runtime's safe stop.
+struct Motors<'a> {
+    world: &'a RefCell<CartPole>,
+    stops: &'a std::cell::Cell<u32>,
+}
+impl ErrorType for Motors<'_> {
+    type Error = core::convert::Infallible;
+}
+impl Actuator for Motors<'_> {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn command(&mut self, a: &[f32]) -> Result<(), Self::Error> {
+        self.world.borrow_mut().step(a[0]);
+        Ok(())
+    }
+    fn stop(&mut self) -> Result<(), Self::Error> {
+        self.stops.set(self.stops.get() + 1);
+        Ok(())
+    }
+}
+
+struct Panicky;
+impl TickSink for Panicky {
+    fn record(&mut self, rec: &TickRecord<'_>) {
+        if rec.t == 50 {
+            panic!("injected fault in tick 50");
+        }
+    }
+}
+
+#[test]
+fn a_panic_during_a_tick_stops_the_motors_before_unwinding() {
+    let stops = std::cell::Cell::new(0);
+    let world = RefCell::new(CartPole::new(CartPoleParams::default(), 5));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut learner = Box::new(cartpole::Learner::new(cartpole::config(), 5));
+        let mut hal = Hal {
+            observer: StateObserver(CartPoleSensor(&world)),
+            actuator: Motors { world: &world, stops: &stops },
+            input: CartPoleTeacher::new(&world, FeedbackSettings::CART_POLE, 5),
+            monitor: CartPoleMonitor(&world),
+            clock: SimClock::new(),
+        };
+        let cfg = RunConfig {
+            rate_hz: 22.5,
+            max_ticks: Some(100),
+            mapping: FeedbackMapping::decoupled(1),
+            learning: true,
+            episode_capacity: 101,
+        };
+        runtime::run(&mut learner, &mut hal, &cfg, &mut Panicky)
+    }));
+    assert!(result.is_err(), "the panic must propagate");
+    assert_eq!(stops.get(), 1, "the motors must be stopped exactly once on the way out");
+}
