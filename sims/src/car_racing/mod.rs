@@ -11,8 +11,15 @@ pub use numpy_rng::Pcg64;
 pub use track::{Track, TrackPoint};
 pub mod car;
 pub mod geom;
+pub mod hal;
 pub mod render;
 pub mod world;
 
 pub use car::Car;
 pub use world::{CarRacing, CarRacingConfig, EndReason, Step, CAR_RACING_HZ};
+pub mod teacher;
+pub use hal::{
+    CarRacingActuator, CarRacingCamera, CarRacingMonitor, CarRacingPrivileged, CarRacingTeacher,
+};
+pub use teacher::{evaluate_teacher, PathFollower, PursuitParams};
+pub use world::episode_seed;

@@ -127,9 +127,40 @@ pub struct CarRacing {
     frame: Vec<u8>,
     renderer: Renderer,
     frame_seq: u32,
+    /// Seed of the run: successive episodes use [`episode_seed`]`(run_seed, k)`.
+    pub run_seed: u64,
+    /// Episodes started from the run seed so far (the current one is `episode - 1`).
+    pub episode: u64,
+    /// Env steps over all episodes (the HAL's tick counter).
+    pub total_steps: u64,
+}
+
+/// Track seed of episode `k` of a run seeded with `run_seed` (a SplitMix64
+/// hash, reduced to 31 bits so it is also a plain Gymnasium seed).
+pub fn episode_seed(run_seed: u64, k: u64) -> u64 {
+    let mut z = run_seed.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(k.wrapping_add(1)));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    (z ^ (z >> 31)) >> 33
 }
 
 impl CarRacing {
+    /// A world whose episodes follow the deterministic seed sequence of
+    /// `run_seed` (see [`episode_seed`]); starts episode 0.
+    pub fn with_run_seed(config: CarRacingConfig, run_seed: u64) -> Self {
+        let mut w = Self::new(config, episode_seed(run_seed, 0));
+        w.run_seed = run_seed;
+        w.episode = 1;
+        w
+    }
+
+    /// Starts the next episode of the run's seed sequence.
+    pub fn next_episode(&mut self) {
+        let s = episode_seed(self.run_seed, self.episode);
+        self.episode += 1;
+        self.reset(s);
+    }
+
     /// A world with `config`, reset to the track of `seed`.
     pub fn new(config: CarRacingConfig, seed: u64) -> Self {
         let mut w = CarRacing {
@@ -154,6 +185,9 @@ impl CarRacing {
             frame: vec![0; FRAME_LEN],
             renderer: Renderer::new(),
             frame_seq: 0,
+            run_seed: 0,
+            episode: 0,
+            total_steps: 0,
         };
         w.reset(seed);
         w
@@ -240,6 +274,7 @@ impl CarRacing {
         self.car.integrate(DT);
         self.t += DT;
         self.steps += 1;
+        self.total_steps += 1;
         if self.visited_count > before {
             self.steps_since_new_tile = 0;
         } else {
