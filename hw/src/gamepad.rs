@@ -8,35 +8,16 @@
 //! [`ControlEvents::LINK_RESTORED`] when it succeeds.
 
 use crate::device::DeviceError;
-use crate::joystick::{GamepadMapping, JoystickState, JsEvent, JS_EVENT_SIZE};
+use crate::joystick::{JoystickState, JsEvent, JS_EVENT_SIZE};
 use crate::signals::{ControlEvents, TeacherSignals};
 use crate::{CorrectionInput, ErrorKind, ErrorType};
 use std::fs::File;
 use std::io::Read;
 use std::os::unix::fs::OpenOptionsExt;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-/// Settings of the gamepad input.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GamepadConfig {
-    /// Device path (e.g. `/dev/input/js0`).
-    pub device: String,
-    /// Axis/button → signal/event mapping.
-    pub mapping: GamepadMapping,
-    /// How often to retry opening a lost device.
-    pub reconnect_interval: Duration,
-}
-
-impl Default for GamepadConfig {
-    fn default() -> Self {
-        GamepadConfig {
-            device: "/dev/input/js0".into(),
-            mapping: GamepadMapping::default(),
-            reconnect_interval: Duration::from_millis(500),
-        }
-    }
-}
+pub use crate::settings::GamepadConfig;
 
 /// Counters of the gamepad input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

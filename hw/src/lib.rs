@@ -36,6 +36,8 @@ pub mod gamepad;
 pub mod pca9685;
 #[cfg(feature = "motors-serial")]
 pub mod serial;
+#[cfg(feature = "std")]
+pub mod settings;
 #[cfg(feature = "motors-serial")]
 pub mod sim_controller;
 

@@ -20,17 +20,6 @@ use embedded_hal::i2c::I2c;
 use pwm_pca9685::{Address, Channel, Pca9685};
 use std::sync::Arc;
 
-/// The motor HAT revision.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum HatVersion {
-    /// HAT v1 (DB18): direction and PWM on the PWM chip.
-    V1,
-    /// HAT v2 (DB19): as v1.
-    V2,
-    /// HAT v3 (DB21): right motor direction on Jetson GPIO.
-    V3,
-}
-
 /// PWM-chip channels of one motor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MotorChannels {
@@ -55,56 +44,7 @@ pub const RIGHT_CHANNELS: MotorChannels = MotorChannels {
     pwm: 13,
 };
 
-/// Jetson GPIO lines for the HAT v3 right-motor direction.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct GpioDirection {
-    /// GPIO character device (e.g. `/dev/gpiochip0`).
-    pub chip: String,
-    /// Line offset of "in1" (Jetson Nano board pin 33 = line 38).
-    pub in1_line: u32,
-    /// Line offset of "in2" (Jetson Nano board pin 31 = line 200).
-    pub in2_line: u32,
-}
-
-impl Default for GpioDirection {
-    fn default() -> Self {
-        GpioDirection {
-            chip: "/dev/gpiochip0".into(),
-            in1_line: 38,
-            in2_line: 200,
-        }
-    }
-}
-
-/// Settings of the PCA9685 motor driver.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Pca9685Config {
-    /// I²C bus device (e.g. `/dev/i2c-1`).
-    pub i2c_device: String,
-    /// 7-bit I²C address of the PWM chip (0x60 on the Duckiebot HAT).
-    pub address: u8,
-    /// HAT revision (channel map).
-    pub hat: HatVersion,
-    /// PWM frequency in Hz (1526 is the chip's maximum; Duckietown asks 1600).
-    pub pwm_frequency_hz: f32,
-    /// Wheel commands with |v| below this (fraction of full speed) release the motor.
-    pub deadzone: f32,
-    /// GPIO lines for the right motor's direction (HAT v3 only).
-    pub gpio: GpioDirection,
-}
-
-impl Default for Pca9685Config {
-    fn default() -> Self {
-        Pca9685Config {
-            i2c_device: "/dev/i2c-1".into(),
-            address: 0x60,
-            hat: HatVersion::V2,
-            pwm_frequency_hz: 1600.0,
-            deadzone: 0.01,
-            gpio: GpioDirection::default(),
-        }
-    }
-}
+pub use crate::settings::{GpioDirection, HatVersion, Pca9685Config};
 
 /// Duckietown's duty mapping: `None` (release) below the dead-zone, else the
 /// direction (`true` = forward) and the 8-bit duty `floor(|v|*195 + 60)`

@@ -25,35 +25,7 @@ use std::io::{Read, Write};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// Settings of the serial motor driver.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SerialMotorConfig {
-    /// Device path (e.g. `/dev/ttyACM0`).
-    pub device: String,
-    /// Baud rate in bit/s (ignored by USB CDC-ACM devices).
-    pub baud: u32,
-    /// Time-to-live of each wheel command in milliseconds.
-    pub ttl_ms: u16,
-    /// No status for this long while sending → [`ErrorKind::Timeout`].
-    pub link_timeout: Duration,
-    /// First reconnect delay after the link dropped.
-    pub reconnect_min: Duration,
-    /// Longest reconnect delay (the back-off doubles up to it).
-    pub reconnect_max: Duration,
-}
-
-impl Default for SerialMotorConfig {
-    fn default() -> Self {
-        SerialMotorConfig {
-            device: "/dev/ttyACM0".into(),
-            baud: 115_200,
-            ttl_ms: 250,
-            link_timeout: Duration::from_millis(500),
-            reconnect_min: Duration::from_millis(50),
-            reconnect_max: Duration::from_secs(2),
-        }
-    }
-}
+pub use crate::settings::SerialMotorConfig;
 
 /// Counters of the serial link (since the driver was opened).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
