@@ -24,6 +24,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub enum SimKind {
     /// Continuous Cart-Pole.
     CartPole,
+    /// Car Racing from pixels (needs an encoder).
+    CarRacing,
 }
 
 impl SimKind {
@@ -31,8 +33,9 @@ impl SimKind {
     pub fn parse(s: &str) -> Result<Self, String> {
         match s {
             "cartpole" | "cart-pole" => Ok(SimKind::CartPole),
+            "car-racing" | "car_racing" | "carracing" => Ok(SimKind::CarRacing),
             other => Err(format!(
-                "--sim: unknown world \"{other}\"; expected one of: cartpole"
+                "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing"
             )),
         }
     }
@@ -40,6 +43,7 @@ impl SimKind {
     pub fn name(self) -> &'static str {
         match self {
             SimKind::CartPole => "cartpole",
+            SimKind::CarRacing => "car-racing",
         }
     }
 }
@@ -73,6 +77,15 @@ pub struct DeskOptions {
     pub summary: Option<PathBuf>,
     /// Write the learned policy here.
     pub save: Option<PathBuf>,
+    /// The frozen encoder model (worlds seen through a camera).
+    pub encoder: Option<PathBuf>,
+    /// Use Adam instead of the preset's plain SGD.
+    pub adam: bool,
+    /// Car Racing: end an episode after this many steps without a new tile
+    /// (the authors' experiment option; `None`: Gymnasium's rules).
+    pub no_progress_steps: Option<u32>,
+    /// Threads for the final teacher-free evaluation.
+    pub eval_threads: usize,
 }
 
 impl Default for DeskOptions {
@@ -91,6 +104,10 @@ impl Default for DeskOptions {
             print_episodes: true,
             summary: None,
             save: None,
+            encoder: None,
+            adam: false,
+            no_progress_steps: None,
+            eval_threads: 1,
         }
     }
 }
@@ -117,7 +134,7 @@ pub fn params_sha256(params: &[f32]) -> String {
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn end_name(e: Option<EpisodeEnd>) -> &'static str {
+pub(crate) fn end_name(e: Option<EpisodeEnd>) -> &'static str {
     match e {
         Some(EpisodeEnd::Failed) => "failed",
         Some(EpisodeEnd::TimeLimit) => "time_limit",
@@ -127,7 +144,7 @@ fn end_name(e: Option<EpisodeEnd>) -> &'static str {
     }
 }
 
-fn stats_us(w: &WorkStats) -> Value {
+pub(crate) fn stats_us(w: &WorkStats) -> Value {
     json!({
         "p50": w.quantile_ns(0.5) as f64 / 1e3,
         "p99": w.quantile_ns(0.99) as f64 / 1e3,
@@ -165,7 +182,7 @@ fn print_episode(ep: &EpisodeRecord) {
 
 /// Runs `f` with an episode sink that prints on a separate thread (or a
 /// silent one).
-fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> R) -> R {
+pub(crate) fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> R) -> R {
     if !print {
         return f(&mut ());
     }
@@ -213,7 +230,29 @@ pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
 pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
     match opts.sim {
         SimKind::CartPole => run_cartpole(opts),
+        SimKind::CarRacing => crate::pixel_desk::run_car_racing(opts),
     }
+}
+
+/// One Cart-Pole session through the runtime on `clock`; returns the report
+/// and the teacher's counts of corrections given and wrong.
+fn cartpole_session<CK: Clock>(
+    learner: &mut cartpole::Learner,
+    world: &RefCell<CartPole>,
+    teacher: CartPoleTeacher<'_>,
+    clock: CK,
+    run_cfg: &RunConfig,
+    sink: &mut dyn TickSink,
+) -> (RunReport, u64, u64) {
+    let mut hal = Hal {
+        observer: StateObserver(CartPoleSensor(world)),
+        actuator: CartPoleActuator(world),
+        input: teacher,
+        monitor: CartPoleMonitor(world),
+        clock,
+    };
+    let r = runtime::run(learner, &mut hal, run_cfg, sink);
+    (r, hal.input.feedback.given, hal.input.feedback.wrong)
 }
 
 fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
@@ -245,26 +284,16 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let teacher = CartPoleTeacher::new(&world, settings, opts.seed);
                 with_printer(opts.print_episodes, |sink| {
                     if opts.realtime {
-                        let mut hal = Hal {
-                            observer: StateObserver(CartPoleSensor(&world)),
-                            actuator: CartPoleActuator(&world),
-                            input: teacher,
-                            monitor: CartPoleMonitor(&world),
-                            clock: crate::clock::RealClock,
-                        };
-                        let r = runtime::run(learner, &mut hal, &run_cfg, sink);
-                        (r, hal.input.feedback.given, hal.input.feedback.wrong)
+                        cartpole_session(
+                            learner,
+                            &world,
+                            teacher,
+                            crate::clock::RealClock,
+                            &run_cfg,
+                            sink,
+                        )
                     } else {
-                        let mut hal = Hal {
-                            observer: StateObserver(CartPoleSensor(&world)),
-                            actuator: CartPoleActuator(&world),
-                            input: teacher,
-                            monitor: CartPoleMonitor(&world),
-                            clock: SimClock::new(),
-                        };
-                        let _ = hal.clock.now();
-                        let r = runtime::run(learner, &mut hal, &run_cfg, sink);
-                        (r, hal.input.feedback.given, hal.input.feedback.wrong)
+                        cartpole_session(learner, &world, teacher, SimClock::new(), &run_cfg, sink)
                     }
                 })
             })
