@@ -37,6 +37,9 @@ impl FeedbackSettings {
         p_err: 0.0,
     };
 
+    /// Duckie Racing (the paper gives none; Car Racing's): alpha 0.6, tau 1.5e-5, no errors.
+    pub const DUCKIE: FeedbackSettings = FeedbackSettings::CAR_RACING;
+
     /// Probability of feedback at global step `t`.
     pub fn feedback_probability(&self, t: u64) -> f64 {
         self.alpha * libm::exp(-self.tau * t as f64)

@@ -4,6 +4,7 @@
 pub mod car_racing;
 pub mod cartpole;
 pub mod clock;
+pub mod duckie;
 pub mod feedback;
 
 pub use clock::SimClock;
