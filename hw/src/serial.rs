@@ -58,7 +58,8 @@ pub struct SerialMotors {
     decoder: FrameDecoder<MAX_FRAME>,
     status: Option<Status>,
     last_status_at: Option<Instant>,
-    connected_at: Instant,
+    /// When the oldest message still without any status reply was sent.
+    unanswered_since: Option<Instant>,
     backoff: Duration,
     next_attempt: Instant,
     stats: SerialStats,
@@ -92,12 +93,11 @@ impl SerialMotors {
             decoder: FrameDecoder::new(),
             status: None,
             last_status_at: None,
-            connected_at: now,
+            unanswered_since: None,
             next_attempt: now,
             stats: SerialStats::default(),
         };
         m.port = Some(m.open_port()?);
-        m.connected_at = Instant::now();
         Ok(m)
     }
 
@@ -165,8 +165,7 @@ impl SerialMotors {
                 self.port = Some(p);
                 self.stats.reconnects += 1;
                 self.backoff = self.cfg.reconnect_min;
-                self.connected_at = Instant::now();
-                self.last_status_at = None;
+                self.unanswered_since = None;
                 Ok(())
             }
             Err(e) => {
@@ -193,6 +192,7 @@ impl SerialMotors {
         match r {
             Ok(()) => {
                 self.stats.sent += 1;
+                self.unanswered_since.get_or_insert_with(Instant::now);
                 Ok(())
             }
             Err(e) => Err(self.lost(&e)),
@@ -242,6 +242,7 @@ impl SerialMotors {
                     self.stats.received += 1;
                     self.status = Some(s);
                     self.last_status_at = Some(Instant::now());
+                    self.unanswered_since = None;
                 }
                 Some(Err(_)) => self.stats.dropped += 1,
             }
@@ -283,9 +284,13 @@ impl SerialMotors {
         }
     }
 
+    /// Timeout if a message has gone unanswered for `link_timeout` (an idle
+    /// pause is not a timeout: the clock starts at the first unanswered send).
     fn check_link(&mut self) -> Result<(), DeviceError> {
-        let since = self.last_status_at.unwrap_or(self.connected_at);
-        if since.elapsed() > self.cfg.link_timeout {
+        let late = self
+            .unanswered_since
+            .is_some_and(|t| t.elapsed() > self.cfg.link_timeout);
+        if late {
             return Err(DeviceError::new(
                 ErrorKind::Timeout,
                 &self.path,
@@ -306,12 +311,13 @@ impl SerialMotors {
         Ok(())
     }
 
-    /// Sends a heartbeat (the controller answers with a status); returns its
-    /// sequence number.
+    /// Sends a heartbeat (the controller answers with a status) and checks
+    /// the link like [`WheelMotors::set_wheels`]; returns its sequence number.
     pub fn heartbeat(&mut self) -> Result<u32, DeviceError> {
         let seq = self.next_seq();
         self.send(HostMessage::Heartbeat { seq })?;
         self.poll()?;
+        self.check_link()?;
         Ok(seq)
     }
 

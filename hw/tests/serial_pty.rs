@@ -154,7 +154,12 @@ fn unplug_and_replug_reconnects_with_backoff() {
     assert!(m.stats().reconnect_failures >= 1, "{:?}", m.stats());
 
     sim.replug().unwrap();
-    assert_ne!(sim.slave_path().unwrap(), first.as_path());
+    // A new pty pair (the kernel may reuse the pts number).
+    println!(
+        "replugged: {} -> {}",
+        first.display(),
+        sim.slave_path().unwrap().display()
+    );
     let deadline = Instant::now() + WAIT;
     loop {
         if m.set_wheels(0.3, 0.3).is_ok() {
@@ -185,10 +190,25 @@ fn silent_controller_is_a_timeout() {
     let mut m = SerialMotors::open(c).unwrap();
     m.set_wheels(0.1, 0.1).unwrap();
     m.wait_ack(m.last_seq(), WAIT).unwrap();
+    // An idle pause longer than the timeout is not a fault.
+    std::thread::sleep(Duration::from_millis(120));
+    m.set_wheels(0.1, 0.1).unwrap();
+    m.wait_ack(m.last_seq(), WAIT).unwrap();
+    // A controller that stops answering is, once a message has waited
+    // longer than link_timeout.
     sim.set_mute(true);
+    m.set_wheels(0.1, 0.1).unwrap();
     std::thread::sleep(Duration::from_millis(120));
     let e = m.set_wheels(0.1, 0.1).unwrap_err();
     assert_eq!(e.kind(), ErrorKind::Timeout, "{e}");
+    assert!(e.to_string().contains("stopped answering"), "{e}");
+    let e = m.heartbeat().unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::Timeout, "{e}");
+    // It answers again: the link recovers with the first reply.
+    sim.set_mute(false);
+    let _ = m.set_wheels(0.2, 0.2); // still Timeout: its reply is not in yet
+    m.wait_ack(m.last_seq(), WAIT).unwrap();
+    m.set_wheels(0.2, 0.2).unwrap();
 }
 
 #[test]
