@@ -20,3 +20,10 @@ robot_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/dcoach
 file "$robot_bin"
 file "$robot_bin" | grep -q "statically linked" || { echo "dcoach-robot is not statically linked" >&2; exit 1; }
 qemu-aarch64-static "$robot_bin" --help >/dev/null
+
+echo "== hw-check (every hw driver linked in), static for aarch64-unknown-linux-musl"
+cargo build --release -p dcoach-hw --bin hw-check --all-features --target aarch64-unknown-linux-musl
+hwcheck_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/hw-check"
+file "$hwcheck_bin"
+file "$hwcheck_bin" | grep -q "statically linked" || { echo "hw-check is not statically linked" >&2; exit 1; }
+qemu-aarch64-static "$hwcheck_bin" --help >/dev/null
