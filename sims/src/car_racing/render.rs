@@ -25,7 +25,7 @@ pub const ZOOM: f64 = 2.7;
 /// Grass square side, metres.
 pub const GRASS_DIM: f64 = PLAYFIELD / 20.0;
 /// Samples per output pixel along each axis.
-pub const SS: usize = 3;
+pub const SS: usize = 2;
 
 const SW: usize = STATE_W * SS;
 const SH: usize = STATE_H * SS;
@@ -71,9 +71,12 @@ const PALETTE: [[u8; 3]; 13] = [
 #[derive(Debug, Clone)]
 pub struct Renderer {
     samples: Vec<u8>,
-    packed: [u64; 13],
-    lut_x: Vec<[u8; 256]>,
-    lut_y: Vec<[u8; 256]>,
+    packed: [u64; 16],
+    /// smoothscale's x stage then y stage for a flat value (the same for
+    /// every output column and row at 1000×800 → 96×96).
+    lut: [u8; 256],
+    /// The palette after `lut`, for pixels covered by one colour.
+    flat: [[u8; 3]; 16],
 }
 
 impl Default for Renderer {
@@ -151,28 +154,27 @@ fn canvas(x: f64, y: f64) -> [f64; 2] {
 impl Renderer {
     /// Allocates the sample buffer and the smoothscale tables.
     pub fn new() -> Self {
-        let mut lut_x = vec![[0u8; 256]; STATE_W];
-        let mut lut_y = vec![[0u8; 256]; STATE_H];
+        let mut lut = [0u8; 256];
         let mut line = [0u8; STATE_W];
-        for v in 0..256u32 {
-            shrink_flat(WINDOW_W as usize, STATE_W, v, &mut line);
-            for c in 0..STATE_W {
-                lut_x[c][v as usize] = line[c];
-            }
-            shrink_flat(WINDOW_H as usize, STATE_H, v, &mut line);
-            for r in 0..STATE_H {
-                lut_y[r][v as usize] = line[r];
-            }
+        for (v, l) in lut.iter_mut().enumerate() {
+            shrink_flat(WINDOW_W as usize, STATE_W, v as u32, &mut line);
+            let x = line[STATE_W / 2];
+            shrink_flat(WINDOW_H as usize, STATE_H, x as u32, &mut line);
+            *l = line[STATE_H / 2];
         }
-        let mut packed = [0u64; 13];
+        let mut flat = [[0u8; 3]; 16];
+        for (f, c) in flat.iter_mut().zip(PALETTE) {
+            *f = c.map(|v| lut[v as usize]);
+        }
+        let mut packed = [0u64; 16];
         for (p, c) in packed.iter_mut().zip(PALETTE) {
             *p = c[0] as u64 | (c[1] as u64) << 21 | (c[2] as u64) << 42;
         }
         Renderer {
             samples: vec![0; SW * SH],
             packed,
-            lut_x,
-            lut_y,
+            lut,
+            flat,
         }
     }
 
@@ -189,9 +191,9 @@ impl Renderer {
         if ymax < 0.0 || xmax < 0.0 || xmin > SW as f64 || ymin > max_row as f64 {
             return;
         }
-        let r0 = ((ymin - 0.5).ceil().max(0.0)) as usize;
-        let r1 = ((ymax - 0.5).floor().min(max_row as f64 - 1.0)) as isize;
-        if r1 < r0 as isize {
+        let r0 = ceil_i(ymin - 0.5).max(0) as usize;
+        let r1 = (ceil_i(ymax - 0.5) - 1).min(max_row as i64 - 1);
+        if r1 < r0 as i64 {
             return;
         }
         let c = color as u8;
@@ -216,8 +218,8 @@ impl Renderer {
             if xr < xl {
                 continue;
             }
-            let c0 = ((xl - 0.5).ceil().max(0.0)) as usize;
-            let c1 = ((xr - 0.5).ceil().min(SW as f64)) as usize;
+            let c0 = ceil_i(xl - 0.5).clamp(0, SW as i64) as usize;
+            let c1 = ceil_i(xr - 0.5).clamp(0, SW as i64) as usize;
             if c1 > c0 {
                 self.samples[row * SW + c0..row * SW + c1].fill(c);
             }
@@ -473,28 +475,46 @@ impl Renderer {
         }
     }
 
-    /// Averages the samples of each output pixel and applies the smoothscale tables.
+    /// Averages the samples of each output pixel and applies the smoothscale table.
     fn resolve(&self, out: &mut [u8]) {
-        const MASK: u64 = (1 << 21) - 1;
-        let inv = 1.0 / (SS * SS) as f64;
+        const N: u64 = (SS * SS) as u64;
+        let out: &mut [u8; FRAME_LEN] = out.try_into().expect("frame buffer of 96*96*3 bytes");
         for r in 0..STATE_H {
-            let ly = &self.lut_y[r];
+            let rows = &self.samples[r * SS * SW..(r + 1) * SS * SW];
             for c in 0..STATE_W {
+                let first = rows[c * SS];
+                let mut pure = true;
                 let mut acc = 0u64;
                 for dy in 0..SS {
-                    let base = (r * SS + dy) * SW + c * SS;
-                    for &sidx in &self.samples[base..base + SS] {
-                        acc += self.packed[sidx as usize];
+                    let base = dy * SW + c * SS;
+                    for &sidx in &rows[base..base + SS] {
+                        pure &= sidx == first;
+                        acc += self.packed[sidx as usize & 15];
                     }
                 }
-                let lx = &self.lut_x[c];
                 let o = (r * STATE_W + c) * 3;
-                for (k, shift) in [0u32, 21, 42].into_iter().enumerate() {
-                    let avg = (((acc >> shift) & MASK) as f64 * inv + 0.5) as usize;
-                    out[o + k] = ly[lx[avg.min(255)] as usize];
+                let px: &mut [u8; 3] = (&mut out[o..o + 3]).try_into().unwrap();
+                if pure {
+                    *px = self.flat[first as usize & 15];
+                } else {
+                    for (k, v) in px.iter_mut().enumerate() {
+                        let sum = (acc >> (21 * k)) & ((1 << 21) - 1);
+                        *v = self.lut[((sum + N / 2) / N).min(255) as usize];
+                    }
                 }
             }
         }
+    }
+}
+
+/// `x.ceil()` as an integer without a libm call (finite x of moderate size).
+#[inline]
+fn ceil_i(x: f64) -> i64 {
+    let i = x as i64;
+    if (i as f64) < x {
+        i + 1
+    } else {
+        i
     }
 }
 
