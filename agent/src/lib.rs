@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod buffer;
+pub mod encoder;
 pub mod learner;
 pub mod mapping;
 pub mod math;
@@ -16,6 +17,7 @@ pub mod model;
 pub mod nn;
 pub mod optim;
 pub mod preset;
+pub mod preprocess;
 
 #[cfg(feature = "std")]
 pub mod alloc_count;
@@ -25,6 +27,10 @@ pub mod clock;
 pub mod desk;
 #[cfg(feature = "desk")]
 pub mod experiment;
+#[cfg(feature = "desk")]
+pub mod pixel_desk;
+#[cfg(feature = "std")]
+pub mod pixels;
 #[cfg(feature = "std")]
 pub mod runtime;
 

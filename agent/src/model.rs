@@ -16,6 +16,13 @@
 //! Loading checks, in order: length for the header, magic, version, the
 //! total length, the checksum (a damaged file), then the shape against the
 //! build's (a file of another preset), so each failure says what it is.
+//!
+//! An encoder file (kind 2) has the descriptor `64,64,1,3,16,8,4` (input
+//! height, width, channels, kernel side, filters per layer) and its
+//! parameters layer by layer, kernel in HWIO order then biases (see
+//! [`crate::encoder`]). A *pixel policy* (what `--save` writes for a world
+//! seen through a camera) is a bundle: the encoder file immediately followed
+//! by the policy file, each complete with its own checksum.
 
 use core::fmt;
 
@@ -288,4 +295,68 @@ pub fn read_model(bytes: &[u8], expected: &Shape, params: &mut [f32]) -> Result<
         );
     }
     Ok(())
+}
+
+/// Total length the model file at the start of `bytes` declares (header
+/// checked for magic, version and kind; contents not yet checked).
+pub fn declared_len(bytes: &[u8]) -> Result<usize, ModelError> {
+    if bytes.len() < 12 {
+        return Err(ModelError::Truncated {
+            expected: 12,
+            found: bytes.len(),
+        });
+    }
+    if bytes[..8] != MAGIC {
+        return Err(ModelError::BadMagic);
+    }
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    if version != FORMAT_VERSION {
+        return Err(ModelError::UnsupportedVersion { found: version });
+    }
+    ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)?;
+    let n = bytes[11] as usize;
+    if n > MAX_SHAPE {
+        return Err(ModelError::BadHeader);
+    }
+    let head = 12 + 4 * n + 4;
+    if bytes.len() < head {
+        return Err(ModelError::Truncated {
+            expected: head,
+            found: bytes.len(),
+        });
+    }
+    let count = u32_at(bytes, 12 + 4 * n) as usize;
+    Ok(head + 4 * count + 4)
+}
+
+/// Writes a pixel-policy bundle (encoder file, then policy file) into `out`;
+/// returns the bytes written.
+pub fn write_bundle(
+    enc_shape: &Shape,
+    enc_params: &[f32],
+    pol_shape: &Shape,
+    pol_params: &[f32],
+    out: &mut [u8],
+) -> Result<usize, ModelError> {
+    let needed = enc_shape.file_len(enc_params.len()) + pol_shape.file_len(pol_params.len());
+    if out.len() < needed {
+        return Err(ModelError::BufferTooSmall { needed });
+    }
+    let n = write_model(enc_shape, enc_params, out)?;
+    let m = write_model(pol_shape, pol_params, &mut out[n..])?;
+    Ok(n + m)
+}
+
+/// Reads a pixel-policy bundle into the encoder's and the policy's
+/// parameters, refusing damaged parts or parts of another shape.
+pub fn read_bundle(
+    bytes: &[u8],
+    enc_shape: &Shape,
+    enc_params: &mut [f32],
+    pol_shape: &Shape,
+    pol_params: &mut [f32],
+) -> Result<(), ModelError> {
+    let n = declared_len(bytes)?.min(bytes.len());
+    read_model(&bytes[..n], enc_shape, enc_params)?;
+    read_model(&bytes[n..], pol_shape, pol_params)
 }

@@ -52,3 +52,60 @@ pub mod cartpole {
         Shape::new(ModelKind::Policy, &Policy::SHAPE)
     }
 }
+
+/// Car Racing from pixels: frozen encoder (256-value latent) → 300 tanh →
+/// 300 tanh → 3 tanh = (steer, gas, brake). The tanh outputs are clipped to
+/// the bounds, as the authors did: steer [-1, 1], gas [0, 1], brake [0, 1]
+/// (a negative gas or brake output means 0). Labels are clipped the same way.
+pub mod car_racing {
+    use super::*;
+
+    /// Learner input: the encoder's latent.
+    pub const S: usize = crate::encoder::LATENT;
+    /// First hidden width.
+    pub const H1: usize = 300;
+    /// Second hidden width.
+    pub const H2: usize = 300;
+    /// Action dimension (steer, gas, brake).
+    pub const A: usize = 3;
+    /// Buffer capacity `K`.
+    pub const K: usize = 1000;
+    /// Control rate of the paper's simulated-teacher runs, ticks per second.
+    pub const RATE_HZ: f64 = 20.5;
+    /// Lower action bounds.
+    pub const ACTION_LOW: [f32; 3] = [-1.0, 0.0, 0.0];
+    /// Upper action bounds.
+    pub const ACTION_HIGH: [f32; 3] = [1.0, 1.0, 1.0];
+
+    /// The learner type of this preset (about 3.7 MB: box it on a thread with a large stack).
+    pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
+    /// The policy head type of this preset.
+    pub type Policy = Mlp<S, H1, H2, A>;
+
+    /// The authors' final code: SGD lr 0.003, N 100, b 10, replay from 20, e 1.
+    pub const fn config() -> LearnerConfig {
+        let mut low = [0.0; MAX_DIMS];
+        let mut high = [0.0; MAX_DIMS];
+        let mut d = 0;
+        while d < A {
+            low[d] = ACTION_LOW[d];
+            high[d] = ACTION_HIGH[d];
+            d += 1;
+        }
+        LearnerConfig {
+            optimizer: OptimizerConfig::sgd(0.003),
+            error_magnitude: 1.0,
+            batch_size: 100,
+            buffer_update_interval: 10,
+            min_replay: 20,
+            use_buffer: true,
+            action_low: low,
+            action_high: high,
+        }
+    }
+
+    /// The policy head's shape descriptor.
+    pub fn shape() -> Shape {
+        Shape::new(ModelKind::Policy, &Policy::SHAPE)
+    }
+}

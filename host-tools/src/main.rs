@@ -5,7 +5,12 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod envs;
+mod eval;
 mod experiment;
+mod png_io;
+mod render;
+mod track;
 
 #[global_allocator]
 static ALLOC: dcoach_agent::alloc_count::CountingAllocator = dcoach_agent::alloc_count::CountingAllocator;
@@ -21,12 +26,21 @@ struct Cli {
 enum Command {
     /// Teach over many seeds with the simulated teacher and print the learning curve.
     Experiment(experiment::Args),
+    /// Score a driver over many tracks (mean, s.d., min, max, count >= 900).
+    Eval(eval::Args),
+    /// Print one seed's track (centreline, kerbs, tiles, start pose).
+    Track(track::Args),
+    /// Write observation PNGs, or compare with Gymnasium's golden ones.
+    Render(render::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Experiment(a) => experiment::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Track(a) => track::run(a),
+        Command::Render(a) => render::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

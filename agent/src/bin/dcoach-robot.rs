@@ -16,7 +16,9 @@ USAGE:
     dcoach-robot [--sim cartpole] [--teacher simulated] [OPTIONS]
 
 OPTIONS:
-    --sim WORLD        simulated world: cartpole (default)
+    --sim WORLD        simulated world: cartpole (default), car-racing (pixels)
+    --encoder MODEL    frozen encoder for worlds seen through a camera
+                       (car-racing; `dcoach train-encoder` writes one)
     --teacher KIND     simulated (default): the world's privileged controller
                        wrapped in the paper's feedback model
     --minutes M        teaching time, minutes (default 10)
@@ -26,6 +28,10 @@ OPTIONS:
     --tau T            feedback decay per step (default: the preset's)
     --lr LR            learning rate (default: the preset's, 0.003)
     --no-buffer        the paper's ablation: no correction buffer
+    --adam             Adam instead of the preset's plain SGD
+    --no-progress-steps N
+                       car-racing: end an episode after N steps without a
+                       new tile (the authors' experiment option; default off)
     --realtime         pace ticks with the real clock (22.5 Hz for Cart-Pole)
     --eval-episodes N  episodes to score the final policy without teacher (default 10)
     --summary FILE     write a JSON summary of the run
@@ -74,6 +80,11 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--tau" => o.tau = Some(number(value(args, &mut i, a)?, a, "a number")?),
             "--lr" => o.lr = Some(number(value(args, &mut i, a)?, a, "a number")?),
             "--no-buffer" => o.use_buffer = false,
+            "--encoder" => o.encoder = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--adam" => o.adam = true,
+            "--no-progress-steps" => {
+                o.no_progress_steps = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
+            }
             "--realtime" => o.realtime = true,
             "--eval-episodes" => {
                 o.eval_episodes = number(value(args, &mut i, a)?, a, "a whole number")?
@@ -85,6 +96,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         }
         i += 1;
     }
+    o.eval_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     if o.minutes.is_nan() || o.minutes <= 0.0 {
         return Err("--minutes must be positive".into());
     }

@@ -1,0 +1,276 @@
+//! Desk runs from pixels: Car Racing seen through its 96×96 camera, the
+//! frozen encoder, the 256-300-300-3 head, and the path-following teacher
+//! with the paper's feedback model, through the same runtime as the robot
+//! (feature `desk`). Also the teacher-free scoring of a learned policy.
+
+use crate::desk::{self, DeskOptions, DeskResult};
+use crate::encoder::{EncoderWeights, LATENT};
+use crate::learner::LearnerConfig;
+use crate::mapping::FeedbackMapping;
+use crate::math::clamp;
+use crate::model;
+use crate::nn::Activations;
+use crate::optim::OptimizerKind;
+use crate::pixels::{PixelObserver, PixelPipeline};
+use crate::preset::car_racing;
+use crate::runtime::{self, Hal, RunConfig};
+use bytemuck::Zeroable;
+use dcoach_hw::Clock;
+use dcoach_sims::car_racing::{
+    CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
+    CarRacingTeacher,
+};
+use dcoach_sims::{FeedbackSettings, SimClock};
+use serde_json::{json, Value};
+use std::cell::RefCell;
+
+/// First track seed of the teacher-free evaluation at the end of a desk run
+/// (tracks `EVAL_SEED_BASE + k`; `dcoach eval` scores seeds 0.. by default).
+pub const EVAL_SEED_BASE: u64 = 1_000_000;
+
+/// The Car Racing learner settings for these options.
+pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
+    let mut cfg = car_racing::config();
+    cfg.use_buffer = opts.use_buffer;
+    if opts.adam {
+        cfg.optimizer.kind = OptimizerKind::Adam;
+    }
+    if let Some(lr) = opts.lr {
+        cfg.optimizer.lr = lr;
+    }
+    cfg
+}
+
+/// The world options of a desk run (rendering on; the authors' optional
+/// no-new-tile limit if asked for).
+pub fn world_config(no_progress_steps: Option<u32>) -> CarRacingConfig {
+    CarRacingConfig {
+        render: true,
+        no_progress_steps,
+        ..Default::default()
+    }
+}
+
+/// One track's result of a teacher-free evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackScore {
+    /// Track seed.
+    pub seed: u64,
+    /// Gymnasium score (sum of rewards).
+    pub score: f64,
+    /// Env steps.
+    pub steps: u32,
+    /// Fraction of tiles visited.
+    pub progress: f64,
+}
+
+/// `a = clip(pi(s))` to the Car Racing bounds.
+fn act(policy: &car_racing::Policy, act: &mut Activations<LATENT, 300, 300, 3>, s: &[f32; LATENT]) -> [f32; 3] {
+    policy.forward(s, act);
+    core::array::from_fn(|d| clamp(act.y[d], car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d]))
+}
+
+/// Scores `policy` seen through `encoder` on each track seed without a
+/// teacher (Gymnasium's episode rules: 1000 steps, or the lap, or off the
+/// playfield), on `threads` threads; results in seed order.
+pub fn score_tracks(
+    encoder: &EncoderWeights,
+    policy: &car_racing::Policy,
+    seeds: &[u64],
+    threads: usize,
+) -> Vec<TrackScore> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(vec![None; seeds.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1).min(seeds.len().max(1)) {
+            scope.spawn(|| {
+                let mut pipe = PixelPipeline::boxed(*encoder);
+                let mut acts: Box<Activations<LATENT, 300, 300, 3>> = Box::new(Zeroable::zeroed());
+                let mut world = CarRacing::new(world_config(None), 0);
+                let mut z = [0.0f32; LATENT];
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= seeds.len() {
+                        break;
+                    }
+                    world.reset(seeds[i]);
+                    let mut score = 0.0;
+                    loop {
+                        pipe.encode_rgb(world.frame(), &mut z);
+                        let a = act(policy, &mut acts, &z);
+                        let st = world.step(a);
+                        score += st.reward;
+                        if st.end.is_some() {
+                            break;
+                        }
+                    }
+                    out.lock().unwrap()[i] = Some(TrackScore {
+                        seed: seeds[i],
+                        score,
+                        steps: world.steps,
+                        progress: world.visited_count as f64 / world.n_tiles().max(1) as f64,
+                    });
+                }
+            });
+        }
+    });
+    out.into_inner().unwrap().into_iter().flatten().collect()
+}
+
+/// Mean and population standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+}
+
+/// Runs one Car Racing desk session from pixels (`opts.encoder` required).
+pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
+    let enc_path = opts.encoder.as_ref().ok_or(
+        "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
+    )?;
+    let weights = crate::pixels::load_encoder(enc_path)?;
+    let rate = car_racing::RATE_HZ;
+    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    let settings = FeedbackSettings {
+        alpha: opts.alpha.unwrap_or(FeedbackSettings::CAR_RACING.alpha),
+        tau: opts.tau.unwrap_or(FeedbackSettings::CAR_RACING.tau),
+        p_err: opts.p_err,
+    };
+    let lcfg = car_racing_learner_config(opts);
+    let wcfg = world_config(opts.no_progress_steps);
+    let run_cfg = RunConfig {
+        rate_hz: rate,
+        max_ticks: Some(ticks),
+        mapping: FeedbackMapping::decoupled(car_racing::A),
+        learning: true,
+        episode_capacity: ticks as usize + 1,
+    };
+    // The learner (~3.7 MB) is built and run on a control thread with a large stack.
+    let (learner, report, given, wrong) = std::thread::scope(|scope| {
+        let handle = std::thread::Builder::new()
+            .name("dcoach-tick".into())
+            .stack_size(64 << 20)
+            .spawn_scoped(scope, move || {
+                let mut learner = Box::new(car_racing::Learner::new(lcfg, opts.seed));
+                let world = RefCell::new(CarRacing::with_run_seed(wcfg, opts.seed));
+                let teacher = CarRacingTeacher::new(&world, settings, opts.seed);
+                let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
+                let (report, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
+                    if opts.realtime {
+                        let mut hal = Hal {
+                            observer,
+                            actuator: CarRacingActuator::new(&world),
+                            input: teacher,
+                            monitor: CarRacingMonitor::new(&world),
+                            clock: crate::clock::RealClock,
+                        };
+                        let r = runtime::run(&mut learner, &mut hal, &run_cfg, sink);
+                        (r, hal.input.model.given, hal.input.model.wrong)
+                    } else {
+                        let mut hal = Hal {
+                            observer,
+                            actuator: CarRacingActuator::new(&world),
+                            input: teacher,
+                            monitor: CarRacingMonitor::new(&world),
+                            clock: SimClock::new(),
+                        };
+                        let _ = hal.clock.now();
+                        let r = runtime::run(&mut learner, &mut hal, &run_cfg, sink);
+                        (r, hal.input.model.given, hal.input.model.wrong)
+                    }
+                });
+                Ok::<_, String>((learner, report, given, wrong))
+            })
+            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+        handle
+            .join()
+            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
+    })?;
+
+    // The final policy, without teacher, on tracks no run trains on.
+    let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
+        .map(|k| EVAL_SEED_BASE + k)
+        .collect();
+    let scores = score_tracks(&weights, &learner.policy, &seeds, opts.eval_threads.max(1));
+    let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
+    let sha = desk::params_sha256(learner.policy.params());
+    if let Some(path) = &opts.save {
+        let es = EncoderWeights::shape();
+        let ps = car_racing::shape();
+        let mut buf = vec![0u8; es.file_len(EncoderWeights::PARAMS) + ps.file_len(car_racing::Policy::PARAMS)];
+        let n = model::write_bundle(&es, weights.params(), &ps, learner.policy.params(), &mut buf)
+            .map_err(|e| e.to_string())?;
+        desk::write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
+    }
+    let final_mean = if final_returns.is_empty() {
+        0.0
+    } else {
+        final_returns.iter().sum::<f64>() / final_returns.len() as f64
+    };
+    let episodes: Vec<Value> = report
+        .episodes
+        .iter()
+        .map(|e| {
+            json!({
+                "return": e.ret,
+                "steps": e.steps,
+                "corrections": e.corrections,
+                "end_minute": e.end_minute,
+                "end": desk::end_name(e.end),
+            })
+        })
+        .collect();
+    let summary = json!({
+        "env": opts.sim.name(),
+        "seed": opts.seed,
+        "steps": report.ticks,
+        "sim_minutes": report.run_seconds / 60.0,
+        "realtime": opts.realtime,
+        "rate_hz": rate,
+        "config": {
+            "optimizer": format!("{:?}", lcfg.optimizer.kind),
+            "lr": lcfg.optimizer.lr,
+            "buffer_capacity": car_racing::K,
+            "batch_size": lcfg.batch_size,
+            "buffer_update_interval": lcfg.buffer_update_interval,
+            "min_replay": lcfg.min_replay,
+            "error_magnitude": lcfg.error_magnitude,
+            "use_buffer": lcfg.use_buffer,
+            "alpha": settings.alpha,
+            "tau": settings.tau,
+            "p_err": settings.p_err,
+            "encoder": enc_path.display().to_string(),
+            "no_progress_steps": opts.no_progress_steps,
+        },
+        "episodes": episodes,
+        "corrections": learner.stats.corrections,
+        "corrections_wrong": wrong,
+        "feedback_given": given,
+        "updates": {"single": learner.stats.single_updates, "batch": learner.stats.batch_updates},
+        "tick_work_us": desk::stats_us(&report.work),
+        "wake_lateness_us": desk::stats_us(&report.lateness),
+        "deadline_overruns": report.deadline_overruns,
+        "sense_failures": report.sense_failures,
+        "allocations_during_ticks": report.allocations_during_ticks,
+        "frees_during_ticks": report.frees_during_ticks,
+        "allocation_counting": report.allocation_counting,
+        "final_policy_returns": final_returns,
+        "final_policy_mean": final_mean,
+        "weights_sha256": sha,
+    });
+    if let Some(path) = &opts.summary {
+        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+        desk::write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    Ok(DeskResult {
+        summary,
+        report,
+        final_returns,
+        weights_sha256: sha,
+    })
+}

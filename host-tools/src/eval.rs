@@ -1,0 +1,117 @@
+//! `dcoach eval`: scores a driver over many tracks.
+
+use crate::envs::{Driver, Env};
+use dcoach_sims::car_racing::teacher::run_teacher_episode;
+use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
+use serde_json::json;
+
+/// Arguments of `dcoach eval`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The world.
+    #[arg(long, value_enum)]
+    pub env: Env,
+    /// Who drives.
+    #[arg(long, value_enum, default_value = "teacher")]
+    pub driver: Driver,
+    /// Number of tracks (seeds seed-start .. seed-start + tracks).
+    #[arg(long, default_value_t = 100)]
+    pub tracks: u64,
+    /// First track seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// Write {"seeds", "scores", "mean", "std", "min", "max", "n_ge_900"} here.
+    #[arg(long)]
+    pub json: Option<std::path::PathBuf>,
+    /// Render the observation every step (scores do not depend on it).
+    #[arg(long)]
+    pub render: bool,
+    /// Use the golden reference controller's parameters instead of this teacher's.
+    #[arg(long)]
+    pub reference_params: bool,
+    /// Print one line per episode.
+    #[arg(long)]
+    pub verbose: bool,
+}
+
+/// Runs `dcoach eval`.
+pub fn run(a: Args) -> Result<(), String> {
+    match a.env {
+        Env::CarRacing => {}
+    }
+    let cfg = CarRacingConfig {
+        render: a.render,
+        ..Default::default()
+    };
+    let params = if a.reference_params {
+        PursuitParams::reference()
+    } else {
+        PursuitParams::default()
+    };
+    let mut world = CarRacing::new(cfg, a.seed_start);
+    let mut follower = PathFollower::new(params);
+    let seeds: Vec<u64> = (a.seed_start..a.seed_start + a.tracks).collect();
+    let mut scores = Vec::with_capacity(seeds.len());
+    let mut laps = 0;
+    for &s in &seeds {
+        let (score, steps, vis, tot, lap) = match a.driver {
+            Driver::Teacher => {
+                let r = run_teacher_episode(&mut world, &mut follower, s);
+                (r.score, r.steps, r.tiles_visited, r.tiles_total, r.lap_finished)
+            }
+            Driver::Zero => {
+                world.reset(s);
+                let mut ret = 0.0;
+                loop {
+                    let st = world.step([0.0; 3]);
+                    ret += st.reward;
+                    if st.end.is_some() {
+                        break;
+                    }
+                }
+                (ret, world.steps, world.visited_count, world.n_tiles(), false)
+            }
+        };
+        laps += lap as usize;
+        if a.verbose {
+            println!("seed {s:>6}: score {score:8.2}  steps {steps:4}  tiles {vis}/{tot}  lap {lap}");
+        }
+        scores.push(score);
+    }
+    if scores.is_empty() {
+        return Err("no tracks".into());
+    }
+    let n = scores.len() as f64;
+    let mean = scores.iter().sum::<f64>() / n;
+    let std = (scores.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let min = scores.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = scores.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let ge = scores.iter().filter(|&&x| x >= 900.0).count();
+    let below: Vec<String> = seeds
+        .iter()
+        .zip(&scores)
+        .filter(|(_, &x)| x < 900.0)
+        .map(|(s, x)| format!("{s} ({x:.1})"))
+        .collect();
+    println!(
+        "car-racing, driver {:?}, seeds {}..={} ({} tracks)",
+        a.driver,
+        a.seed_start,
+        a.seed_start + a.tracks - 1,
+        a.tracks
+    );
+    println!("| mean | s.d. | min | max | >= 900 | laps finished |");
+    println!("|---|---|---|---|---|---|");
+    println!("| {mean:.2} | {std:.2} | {min:.2} | {max:.2} | {ge} / {} | {laps} |", scores.len());
+    if !below.is_empty() {
+        println!("below 900: {}", below.join(", "));
+    }
+    if let Some(p) = a.json {
+        let v = json!({
+            "seeds": seeds, "scores": scores, "mean": mean, "std": std,
+            "min": min, "max": max, "n_ge_900": ge,
+        });
+        std::fs::write(&p, v.to_string()).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}
