@@ -398,7 +398,13 @@ impl Camera for V4lCamera {
                     ErrorKind::Disconnected => "the camera vanished",
                     _ => "capture failed",
                 };
-                return Err(DeviceError::new(kind, &self.path, what, HINT).io(&e));
+                let err = DeviceError::new(kind, &self.path, what, HINT);
+                // A timeout carries no OS error; skip formatting it (no allocation).
+                return Err(if kind == ErrorKind::Timeout {
+                    err
+                } else {
+                    err.io(&e)
+                });
             }
         };
         let used = if meta.bytesused == 0 {

@@ -111,17 +111,84 @@ impl<I2C, P> std::fmt::Debug for Pca9685Motors<I2C, P> {
     }
 }
 
+/// I²C on Linux through `i2c-dev` `write(2)`/`read(2)` on one open file,
+/// without allocating (`linux-embedded-hal`'s `I2cdev` builds a `Vec` of
+/// messages per transfer). Each operation of a transaction is its own
+/// transfer, which is all the PCA9685 needs (single register writes).
+pub struct LinuxI2c {
+    dev: linux_embedded_hal::i2cdev::linux::LinuxI2CDevice,
+    address: u8,
+}
+
+impl std::fmt::Debug for LinuxI2c {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinuxI2c")
+            .field("address", &self.address)
+            .finish()
+    }
+}
+
+/// An I²C error of [`LinuxI2c`] (the OS error).
+#[derive(Debug)]
+pub struct LinuxI2cError(pub std::io::Error);
+
+impl embedded_hal::i2c::Error for LinuxI2cError {
+    fn kind(&self) -> embedded_hal::i2c::ErrorKind {
+        use embedded_hal::i2c::{ErrorKind as K, NoAcknowledgeSource};
+        match self.0.raw_os_error() {
+            // ENXIO, EREMOTEIO: Linux i2c drivers' "no ACK".
+            Some(6 | 121) => K::NoAcknowledge(NoAcknowledgeSource::Unknown),
+            _ => K::Other,
+        }
+    }
+}
+
+impl LinuxI2c {
+    /// Opens `/dev/i2c-N` for the chip at 7-bit `address`.
+    pub fn open(path: &str, address: u8) -> std::io::Result<Self> {
+        let dev = linux_embedded_hal::i2cdev::linux::LinuxI2CDevice::new(path, address as u16)
+            .map_err(std::io::Error::from)?;
+        Ok(LinuxI2c { dev, address })
+    }
+}
+
+impl embedded_hal::i2c::ErrorType for LinuxI2c {
+    type Error = LinuxI2cError;
+}
+
+impl I2c for LinuxI2c {
+    fn transaction(
+        &mut self,
+        address: u8,
+        ops: &mut [embedded_hal::i2c::Operation<'_>],
+    ) -> Result<(), LinuxI2cError> {
+        use linux_embedded_hal::i2cdev::core::I2CDevice;
+        let io = |e: linux_embedded_hal::i2cdev::linux::LinuxI2CError| {
+            LinuxI2cError(std::io::Error::from(e))
+        };
+        if address != self.address {
+            self.dev.set_slave_address(address as u16).map_err(io)?;
+            self.address = address;
+        }
+        for op in ops {
+            match op {
+                embedded_hal::i2c::Operation::Write(w) => self.dev.write(w).map_err(io)?,
+                embedded_hal::i2c::Operation::Read(r) => self.dev.read(r).map_err(io)?,
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The Linux driver type: `/dev/i2c-N` and GPIO character-device pins.
-pub type LinuxPca9685Motors =
-    Pca9685Motors<linux_embedded_hal::I2cdev, linux_embedded_hal::CdevPin>;
+pub type LinuxPca9685Motors = Pca9685Motors<LinuxI2c, linux_embedded_hal::CdevPin>;
 
 impl LinuxPca9685Motors {
     /// Opens the I²C bus (and the GPIO lines for HAT v3), configures the
     /// chip and releases both motors.
     pub fn open(cfg: &Pca9685Config) -> Result<Self, DeviceError> {
         let dev: Arc<str> = Arc::from(cfg.i2c_device.as_str());
-        let i2c = linux_embedded_hal::I2cdev::new(&cfg.i2c_device).map_err(|e| {
-            let io = std::io::Error::from(e);
+        let i2c = LinuxI2c::open(&cfg.i2c_device, cfg.address).map_err(|io| {
             let kind = match crate::device::io_kind(&io) {
                 ErrorKind::Refused => ErrorKind::Refused,
                 _ => ErrorKind::Disconnected,
