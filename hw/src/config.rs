@@ -334,10 +334,7 @@ const BUTTON_EVENTS: &[(&str, ControlEvents)] = &[
 /// Parses and validates `robot.toml` text; relative paths are resolved
 /// against `base` (the file's folder) when given.
 pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError> {
-    let raw: RawFile = toml::from_str(text).map_err(|e| ConfigError {
-        file: None,
-        problems: vec![(String::new(), e.to_string().trim_end().to_string())],
-    })?;
+    let raw: RawFile = toml::from_str(text).map_err(|e| syntax_error(text, &e))?;
     let mut v = V {
         problems: Vec::new(),
         base: base.map(Path::to_path_buf),
@@ -696,6 +693,46 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
     })
 }
 
+/// Turns a TOML/serde error into a problem naming the dotted key (found
+/// from the error's position: the nearest `[table]` above plus the key on
+/// that line) and the line number.
+fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
+    let msg = e
+        .message()
+        .replace("expected i64", "expected an integer")
+        .replace("expected f64", "expected a number");
+    let Some(span) = e.span() else {
+        return ConfigError {
+            file: None,
+            problems: vec![(String::new(), msg)],
+        };
+    };
+    let start = span.start.min(text.len());
+    let line_no = text[..start].matches('\n').count() + 1;
+    let line_start = text[..start].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().to_string())
+        .filter(|k| !k.is_empty() && !k.starts_with('['));
+    let path = match (table, key) {
+        (Some(t), Some(k)) => format!("{t}.{k}"),
+        (None, Some(k)) => k,
+        (Some(t), None) => t,
+        (None, None) => String::new(),
+    };
+    ConfigError {
+        file: None,
+        problems: vec![(path, format!("{msg} (line {line_no})"))],
+    }
+}
+
 /// Reads and validates a `robot.toml` file.
 pub fn load(path: impl AsRef<Path>) -> Result<RobotConfig, ConfigError> {
     let path = path.as_ref();
@@ -839,9 +876,25 @@ launch = 3
             None,
         )
         .unwrap_err();
-        assert!(e.to_string().contains("speed"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("robot.toml: motors.speed: unknown field `speed`, expected one of"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("(line 4)"), "{e}");
         let e = parse("preset = \"cartpole\"\n[motors]\ndriver = 3\n", None).unwrap_err();
-        assert!(e.to_string().contains("driver"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("motors.driver: invalid type: integer `3`, expected a string"),
+            "{e}"
+        );
+        let e = parse("preset = \"cartpole\"\n[motors]\ndriver = \"serial\"\n[motors.serial]\nbaud = \"fast\"\n", None).unwrap_err();
+        assert!(
+            e.to_string().contains(
+                "motors.serial.baud: invalid type: string \"fast\", expected an integer (line 5)"
+            ),
+            "{e}"
+        );
         let e = parse("[motors]\ndriver = \"serial\"\n", None).unwrap_err();
         assert!(e.to_string().contains("preset: missing"), "{e}");
     }
