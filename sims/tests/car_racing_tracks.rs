@@ -81,3 +81,48 @@ fn tracks_are_bit_exact_for_every_golden_seed() {
     }
     assert!(bad.is_empty(), "centreline hash differs for seeds {bad:?}");
 }
+
+#[test]
+fn post_reset_state_matches_gymnasium() {
+    use dcoach_sims::car_racing::{CarRacing, CarRacingConfig};
+    let g = golden();
+    let cfg = CarRacingConfig {
+        render: false,
+        ..Default::default()
+    };
+    let mut w = CarRacing::new(cfg, 0);
+    let (mut worst_a, mut worst_p) = (0.0f64, 0.0f64);
+    for t in g["tracks"].as_array().unwrap() {
+        let seed = t["seed"].as_u64().unwrap();
+        w.reset(seed);
+        let ar = &t["after_reset"];
+        let h = &ar["hull"];
+        let p = w.car.position();
+        let dp = (p[0] - h["x"].as_f64().unwrap()).hypot(p[1] - h["y"].as_f64().unwrap());
+        let da = (w.car.angle - h["angle"].as_f64().unwrap()).abs();
+        worst_a = worst_a.max(da);
+        worst_p = worst_p.max(dp);
+        assert!(dp < 1e-3 && da < 1e-4, "seed {seed}: {dp} m {da} rad");
+        for i in 0..4 {
+            let ja = ar["joint_angle"][i].as_f64().unwrap();
+            assert!(
+                (w.car.wheels[i].joint_angle - ja).abs() < 1e-4,
+                "seed {seed} wheel {i}"
+            );
+            let want: Vec<u16> = ar["wheel_tiles"][i]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap() as u16)
+                .collect();
+            assert_eq!(
+                w.wheel_tiles[i].as_slice(),
+                &want[..],
+                "seed {seed} wheel {i} tiles"
+            );
+        }
+        assert_eq!(w.visited_count, 2);
+        assert!((w.internal_reward - ar["internal_reward"].as_f64().unwrap()).abs() < 1e-12);
+    }
+    println!("post-reset: worst hull angle error {worst_a:.2e} rad, position {worst_p:.2e} m");
+}

@@ -222,3 +222,35 @@ fn hal_handles_drive_episodes_and_the_teacher_corrects() {
     }
     act.stop().unwrap();
 }
+
+#[test]
+fn same_teacher_scores_as_in_gymnasium_on_seeds_0_to_99() {
+    // The same controller (a Python port of PathFollower) run inside real
+    // Gymnasium 1.4.0 on the same seeds.
+    let g: serde_json::Value =
+        serde_json::from_str(include_str!("data/car_racing_teacher_gym_scores.json")).unwrap();
+    let eps = g["episodes"].as_array().unwrap();
+    let seeds: Vec<u64> = eps.iter().map(|e| e["seed"].as_u64().unwrap()).collect();
+    let ours = evaluate_teacher(PursuitParams::default(), seeds.iter().copied(), false);
+    let mut sum_diff = 0.0;
+    let mut max_diff: f64 = 0.0;
+    for (e, o) in eps.iter().zip(&ours) {
+        let d = o.score - e["score"].as_f64().unwrap();
+        sum_diff += d;
+        max_diff = max_diff.max(d.abs());
+        assert!(
+            d.abs() <= 3.0,
+            "seed {}: ours {} gym {}",
+            o.seed,
+            o.score,
+            e["score"]
+        );
+    }
+    let n = ours.len() as f64;
+    let mean = ours.iter().map(|e| e.score).sum::<f64>() / n;
+    let ge = ours.iter().filter(|e| e.score >= 900.0).count();
+    println!("teacher seeds 0..99: ours mean {mean:.2} ({ge} >= 900); mean diff to Gymnasium {:.3}, max |diff| {max_diff:.2}", sum_diff / n);
+    assert!((sum_diff / n).abs() < 0.5);
+    assert!(mean >= 910.0, "mean {mean}");
+    assert!(ge >= 95, "{ge}");
+}
