@@ -43,6 +43,8 @@ pub const MASS: f64 = 7.30192;
 pub const COM_LOCAL: [f64; 2] = [0.0, -0.08046];
 /// Moment of inertia of hull plus wheels about the centre of mass, kg·m².
 pub const INERTIA: f64 = 19.1706;
+/// A wheel body's own moment of inertia about its centre (Box2D), kg·m².
+pub const WHEEL_BODY_INERTIA: f64 = 0.007459;
 
 /// Wheel centres in the car frame (0 FL, 1 FR, 2 RL, 3 RR), metres.
 pub const WHEEL_POS: [[f64; 2]; 4] = [[-1.10, 1.60], [1.10, 1.60], [-1.10, -1.64], [1.10, -1.64]];
@@ -73,6 +75,8 @@ pub struct Wheel {
     pub steer: f64,
     /// Steering motor speed set this step, rad/s.
     pub motor_speed: f64,
+    /// Steering joint speed of the last step (wheel relative to hull), rad/s.
+    pub joint_speed: f64,
     /// Spin rate of the tyre model, rad/s.
     pub omega: f64,
     /// Gas level in [0, 1].
@@ -247,7 +251,24 @@ impl Car {
     pub fn integrate(&mut self, dt: f64) {
         self.vel[0] += dt * self.force[0] / MASS;
         self.vel[1] += dt * self.force[1] / MASS;
-        self.omega += dt * self.torque / INERTIA;
+        // Steering joints: the motor sets the relative speed; the limit is
+        // active only if the angle was at or past it at the start of the step.
+        // Angular momentum includes the wheels' own spin about the vertical
+        // (I_w·δ̇), so turning the wheels turns the hull back a little.
+        let mut spin_old = 0.0;
+        let mut spin_new = 0.0;
+        let mut speeds = [0.0; 4];
+        for (w, sp) in self.wheels.iter().zip(speeds.iter_mut()) {
+            let a0 = w.joint_angle;
+            let mut speed = w.motor_speed;
+            if (a0 >= STEER_LIMIT && speed > 0.0) || (a0 <= -STEER_LIMIT && speed < 0.0) {
+                speed = 0.0;
+            }
+            spin_old += w.joint_speed;
+            spin_new += speed;
+            *sp = speed;
+        }
+        self.omega += (dt * self.torque + WHEEL_BODY_INERTIA * (spin_old - spin_new)) / INERTIA;
         // Box2D's motion clamp.
         let tx = dt * self.vel[0];
         let ty = dt * self.vel[1];
@@ -264,16 +285,11 @@ impl Car {
         self.com[0] += dt * self.vel[0];
         self.com[1] += dt * self.vel[1];
         self.angle += dt * self.omega;
-        // Steering joints: the motor sets the relative speed; the limit is
-        // active only if the angle was at or past it at the start of the step.
-        for w in &mut self.wheels {
+        for (w, speed) in self.wheels.iter_mut().zip(speeds) {
             let a0 = w.joint_angle;
             let at_upper = a0 >= STEER_LIMIT;
             let at_lower = a0 <= -STEER_LIMIT;
-            let mut speed = w.motor_speed;
-            if (at_upper && speed > 0.0) || (at_lower && speed < 0.0) {
-                speed = 0.0;
-            }
+            w.joint_speed = speed;
             let mut a = a0 + dt * speed;
             if at_upper {
                 let c = (a - STEER_LIMIT - ANGULAR_SLOP).clamp(0.0, MAX_ANGULAR_CORRECTION);
