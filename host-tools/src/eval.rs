@@ -57,7 +57,13 @@ pub fn run(a: Args) -> Result<(), String> {
         let (score, steps, vis, tot, lap) = match a.driver {
             Driver::Teacher => {
                 let r = run_teacher_episode(&mut world, &mut follower, s);
-                (r.score, r.steps, r.tiles_visited, r.tiles_total, r.lap_finished)
+                (
+                    r.score,
+                    r.steps,
+                    r.tiles_visited,
+                    r.tiles_total,
+                    r.lap_finished,
+                )
             }
             Driver::Zero => {
                 world.reset(s);
@@ -69,12 +75,20 @@ pub fn run(a: Args) -> Result<(), String> {
                         break;
                     }
                 }
-                (ret, world.steps, world.visited_count, world.n_tiles(), false)
+                (
+                    ret,
+                    world.steps,
+                    world.visited_count,
+                    world.n_tiles(),
+                    false,
+                )
             }
         };
         laps += lap as usize;
         if a.verbose {
-            println!("seed {s:>6}: score {score:8.2}  steps {steps:4}  tiles {vis}/{tot}  lap {lap}");
+            println!(
+                "seed {s:>6}: score {score:8.2}  steps {steps:4}  tiles {vis}/{tot}  lap {lap}"
+            );
         }
         scores.push(score);
     }
@@ -102,7 +116,10 @@ pub fn run(a: Args) -> Result<(), String> {
     );
     println!("| mean | s.d. | min | max | >= 900 | laps finished |");
     println!("|---|---|---|---|---|---|");
-    println!("| {mean:.2} | {std:.2} | {min:.2} | {max:.2} | {ge} / {} | {laps} |", scores.len());
+    println!(
+        "| {mean:.2} | {std:.2} | {min:.2} | {max:.2} | {ge} / {} | {laps} |",
+        scores.len()
+    );
     if !below.is_empty() {
         println!("below 900: {}", below.join(", "));
     }

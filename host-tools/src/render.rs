@@ -65,7 +65,12 @@ pub fn run(a: Args) -> Result<(), String> {
         if k % every == 0 {
             let p = a.out.join(format!("obs_seed{}_step{k:04}.png", a.seed));
             let img = upscale(STATE_W, STATE_H, w.frame(), a.scale.max(1));
-            write_rgb(&p, (STATE_W * a.scale.max(1)) as u32, (STATE_H * a.scale.max(1)) as u32, &img)?;
+            write_rgb(
+                &p,
+                (STATE_W * a.scale.max(1)) as u32,
+                (STATE_H * a.scale.max(1)) as u32,
+                &img,
+            )?;
             written += 1;
         }
         if w.last.end.is_some() {
@@ -131,7 +136,8 @@ fn compare_golden(dir: &Path, out: &Path, scale: usize) -> Result<(), String> {
             for (slot, src) in [&gym[..], ours, &diff[..]].into_iter().enumerate() {
                 for y in 0..STATE_H {
                     let d0 = (y * sw + slot * (STATE_W + gap)) * 3;
-                    img[d0..d0 + STATE_W * 3].copy_from_slice(&src[y * STATE_W * 3..(y + 1) * STATE_W * 3]);
+                    img[d0..d0 + STATE_W * 3]
+                        .copy_from_slice(&src[y * STATE_W * 3..(y + 1) * STATE_W * 3]);
                 }
             }
             let p = out.join(format!("compare_seed0_{mode}_step{k:03}.png"));
