@@ -36,7 +36,8 @@ fn tick_time(n: u64) -> Instant {
     Instant((n as f64 * 1e9 / CAR_RACING_HZ) as u64)
 }
 
-/// Camera: yields the world's last rendered observation.
+/// Camera: yields the observation of the world's current state (rendered by
+/// each step; with `CarRacingConfig::render` off it renders on capture).
 #[derive(Debug, Clone, Copy)]
 pub struct CarRacingCamera<'a> {
     world: &'a RefCell<CarRacing>,
@@ -58,7 +59,10 @@ impl Camera for CarRacingCamera<'_> {
         FRAME_FORMAT
     }
     fn capture(&mut self, out: &mut [u8]) -> Result<Stamp, Infallible> {
-        let w = self.world.borrow();
+        let mut w = self.world.borrow_mut();
+        if !w.config.render {
+            w.render();
+        }
         let f = w.frame();
         out[..f.len()].copy_from_slice(f);
         Ok(Stamp {
