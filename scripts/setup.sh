@@ -40,6 +40,14 @@ probe /usr/arm-linux-gnueabihf/include/linux/videodev2.h linux-libc-dev-armhf-cr
 probe /usr/arm-linux-gnueabihf/include/sys/time.h libc6-dev-armhf-cross
 probe qemu-aarch64-static qemu-user-static
 probe file file
+# host-tools: `dcoach teach` opens an X11 window (minifb loads libX11 and
+# libXcursor at run time); its test runs it under Xvfb, types with xdotool
+# and takes screenshots with ImageMagick's `import`.
+ldconfig -p | grep 'libX11\.so\.6 ' >/dev/null || need_pkgs+=(libx11-6)
+ldconfig -p | grep 'libXcursor\.so\.1 ' >/dev/null || need_pkgs+=(libxcursor1)
+probe Xvfb xvfb
+probe xdotool xdotool
+probe import imagemagick
 
 if ((${#need_pkgs[@]})); then
   echo "setup: installing Debian packages: ${need_pkgs[*]}"
