@@ -314,6 +314,12 @@ pub trait EpisodeMonitor: ErrorType {
     /// Starts a new episode (a sim resets its world; the robot waits for the
     /// teacher's start button).
     fn reset(&mut self) -> Result<(), Self::Error>;
+    /// True if the runtime must hold the actuator stopped until the
+    /// teacher's START, at the run's start and after every [`reset`](Self::reset)
+    /// (the robot); false (the default) starts the next episode at once (sims).
+    fn waits_for_start(&self) -> bool {
+        false
+    }
 }
 
 impl<T: EpisodeMonitor + ?Sized> EpisodeMonitor for &mut T {
@@ -322,5 +328,8 @@ impl<T: EpisodeMonitor + ?Sized> EpisodeMonitor for &mut T {
     }
     fn reset(&mut self) -> Result<(), Self::Error> {
         T::reset(self)
+    }
+    fn waits_for_start(&self) -> bool {
+        T::waits_for_start(self)
     }
 }

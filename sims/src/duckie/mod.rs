@@ -6,6 +6,7 @@
 //! lane-following simulated teacher.
 
 pub mod camera;
+pub mod explore;
 pub mod hal;
 pub mod teacher;
 pub mod track;
