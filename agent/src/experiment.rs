@@ -90,6 +90,48 @@ pub fn median(v: &[Option<f64>]) -> f64 {
     }
 }
 
+/// Mean of `value(e)` over the episodes that ended in each minute `m` =
+/// 1..=minutes (end time in (m-1, m]); `None` for a minute without an end.
+pub fn minute_means_by(
+    episodes: &[EpisodeRecord],
+    minutes: usize,
+    value: impl Fn(&EpisodeRecord) -> f64,
+) -> Vec<Option<f64>> {
+    let mut sum = vec![0.0; minutes];
+    let mut n = vec![0usize; minutes];
+    for e in episodes.iter().filter(|e| e.end.is_some()) {
+        let m = (e.end_minute.ceil() as usize).clamp(1, minutes);
+        sum[m - 1] += value(e);
+        n[m - 1] += 1;
+    }
+    sum.iter()
+        .zip(&n)
+        .map(|(s, c)| if *c > 0 { Some(s / *c as f64) } else { None })
+        .collect()
+}
+
+/// Mean track fraction (Duckie: `EpisodeRecord::progress`, in [0, 1]) of the
+/// episodes that ended in each minute.
+pub fn minute_track_fraction(episodes: &[EpisodeRecord], minutes: usize) -> Vec<Option<f64>> {
+    minute_means_by(episodes, minutes, |e| e.progress.max(0.0))
+}
+
+/// The first minute whose value is at least `threshold` (1-based), if any.
+pub fn first_minute_reaching(curve: &[Option<f64>], threshold: f64) -> Option<usize> {
+    curve.iter().position(|v| v.is_some_and(|v| v >= threshold)).map(|i| i + 1)
+}
+
+/// Per minute, the median over runs of each run's per-minute value (runs
+/// without an episode ending in that minute are left out; NaN if none).
+pub fn median_curve(per_run: &[Vec<Option<f64>>], minutes: usize) -> Vec<f64> {
+    (0..minutes)
+        .map(|m| {
+            let v: Vec<Option<f64>> = per_run.iter().filter_map(|p| p[m].map(Some)).collect();
+            median(&v)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +151,22 @@ mod tests {
         assert_eq!(settle_minute(&e, 475.0), Some(1.7));
         assert_eq!(settle_minute(&e[..4], 475.0), None);
         assert_eq!(median(&[Some(1.0), None, Some(3.0)]), 3.0);
+    }
+
+    #[test]
+    fn track_fraction_curves() {
+        let f = Some(EpisodeEnd::Failed);
+        let c = Some(EpisodeEnd::Completed);
+        let mut e = [ep(0.0, 0.5, f), ep(0.0, 0.8, f), ep(0.0, 1.5, c), ep(0.0, 2.5, c)];
+        for (x, p) in e.iter_mut().zip([0.2, 0.4, 1.0, 0.9]) {
+            x.progress = p;
+        }
+        let m = minute_track_fraction(&e, 4);
+        assert!((m[0].unwrap() - 0.3).abs() < 1e-12);
+        assert_eq!(&m[1..], &[Some(1.0), Some(0.9), None]);
+        assert_eq!(first_minute_reaching(&m, 0.9), Some(2));
+        assert_eq!(first_minute_reaching(&m, 1.1), None);
+        let med = median_curve(&[m.clone(), vec![Some(0.5), None, Some(0.7), None]], 4);
+        assert!((med[0] - 0.4).abs() < 1e-12 && med[1] == 1.0 && (med[2] - 0.8).abs() < 1e-12 && med[3].is_nan());
     }
 }

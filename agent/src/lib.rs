@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod buffer;
+pub mod duckie;
 pub mod encoder;
 pub mod learner;
 pub mod mapping;
@@ -25,12 +26,16 @@ pub mod alloc_count;
 pub mod clock;
 #[cfg(feature = "desk")]
 pub mod desk;
+#[cfg(feature = "std")]
+pub mod duckie_features;
 #[cfg(feature = "desk")]
 pub mod experiment;
 #[cfg(feature = "desk")]
 pub mod pixel_desk;
 #[cfg(feature = "std")]
 pub mod pixels;
+#[cfg(feature = "std")]
+pub mod rt;
 #[cfg(feature = "std")]
 pub mod runtime;
 
