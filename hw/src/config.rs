@@ -663,8 +663,17 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
         policy: p.policy.as_deref().map(|x| v.path(x)),
     };
     if preset_ok && preset == Preset::Duckie {
-        if camera.is_none() {
-            v.bad("camera", "the \"duckie\" preset needs a [camera] section");
+        match &camera {
+            None => v.bad("camera", "the \"duckie\" preset needs a [camera] section"),
+            // The agent box-averages the frame to 64x64 (agent::duckie::check_frame).
+            Some(c) if c.out_width % 64 != 0 || c.out_height % 64 != 0 => v.bad(
+                "camera.out_width",
+                format!(
+                    "the \"duckie\" preset needs an output frame whose sides are multiples of 64; got {}x{} (use 64x64)",
+                    c.out_width, c.out_height
+                ),
+            ),
+            Some(_) => {}
         }
         if paths.encoder.is_none() {
             v.bad(
@@ -867,6 +876,9 @@ launch = 3
             assert!(s.contains(want), "missing {want:?} in\n{s}");
         }
         assert_eq!(e.problems.len(), 6, "{s}");
+        let text = "preset = \"duckie\"\n[camera]\nout_width = 32\n[motors]\ndriver = \"serial\"\n[paths]\nencoder = \"e\"\n";
+        let e = parse(text, None).unwrap_err();
+        assert!(e.to_string().contains("multiples of 64; got 32x64"), "{e}");
     }
 
     #[test]
