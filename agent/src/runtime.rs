@@ -66,6 +66,10 @@ pub struct TickRecord<'a> {
     pub sense_failed: bool,
     /// Work time of the previous tick, nanoseconds.
     pub prev_work_ns: u64,
+    /// The policy's parameters after this tick's learning (a sink copies
+    /// them into a preallocated buffer to save a checkpoint on
+    /// `SAVE_CHECKPOINT`).
+    pub policy: &'a [f32],
 }
 
 /// One finished episode.
@@ -438,6 +442,7 @@ where
             end: out.end,
             sense_failed,
             prev_work_ns: prev_work,
+            policy: learner.policy.params(),
         });
         if let Some(end) = out.end {
             let rec = EpisodeRecord {

@@ -10,6 +10,7 @@ mod eval;
 mod experiment;
 mod png_io;
 mod render;
+mod teach;
 mod track;
 
 #[global_allocator]
@@ -32,6 +33,8 @@ enum Command {
     Track(track::Args),
     /// Write observation PNGs, or compare with Gymnasium's golden ones.
     Render(render::Args),
+    /// Teach a simulated world yourself: a window, arrow keys (or a gamepad) as corrections.
+    Teach(teach::Args),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => eval::run(a),
         Command::Track(a) => track::run(a),
         Command::Render(a) => render::run(a),
+        Command::Teach(a) => teach::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

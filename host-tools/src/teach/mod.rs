@@ -1,0 +1,786 @@
+//! `dcoach teach`: a person teaches a simulated world in a window, with the
+//! arrow keys (or a gamepad) as corrections, through the robot's runtime.
+//!
+//! Threads: the control loop (`agent::runtime::run` with the real clock at
+//! the paper's rate) runs on a thread of its own; the window and its event
+//! loop stay on the main thread (X11 wants that). Keys go to the control
+//! thread through atomics ([`keys::KeyState`]); each tick's picture and HUD
+//! numbers come back through a lock-free triple buffer that the tick's sink
+//! fills without allocating. A third thread prints episode lines and writes
+//! checkpoints.
+
+mod draw;
+pub mod keys;
+mod sink;
+mod triple;
+mod view;
+
+use dcoach_agent::clock::RealClock;
+use dcoach_agent::desk::write_atomic;
+use dcoach_agent::encoder::EncoderWeights;
+use dcoach_agent::learner::{Learner, LearnerConfig};
+use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
+use dcoach_agent::model::{self, ModelKind, Shape};
+use dcoach_agent::nn::Mlp;
+use dcoach_agent::optim::OptimizerConfig;
+use dcoach_agent::pixels::{load_encoder, load_pixel_policy, PixelObserver};
+use dcoach_agent::preset::{car_racing, cartpole};
+use dcoach_agent::runtime::{
+    self, EpisodeRecord, Hal, Observer, RunConfig, RunReport, StateObserver, StopReason, WorkStats,
+};
+use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
+use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
+use dcoach_hw::{Camera, ControlEvents, EpisodeEnd, ErrorKind, Stamp};
+use dcoach_sims::car_racing::{
+    CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor, CAR_RACING_HZ,
+};
+use dcoach_sims::cartpole::{
+    CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor,
+};
+use keys::{ArrowMap, KeyState, KeyboardInput};
+use serde_json::json;
+use sink::{Capture, PolicySnap, TeachSink};
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use view::{Layout, Scene, Snapshot};
+
+/// Arguments of `dcoach teach`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// World: cartpole, car-racing or duckie.
+    #[arg(long, default_value = "cartpole")]
+    env: String,
+    /// A gamepad (Linux joystick device), read through the robot's mapping.
+    #[arg(long, value_name = "/dev/input/jsN")]
+    gamepad: Option<PathBuf>,
+    /// Start from this policy file (written by S, Esc or `dcoach-robot --save`).
+    #[arg(long, value_name = "CHECKPOINT")]
+    resume: Option<PathBuf>,
+    /// Where S and Esc save the policy (default: teach-ENV.model).
+    #[arg(long, value_name = "PATH")]
+    checkpoint: Option<PathBuf>,
+    /// Seed of the weights, the mini-batches and the world's episodes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Stop by itself after this many minutes (saving, as Esc does).
+    #[arg(long)]
+    minutes: Option<f64>,
+    /// Write a JSON summary (episodes, corrections, frame timing) here.
+    #[arg(long, value_name = "PATH")]
+    summary: Option<PathBuf>,
+    /// Start with learning paused (P toggles).
+    #[arg(long)]
+    paused: bool,
+    /// Car Racing: the frozen encoder (`dcoach train-encoder`); the policy
+    /// is then the robot's pixel preset and checkpoints are pixel-policy
+    /// bundles. Without it a 16×16 gray stand-in observation is used.
+    #[arg(long, value_name = "MODEL")]
+    encoder: Option<PathBuf>,
+}
+
+/// The worlds `dcoach teach` knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Env {
+    CartPole,
+    CarRacing,
+}
+
+impl Env {
+    fn parse(s: &str) -> Result<Env, String> {
+        match s {
+            "cartpole" | "cart-pole" => Ok(Env::CartPole),
+            "car-racing" | "carracing" | "car_racing" => Ok(Env::CarRacing),
+            "duckie" => Err(
+                "--env duckie: the Duckie lane simulator is not in this build yet; \
+                 use --env cartpole or --env car-racing"
+                    .into(),
+            ),
+            other => Err(format!(
+                "--env: unknown world \"{other}\"; expected cartpole, car-racing or duckie"
+            )),
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Env::CartPole => "cartpole",
+            Env::CarRacing => "car-racing",
+        }
+    }
+}
+
+/// Car Racing for a human teacher, until the pixel encoder preset lands: the
+/// 96×96 RGB frame averaged to 16×16 gray (256 values in [0, 1], the size of
+/// the encoder's latent) → 300 tanh → 300 tanh → (steer, gas, brake), the
+/// authors' buffer settings (K 1000, N 100, b 10, replay from 20) and their
+/// human-teacher learning rate 0.001.
+pub mod car_racing_standin {
+    use super::*;
+    /// Observation values.
+    pub const S: usize = 256;
+    /// Hidden widths.
+    pub const H: usize = 300;
+    /// Action dimensions.
+    pub const A: usize = 3;
+    /// Buffer capacity.
+    pub const K: usize = 1000;
+    /// The learner type.
+    pub type Learner = super::Learner<S, H, H, A, K>;
+    /// Parameter count.
+    pub const PARAMS: usize = Mlp::<S, H, H, A>::PARAMS;
+
+    /// Algorithm 1 settings.
+    pub const fn config() -> LearnerConfig {
+        let mut low = [0.0; MAX_DIMS];
+        let mut high = [0.0; MAX_DIMS];
+        low[0] = -1.0;
+        high[0] = 1.0;
+        high[1] = 1.0;
+        high[2] = 1.0;
+        LearnerConfig {
+            optimizer: OptimizerConfig::sgd(0.001),
+            error_magnitude: 1.0,
+            batch_size: 100,
+            buffer_update_interval: 10,
+            min_replay: 20,
+            use_buffer: true,
+            action_low: low,
+            action_high: high,
+        }
+    }
+    /// The policy's shape descriptor.
+    pub fn shape() -> Shape {
+        Shape::new(ModelKind::Policy, &Mlp::<S, H, H, A>::SHAPE)
+    }
+}
+
+/// The 16×16 gray stand-in observer over the Car Racing camera.
+struct GrayBlocks<'a> {
+    camera: CarRacingCamera<'a>,
+    frame: Vec<u8>,
+}
+
+impl Observer<{ car_racing_standin::S }> for GrayBlocks<'_> {
+    fn observe(&mut self, out: &mut [f32; car_racing_standin::S]) -> Result<Stamp, ErrorKind> {
+        let stamp = self
+            .camera
+            .capture(&mut self.frame)
+            .map_err(|e| match e {})?;
+        const B: usize = 6; // 96 / 16
+        for by in 0..16 {
+            for bx in 0..16 {
+                let mut sum = 0u32;
+                for y in by * B..(by + 1) * B {
+                    let row = &self.frame[(y * 96 + bx * B) * 3..(y * 96 + (bx + 1) * B) * 3];
+                    sum += row.iter().map(|v| *v as u32).sum::<u32>();
+                }
+                out[by * 16 + bx] = sum as f32 / (B * B * 3 * 255) as f32;
+            }
+        }
+        Ok(stamp)
+    }
+}
+
+struct CartPoleCapture<'a>(&'a RefCell<CartPole>);
+impl Capture for CartPoleCapture<'_> {
+    fn capture(&self, snap: &mut Snapshot) {
+        let w = self.0.borrow();
+        snap.world[..4].copy_from_slice(&w.state);
+    }
+}
+
+struct CarRacingCapture<'a>(&'a RefCell<CarRacing>);
+impl Capture for CarRacingCapture<'_> {
+    fn capture(&self, snap: &mut Snapshot) {
+        let w = self.0.borrow();
+        let f = w.frame();
+        let n = f.len().min(snap.pixels.len());
+        snap.pixels[..n].copy_from_slice(&f[..n]);
+        snap.world[0] = w.car.speed();
+    }
+}
+
+fn layout(env: Env) -> Layout {
+    let mut low = [0.0f32; MAX_DIMS];
+    let mut high = [0.0f32; MAX_DIMS];
+    match env {
+        Env::CartPole => {
+            low[0] = -1.0;
+            high[0] = 1.0;
+            Layout {
+                title: "CART-POLE",
+                dims: &["FORCE"],
+                low,
+                high,
+                arrows: ArrowMap::CART_POLE,
+                rate_hz: cartpole::RATE_HZ,
+                scene: Scene::CartPole,
+            }
+        }
+        Env::CarRacing => {
+            low[..3].copy_from_slice(&[-1.0, 0.0, 0.0]);
+            high[..3].copy_from_slice(&[1.0, 1.0, 1.0]);
+            Layout {
+                title: "CAR RACING",
+                dims: &["STEER", "GAS", "BRAKE"],
+                low,
+                high,
+                arrows: ArrowMap::CAR_RACING,
+                rate_hz: CAR_RACING_HZ,
+                scene: Scene::Frame { w: 96, h: 96 },
+            }
+        }
+    }
+}
+
+/// The robot's gamepad mapping for `env`: Car Racing and Duckie use the
+/// robot default (left stick vertical → signals 0/1, right stick horizontal
+/// → 2/3); Cart-Pole maps the right stick right → 0 (+1), left → 1 (−1).
+fn gamepad_mapping(env: Env) -> GamepadMapping {
+    let mut m = GamepadMapping::default();
+    if env == Env::CartPole {
+        m.axes.clear();
+        let _ = m.axes.push(AxisMap {
+            axis: defaults::STEER_AXIS,
+            negative: Some(1),
+            positive: Some(0),
+        });
+    }
+    m
+}
+
+/// Everything the window thread and the control thread share.
+struct Plumbing {
+    keys: Arc<KeyState>,
+    done: AtomicBool,
+}
+
+/// What the control thread hands back.
+struct ControlResult {
+    report: RunReport,
+    params: Vec<f32>,
+    corrections_learner: u64,
+    single_updates: u64,
+    batch_updates: u64,
+    tick_interval: WorkStats,
+    corrections_ticks: u64,
+    saves: u32,
+    episodes_dropped: u64,
+}
+
+fn end_name(e: Option<EpisodeEnd>) -> &'static str {
+    match e {
+        Some(EpisodeEnd::Failed) => "failed",
+        Some(EpisodeEnd::TimeLimit) => "time_limit",
+        Some(EpisodeEnd::Completed) => "completed",
+        Some(EpisodeEnd::Teacher) => "teacher",
+        None => "run_end",
+    }
+}
+
+/// The episode line `dcoach-robot` prints.
+fn print_episode(ep: &EpisodeRecord) {
+    println!(
+        "episode {:4}  minute {:6.2}  return {:8.2}  steps {:4}  corrections {:4}  end {}",
+        ep.index,
+        ep.end_minute,
+        ep.ret,
+        ep.steps,
+        ep.corrections,
+        end_name(ep.end)
+    );
+}
+
+/// How the policy file is written: a plain model file, or (pixel presets)
+/// the encoder followed by the head, as `dcoach-robot --save` writes it.
+#[derive(Clone)]
+enum PolicyFile {
+    Plain(Shape),
+    Bundle(Shape, Box<EncoderWeights>),
+}
+
+fn save_policy(path: &Path, file: &PolicyFile, params: &[f32]) -> Result<(), String> {
+    let (buf, n) = match file {
+        PolicyFile::Plain(shape) => {
+            let mut buf = vec![0u8; shape.file_len(params.len())];
+            let n = model::write_model(shape, params, &mut buf).map_err(|e| e.to_string())?;
+            (buf, n)
+        }
+        PolicyFile::Bundle(shape, enc) => {
+            let es = EncoderWeights::shape();
+            let mut buf =
+                vec![0u8; es.file_len(EncoderWeights::PARAMS) + shape.file_len(params.len())];
+            let n = model::write_bundle(&es, enc.params(), shape, params, &mut buf)
+                .map_err(|e| e.to_string())?;
+            (buf, n)
+        }
+    };
+    write_atomic(path, &buf[..n]).map_err(|e| format!("checkpoint {}: {e}", path.display()))
+}
+
+fn load_policy(path: &Path, shape: &Shape, params: &mut [f32]) -> Result<(), String> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| format!("--resume {}: cannot read: {e}", path.display()))?;
+    model::read_model(&bytes, shape, params)
+        .map_err(|e| format!("--resume {}: {e}", path.display()))
+}
+
+fn stats_ms(w: &WorkStats) -> serde_json::Value {
+    json!({
+        "count": w.count,
+        "mean": w.mean_ns() / 1e6,
+        "p99": w.quantile_ns(0.99) as f64 / 1e6,
+        "max": w.max_ns as f64 / 1e6,
+    })
+}
+
+/// Runs one teaching session.
+pub fn run(a: Args) -> Result<(), String> {
+    let env = Env::parse(&a.env)?;
+    let layout = layout(env);
+    let checkpoint = a
+        .checkpoint
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("teach-{}.model", env.name())));
+    let gamepad = match &a.gamepad {
+        Some(p) => Some(
+            Gamepad::open(GamepadConfig {
+                device: p.to_string_lossy().into_owned(),
+                mapping: gamepad_mapping(env),
+                ..GamepadConfig::default()
+            })
+            .map_err(|e| format!("--gamepad: {e}"))?,
+        ),
+        None => None,
+    };
+    // The window first: without a display there is nothing to teach with.
+    let mut window = minifb::Window::new(
+        &format!("dcoach teach - {}", env.name()),
+        view::WIN_W,
+        view::WIN_H,
+        minifb::WindowOptions::default(),
+    )
+    .map_err(|e| {
+        format!(
+            "cannot open a window ({e}); dcoach teach needs an X11 display: \
+             check DISPLAY, or run it under `xvfb-run`"
+        )
+    })?;
+    window.set_target_fps(0);
+
+    let plumbing = Plumbing {
+        keys: Arc::new(KeyState::default()),
+        done: AtomicBool::new(false),
+    };
+    let pixels = match layout.scene {
+        Scene::Frame { w, h } => w * h * 3,
+        Scene::CartPole => 0,
+    };
+    let (frames_w, mut frames_r) = triple::triple(Snapshot::new(pixels));
+    // Car Racing's encoder: from the resume bundle, else --encoder, else the stand-in.
+    let pixel = env == Env::CarRacing && (a.encoder.is_some() || a.resume.is_some());
+    let (n_params, shape) = match env {
+        Env::CartPole => (cartpole::Policy::PARAMS, cartpole::shape()),
+        Env::CarRacing if pixel => (car_racing::Policy::PARAMS, car_racing::shape()),
+        Env::CarRacing => (car_racing_standin::PARAMS, car_racing_standin::shape()),
+    };
+    let mut resume_params = None;
+    let mut encoder = None;
+    if let Some(p) = &a.resume {
+        let mut params = vec![0.0f32; n_params];
+        if pixel {
+            encoder = Some(load_pixel_policy(p, &shape, &mut params)?);
+        } else {
+            load_policy(p, &shape, &mut params)?;
+        }
+        eprintln!(
+            "teach: resuming from {} ({} parameters)",
+            p.display(),
+            n_params
+        );
+        resume_params = Some(params);
+    }
+    if encoder.is_none() {
+        if let (true, Some(e)) = (pixel, &a.encoder) {
+            encoder = Some(load_encoder(e)?);
+        }
+    }
+    let file = match encoder {
+        Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
+        None => PolicyFile::Plain(shape),
+    };
+    if env == Env::CarRacing && encoder.is_none() {
+        eprintln!(
+            "teach: no --encoder: Car Racing sees a 16x16 gray stand-in of its frame; \
+             the policy will not load on the robot (train one with `dcoach train-encoder`)"
+        );
+    }
+    let (policy_w, mut policy_r) = triple::triple(PolicySnap {
+        seq: 0,
+        tick: 0,
+        params: vec![0.0; n_params],
+    });
+    let mut queue: heapless::spsc::Queue<EpisodeRecord, 1024> = heapless::spsc::Queue::new();
+    let (producer, mut consumer) = queue.split();
+    let input = KeyboardInput::new(plumbing.keys.clone(), gamepad);
+    let max_ticks = a
+        .minutes
+        .map(|m| (m * 60.0 * layout.rate_hz).round() as u64);
+    let run_cfg = RunConfig {
+        rate_hz: layout.rate_hz,
+        max_ticks,
+        mapping: match env {
+            Env::CartPole => FeedbackMapping::decoupled(1),
+            Env::CarRacing => FeedbackMapping::car_racing_coupled(),
+        },
+        learning: !a.paused,
+        episode_capacity: 100_000,
+    };
+    eprintln!(
+        "teach: {} at {} Hz; arrows correct, Space ends the episode, P pauses learning, S saves to {}, Esc quits (saving)",
+        env.name(),
+        layout.rate_hz,
+        checkpoint.display()
+    );
+
+    let seed = a.seed;
+    let mut display = WorkStats::default();
+    let mut skipped_frames = 0u64;
+    let mut shown_frames = 0u64;
+    let mut save_errors = Vec::new();
+    let result: Result<ControlResult, String> = std::thread::scope(|scope| {
+        let plumbing = &plumbing;
+        let checkpoint = &checkpoint;
+        let file_io = file.clone();
+        // I/O: episode lines and checkpoints, off the control thread.
+        let io = scope.spawn(move || {
+            let mut errors = Vec::new();
+            loop {
+                let finished = plumbing.done.load(Ordering::Acquire);
+                while let Some(ep) = consumer.dequeue() {
+                    print_episode(&ep);
+                }
+                if policy_r.update() {
+                    let p = policy_r.get();
+                    match save_policy(checkpoint, &file_io, &p.params) {
+                        Ok(()) => eprintln!(
+                            "teach: saved checkpoint {} at tick {} (request {})",
+                            checkpoint.display(),
+                            p.tick,
+                            p.seq
+                        ),
+                        Err(e) => {
+                            eprintln!("teach: {e}");
+                            errors.push(e);
+                        }
+                    }
+                }
+                if finished {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            errors
+        });
+        let control = std::thread::Builder::new()
+            .name("dcoach-tick".into())
+            .stack_size(64 << 20)
+            .spawn_scoped(scope, move || {
+                let r = match env {
+                    Env::CartPole => {
+                        let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
+                        let mut learner =
+                            Box::new(cartpole::Learner::new(cartpole::config(), seed));
+                        if let Some(p) = &resume_params {
+                            learner.policy.params_mut().copy_from_slice(p);
+                        }
+                        let mut sink = TeachSink::new(
+                            CartPoleCapture(&world),
+                            frames_w,
+                            policy_w,
+                            producer,
+                            run_cfg.rate_hz,
+                            run_cfg.learning,
+                        );
+                        let mut hal = Hal {
+                            observer: StateObserver(CartPoleSensor(&world)),
+                            actuator: CartPoleActuator(&world),
+                            input,
+                            monitor: CartPoleMonitor(&world),
+                            clock: RealClock,
+                        };
+                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        ControlResult {
+                            report,
+                            params: learner.policy.params().to_vec(),
+                            corrections_learner: learner.stats.corrections,
+                            single_updates: learner.stats.single_updates,
+                            batch_updates: learner.stats.batch_updates,
+                            tick_interval: sink.tick_interval.clone(),
+                            corrections_ticks: sink.corrections(),
+                            saves: sink.saves(),
+                            episodes_dropped: sink.episodes_dropped,
+                        }
+                    }
+                    Env::CarRacing if encoder.is_some() => {
+                        let world = RefCell::new(CarRacing::with_run_seed(
+                            CarRacingConfig::default(),
+                            seed,
+                        ));
+                        let mut cfg = car_racing::config();
+                        // The paper's learning rate for a human Car Racing teacher.
+                        cfg.optimizer.lr = 0.001;
+                        let mut learner = Box::new(car_racing::Learner::new(cfg, seed));
+                        if let Some(p) = &resume_params {
+                            learner.policy.params_mut().copy_from_slice(p);
+                        }
+                        let mut sink = TeachSink::new(
+                            CarRacingCapture(&world),
+                            frames_w,
+                            policy_w,
+                            producer,
+                            run_cfg.rate_hz,
+                            run_cfg.learning,
+                        );
+                        let weights = encoder.expect("checked by the match guard");
+                        let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)
+                            .expect("the Car Racing camera is 96x96 RGB");
+                        let mut hal = Hal {
+                            observer,
+                            actuator: CarRacingActuator::new(&world),
+                            input,
+                            monitor: CarRacingMonitor::new(&world),
+                            clock: RealClock,
+                        };
+                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        ControlResult {
+                            report,
+                            params: learner.policy.params().to_vec(),
+                            corrections_learner: learner.stats.corrections,
+                            single_updates: learner.stats.single_updates,
+                            batch_updates: learner.stats.batch_updates,
+                            tick_interval: sink.tick_interval.clone(),
+                            corrections_ticks: sink.corrections(),
+                            saves: sink.saves(),
+                            episodes_dropped: sink.episodes_dropped,
+                        }
+                    }
+                    Env::CarRacing => {
+                        let world = RefCell::new(CarRacing::with_run_seed(
+                            CarRacingConfig::default(),
+                            seed,
+                        ));
+                        let mut learner = Box::new(car_racing_standin::Learner::new(
+                            car_racing_standin::config(),
+                            seed,
+                        ));
+                        if let Some(p) = &resume_params {
+                            learner.policy.params_mut().copy_from_slice(p);
+                        }
+                        let mut sink = TeachSink::new(
+                            CarRacingCapture(&world),
+                            frames_w,
+                            policy_w,
+                            producer,
+                            run_cfg.rate_hz,
+                            run_cfg.learning,
+                        );
+                        let camera = CarRacingCamera::new(&world);
+                        let frame = vec![0u8; camera.format().len()];
+                        let mut hal = Hal {
+                            observer: GrayBlocks { camera, frame },
+                            actuator: CarRacingActuator::new(&world),
+                            input,
+                            monitor: CarRacingMonitor::new(&world),
+                            clock: RealClock,
+                        };
+                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        ControlResult {
+                            report,
+                            params: learner.policy.params().to_vec(),
+                            corrections_learner: learner.stats.corrections,
+                            single_updates: learner.stats.single_updates,
+                            batch_updates: learner.stats.batch_updates,
+                            tick_interval: sink.tick_interval.clone(),
+                            corrections_ticks: sink.corrections(),
+                            saves: sink.saves(),
+                            episodes_dropped: sink.episodes_dropped,
+                        }
+                    }
+                };
+                r
+            })
+            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+
+        // The window loop on this (the main) thread.
+        let mut buf = vec![0u32; view::WIN_W * view::WIN_H];
+        let mut last_shown: Option<Instant> = None;
+        let mut last_tick: Option<u64> = None;
+        let mut quit_sent = false;
+        let mut fps = 0.0f64;
+        let keys = &plumbing.keys;
+        use minifb::{Key, KeyRepeat};
+        while !control.is_finished() {
+            if !quit_sent && (!window.is_open() || window.is_key_down(Key::Escape)) {
+                keys.push(ControlEvents::QUIT);
+                quit_sent = true;
+            }
+            keys.set_held(layout.arrows.held(
+                window.is_key_down(Key::Up),
+                window.is_key_down(Key::Down),
+                window.is_key_down(Key::Left),
+                window.is_key_down(Key::Right),
+            ));
+            for (k, e) in [
+                (Key::Space, ControlEvents::END_EPISODE),
+                (Key::P, ControlEvents::TOGGLE_PAUSE),
+                (Key::S, ControlEvents::SAVE_CHECKPOINT),
+            ] {
+                if window.is_key_pressed(k, KeyRepeat::No) {
+                    keys.push(e);
+                }
+            }
+            if frames_r.update() {
+                let now = Instant::now();
+                let snap = frames_r.get();
+                if let Some(prev) = last_shown {
+                    let dt = now.duration_since(prev).as_nanos() as u64;
+                    display.add(dt);
+                    fps = 0.9 * fps + 0.1 * (1e9 / dt.max(1) as f64);
+                }
+                if let Some(t) = last_tick {
+                    skipped_frames += snap.tick.saturating_sub(t + 1);
+                }
+                last_tick = Some(snap.tick);
+                last_shown = Some(now);
+                shown_frames += 1;
+                view::draw(&mut buf, &layout, snap, fps);
+                if window
+                    .update_with_buffer(&buf, view::WIN_W, view::WIN_H)
+                    .is_err()
+                    && !quit_sent
+                {
+                    keys.push(ControlEvents::QUIT);
+                    quit_sent = true;
+                }
+            } else {
+                window.update();
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let r = control
+            .join()
+            .map_err(|_| "the control thread panicked (the world was stopped)".to_string());
+        plumbing.done.store(true, Ordering::Release);
+        save_errors = io.join().unwrap_or_default();
+        r
+    });
+    drop(window);
+    let r = result?;
+    // Esc / the time limit: save the final policy.
+    save_policy(&checkpoint, &file, &r.params)?;
+    let rep = &r.report;
+    let stop = match rep.stop {
+        StopReason::Quit => "quit",
+        StopReason::TickLimit => "time limit",
+        StopReason::ClockError => "clock error",
+        // StopReason grows (a stop flag); any other reason is a stop from outside.
+        #[allow(unreachable_patterns)]
+        _ => "stopped",
+    };
+    println!(
+        "done ({stop}): {} ticks, {:.2} minutes, {} episodes, {} corrections ({} learner), {} single + {} batch updates; checkpoint {}",
+        rep.ticks,
+        rep.run_seconds / 60.0,
+        rep.episodes.len(),
+        r.corrections_ticks,
+        r.corrections_learner,
+        r.single_updates,
+        r.batch_updates,
+        checkpoint.display()
+    );
+    let ti = &r.tick_interval;
+    println!(
+        "tick interval: mean {:.2} ms, worst {:.2} ms over {} ticks (period {:.2} ms); wake lateness mean {:.3} ms, worst {:.3} ms; {} deadline overruns",
+        ti.mean_ns() / 1e6,
+        ti.max_ns as f64 / 1e6,
+        ti.count,
+        1e3 / layout.rate_hz,
+        rep.lateness.mean_ns() / 1e6,
+        rep.lateness.max_ns as f64 / 1e6,
+        rep.deadline_overruns
+    );
+    println!(
+        "frame interval (window): mean {:.2} ms, worst {:.2} ms over {} frames; {} ticks not shown",
+        display.mean_ns() / 1e6,
+        display.max_ns as f64 / 1e6,
+        display.count,
+        skipped_frames
+    );
+    let counted = rep.allocation_counting;
+    println!(
+        "allocations during ticks: {}{}",
+        rep.allocations_during_ticks,
+        if counted {
+            ""
+        } else {
+            " (counting allocator not installed)"
+        }
+    );
+    if r.episodes_dropped > 0 {
+        eprintln!(
+            "note: {} episode lines were not printed (queue full)",
+            r.episodes_dropped
+        );
+    }
+    if let Some(path) = &a.summary {
+        let episodes: Vec<_> = rep
+            .episodes
+            .iter()
+            .map(|e| {
+                json!({"return": e.ret, "steps": e.steps, "corrections": e.corrections,
+                       "end_minute": e.end_minute, "end": end_name(e.end)})
+            })
+            .collect();
+        let doc = json!({
+            "env": env.name(),
+            "seed": seed,
+            "rate_hz": layout.rate_hz,
+            "stop": stop,
+            "ticks": rep.ticks,
+            "run_seconds": rep.run_seconds,
+            "episodes": episodes,
+            "corrections": r.corrections_ticks,
+            "learner": {"corrections": r.corrections_learner, "single_updates": r.single_updates,
+                        "batch_updates": r.batch_updates},
+            "checkpoint": checkpoint.display().to_string(),
+            "checkpoint_requests": r.saves,
+            "checkpoint_errors": save_errors,
+            "tick_interval_ms": stats_ms(&r.tick_interval),
+            "frame_interval_ms": stats_ms(&display),
+            "frames_shown": shown_frames,
+            "ticks_not_shown": skipped_frames,
+            "wake_lateness_ms": stats_ms(&rep.lateness),
+            "tick_work_ms": stats_ms(&rep.work),
+            "deadline_overruns": rep.deadline_overruns,
+            "allocations_during_ticks": rep.allocations_during_ticks,
+            "frees_during_ticks": rep.frees_during_ticks,
+            "allocation_counting": rep.allocation_counting,
+            "observer": match env {
+                Env::CartPole => "state (x, x', theta, theta')",
+                Env::CarRacing if encoder.is_some() => "pixels: 64x64 gray, frozen encoder, 256 latent",
+                Env::CarRacing => "stand-in: 16x16 gray blocks of the 96x96 frame (256 values)",
+            },
+            "checkpoint_format": match file {
+                PolicyFile::Plain(_) => "model",
+                PolicyFile::Bundle(..) => "pixel-policy bundle (encoder + head)",
+            },
+        });
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    Ok(())
+}
