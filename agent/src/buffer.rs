@@ -72,6 +72,33 @@ impl<const S: usize, const A: usize, const K: usize> CorrectionBuffer<S, A, K> {
         self.ring.as_slice().get(i)
     }
 
+    /// Rebuilds the buffer from its pairs oldest first and its `appended`
+    /// count so that the ring's slots (and hence sampling) are exactly those
+    /// of the buffer they were read from. `pairs` holds at most `K` items.
+    pub(crate) fn restore(
+        &mut self,
+        pairs: impl ExactSizeIterator<Item = Correction<S, A>>,
+        appended: u64,
+    ) {
+        self.ring.clear();
+        let n = pairs.len();
+        if n == K && K > 0 {
+            // A full ring writes slot `appended % K` next; pad so ours does too.
+            let pad = (appended % K as u64) as usize;
+            let filler = Correction {
+                state: [0.0; S],
+                label: [0.0; A],
+            };
+            for _ in 0..pad {
+                self.ring.write(filler);
+            }
+        }
+        for p in pairs {
+            self.ring.write(p);
+        }
+        self.appended = appended;
+    }
+
     /// The pairs from oldest to newest.
     pub fn iter_oldest_first(&self) -> impl Iterator<Item = &Correction<S, A>> {
         self.ring.oldest_ordered()

@@ -6,7 +6,7 @@ use crate::mapping::FeedbackMapping;
 use crate::model;
 use crate::preset::cartpole;
 use crate::runtime::{
-    self, EpisodeRecord, Hal, RunConfig, RunReport, StateObserver, TickSink, WorkStats,
+    EpisodeRecord, Hal, RunConfig, RunReport, StateObserver, TickSink, WorkStats,
 };
 use dcoach_hw::{Clock, EpisodeEnd};
 use dcoach_sims::cartpole::{
@@ -86,6 +86,8 @@ pub struct DeskOptions {
     pub no_progress_steps: Option<u32>,
     /// Threads for the final teacher-free evaluation.
     pub eval_threads: usize,
+    /// Checkpoints, session log, resume and the stop flag.
+    pub session: crate::session::DeskSession,
 }
 
 impl Default for DeskOptions {
@@ -108,6 +110,7 @@ impl Default for DeskOptions {
             adam: false,
             no_progress_steps: None,
             eval_threads: 1,
+            session: Default::default(),
         }
     }
 }
@@ -243,7 +246,12 @@ fn cartpole_session<CK: Clock>(
     clock: CK,
     run_cfg: &RunConfig,
     sink: &mut dyn TickSink,
-) -> (RunReport, u64, u64) {
+    session: (
+        &crate::session::DeskSession,
+        &crate::session::StartPoint,
+        &Value,
+    ),
+) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
     let mut hal = Hal {
         observer: StateObserver(CartPoleSensor(world)),
         actuator: CartPoleActuator(world),
@@ -251,8 +259,18 @@ fn cartpole_session<CK: Clock>(
         monitor: CartPoleMonitor(world),
         clock,
     };
-    let r = runtime::run(learner, &mut hal, run_cfg, sink);
-    (r, hal.input.feedback.given, hal.input.feedback.wrong)
+    let (sess, start, record) = session;
+    let (r, st) = crate::session::run_session(
+        learner,
+        &mut hal,
+        run_cfg,
+        sess,
+        "cartpole",
+        record.clone(),
+        start,
+        sink,
+    )?;
+    Ok((r, st, hal.input.feedback.given, hal.input.feedback.wrong))
 }
 
 fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
@@ -266,22 +284,45 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     };
     let lcfg = cartpole_learner_config(opts);
     let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.seed));
+    // Simulated time has no deadline: wait for the I/O thread rather than drop.
+    let mut dsess = opts.session.clone();
+    dsess.opts.wait_when_full = !opts.realtime;
+    let start = crate::session::prepare(&dsess, "cartpole", &mut learner, opts.seed)?;
+    let lcfg = *learner.config();
+    let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+    let record = json!({
+        "preset": "cartpole",
+        "shape": [cartpole::S, cartpole::H1, cartpole::H2, cartpole::A, cartpole::K],
+        "seed": opts.seed,
+        "world_seed": world_seed,
+        "env": opts.sim.name(),
+        "rate_hz": rate,
+        "realtime": opts.realtime,
+        "learner_config": serde_json::to_value(lcfg).map_err(|e| e.to_string())?,
+        "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err},
+        "target_ticks": ticks,
+        "arch": std::env::consts::ARCH,
+        "version": env!("CARGO_PKG_VERSION"),
+    });
     let run_cfg = RunConfig {
         rate_hz: rate,
-        max_ticks: Some(ticks),
+        max_ticks: Some(ticks.saturating_sub(start.tick)),
         mapping: FeedbackMapping::decoupled(cartpole::A),
         learning: true,
         episode_capacity: ticks as usize + 1,
     };
-    let (report, given, wrong) = std::thread::scope(|scope| {
+    let (report, session_stats, given, wrong) = std::thread::scope(|scope| {
         let learner = &mut learner;
+        let (start_ref, record_ref) = (&start, &record);
         let handle = std::thread::Builder::new()
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
             .spawn_scoped(scope, move || {
                 // The world lives on the control thread; the HAL handles borrow it.
-                let world = RefCell::new(CartPole::new(params, opts.seed));
-                let teacher = CartPoleTeacher::new(&world, settings, opts.seed);
+                let world = RefCell::new(CartPole::new(params, world_seed));
+                let teacher =
+                    CartPoleTeacher::new(&world, settings, world_seed).starting_at(start_ref.tick);
+                let session = (&dsess, start_ref, record_ref);
                 with_printer(opts.print_episodes, |sink| {
                     if opts.realtime {
                         cartpole_session(
@@ -291,16 +332,25 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                             crate::clock::RealClock,
                             &run_cfg,
                             sink,
+                            session,
                         )
                     } else {
-                        cartpole_session(learner, &world, teacher, SimClock::new(), &run_cfg, sink)
+                        cartpole_session(
+                            learner,
+                            &world,
+                            teacher,
+                            SimClock::new(),
+                            &run_cfg,
+                            sink,
+                            session,
+                        )
                     }
                 })
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
         handle
             .join()
-            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())
+            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
     })?;
 
     // The final policy, without teacher, from fresh random starts.
@@ -381,6 +431,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         "final_policy_returns": final_returns,
         "final_policy_mean": final_mean,
         "weights_sha256": sha,
+        "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
     });
     if let Some(path) = &opts.summary {
         let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;

@@ -61,15 +61,15 @@ pub struct Learner<const S: usize, const H1: usize, const H2: usize, const A: us
     /// The policy `pi`.
     pub policy: Mlp<S, H1, H2, A>,
     grad: Mlp<S, H1, H2, A>,
-    adam_m: Mlp<S, H1, H2, A>,
-    adam_v: Mlp<S, H1, H2, A>,
-    opt_state: OptimizerState,
+    pub(crate) adam_m: Mlp<S, H1, H2, A>,
+    pub(crate) adam_v: Mlp<S, H1, H2, A>,
+    pub(crate) opt_state: OptimizerState,
     act: Activations<S, H1, H2, A>,
     scratch: Scratch<H1, H2, A>,
     /// The correction buffer `B`.
     pub buffer: CorrectionBuffer<S, A, K>,
-    rng: Pcg64Mcg,
-    cfg: LearnerConfig,
+    pub(crate) rng: Pcg64Mcg,
+    pub(crate) cfg: LearnerConfig,
     /// Counters.
     pub stats: LearnerStats,
 }

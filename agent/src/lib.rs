@@ -9,6 +9,7 @@
 #![deny(missing_docs)]
 
 pub mod buffer;
+pub mod checkpoint;
 pub mod duckie;
 pub mod encoder;
 pub mod learner;
@@ -38,6 +39,12 @@ pub mod pixels;
 pub mod rt;
 #[cfg(feature = "std")]
 pub mod runtime;
+#[cfg(feature = "desk")]
+pub mod replay;
+#[cfg(feature = "desk")]
+pub mod session;
+#[cfg(feature = "std")]
+pub mod session_log;
 
 pub use buffer::{Correction, CorrectionBuffer};
 pub use learner::{LearnReport, Learner, LearnerConfig, LearnerStats};

@@ -21,6 +21,8 @@ use dcoach_hw::{
     Instant, Stamp, StateSensor, TeacherSignals,
 };
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 /// Fills the learner's input vector each tick (a state sensor, or a camera
 /// followed by preprocessing and the frozen encoder).
 pub trait Observer<const S: usize> {
@@ -64,6 +66,11 @@ pub struct TickRecord<'a> {
     pub end: Option<EpisodeEnd>,
     /// Sensing failed; the motors were stopped.
     pub sense_failed: bool,
+    /// The emergency stop held the motors this tick (no action computed).
+    pub estopped: bool,
+    /// Learning was enabled this tick (the learner ran unless sensing
+    /// failed or the emergency stop was held).
+    pub learning: bool,
     /// Work time of the previous tick, nanoseconds.
     pub prev_work_ns: u64,
     /// The policy's parameters after this tick's learning (a sink copies
@@ -101,6 +108,69 @@ pub trait TickSink {
 }
 
 impl TickSink for () {}
+
+/// Two sinks fed in order.
+pub struct Tee<'a>(pub &'a mut dyn TickSink, pub &'a mut dyn TickSink);
+
+impl TickSink for Tee<'_> {
+    fn record(&mut self, rec: &TickRecord<'_>) {
+        self.0.record(rec);
+        self.1.record(rec);
+    }
+    fn episode(&mut self, ep: &EpisodeRecord) {
+        self.0.episode(ep);
+        self.1.episode(ep);
+    }
+}
+
+/// Where the learner is at the end of a tick, for a [`LearnerHook`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TickEnd {
+    /// Global step of the next tick (ticks done so far in the session).
+    pub next_tick: u64,
+    /// Index of the episode the next tick belongs to.
+    pub episode: u32,
+    /// Run time since this run's start, nanoseconds (simulated or real).
+    pub run_ns: u64,
+    /// The teacher pressed the save button this tick.
+    pub save_requested: bool,
+    /// Learning is enabled.
+    pub learning: bool,
+}
+
+/// Sees the learner at the end of every tick (on the control thread, inside
+/// the tick): how checkpoints snapshot a consistent learner. Must not
+/// allocate, lock or block.
+pub trait LearnerHook<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+>
+{
+    /// Called after the tick's record, with the learner as the next tick sees it.
+    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K>);
+}
+
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
+    LearnerHook<S, H1, H2, A, K> for ()
+{
+    fn after_tick(&mut self, _end: &TickEnd, _learner: &Learner<S, H1, H2, A, K>) {}
+}
+
+/// Where a run starts and how it can be stopped from outside.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunControl<'a> {
+    /// Global step of the first tick (a resumed session continues its count).
+    pub start_tick: u64,
+    /// Index of the first episode.
+    pub start_episode: u32,
+    /// Whether learning starts enabled (`None`: `RunConfig::learning`).
+    pub learning: Option<bool>,
+    /// Checked every tick; when set the run stops (e.g. set by SIGTERM).
+    pub stop: Option<&'a AtomicBool>,
+}
 
 /// Tick work-time statistics in a fixed histogram (no allocation).
 #[derive(Debug, Clone)]
@@ -242,6 +312,8 @@ pub enum StopReason {
     Quit,
     /// The clock failed.
     ClockError,
+    /// The stop flag was set (a signal).
+    Stopped,
 }
 
 /// The hardware (or simulated hardware) one run drives.
@@ -286,8 +358,39 @@ where
     E: EpisodeMonitor,
     CK: Clock,
 {
+    run_with(learner, hal, cfg, &RunControl::default(), sink, &mut ())
+}
+
+/// [`run`] from a given step and episode, with a stop flag and a hook that
+/// sees the learner after every tick (checkpoints).
+pub fn run_with<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    O,
+    M,
+    C,
+    E,
+    CK,
+>(
+    learner: &mut Learner<S, H1, H2, A, K>,
+    hal: &mut Hal<O, M, C, E, CK>,
+    cfg: &RunConfig,
+    ctl: &RunControl<'_>,
+    sink: &mut dyn TickSink,
+    hook: &mut dyn LearnerHook<S, H1, H2, A, K>,
+) -> RunReport
+where
+    O: Observer<S>,
+    M: Actuator,
+    C: CorrectionInput,
+    E: EpisodeMonitor,
+    CK: Clock,
+{
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_loop(learner, hal, cfg, sink)
+        run_loop(learner, hal, cfg, ctl, sink, hook)
     }));
     let _ = hal.actuator.stop();
     match result {
@@ -311,7 +414,9 @@ fn run_loop<
     learner: &mut Learner<S, H1, H2, A, K>,
     hal: &mut Hal<O, M, C, E, CK>,
     cfg: &RunConfig,
+    ctl: &RunControl<'_>,
     sink: &mut dyn TickSink,
+    hook: &mut dyn LearnerHook<S, H1, H2, A, K>,
 ) -> RunReport
 where
     O: Observer<S>,
@@ -346,20 +451,24 @@ where
     let mut a = [0.0f32; A];
     let mut h = [0.0f32; A];
     let mut signals = TeacherSignals::NONE;
-    let mut learning = cfg.learning;
+    let mut learning = ctl.learning.unwrap_or(cfg.learning);
     let mut estopped = false;
     let mut ep_return = 0.0f64;
     let mut ep_steps = 0u32;
     let mut ep_corrections = 0u32;
-    let mut ep_index = 0u32;
+    let mut ep_index = ctl.start_episode;
     let mut ep_progress = -1.0f64;
     let mut prev_work = 0u64;
-    let mut t: u64 = 0;
+    let mut t: u64 = ctl.start_tick;
     loop {
         if let Some(max) = cfg.max_ticks {
-            if t >= max {
+            if t - ctl.start_tick >= max {
                 break;
             }
+        }
+        if ctl.stop.is_some_and(|f| f.load(Ordering::Relaxed)) {
+            report.stop = StopReason::Stopped;
+            break;
         }
         if hal.clock.wait_until(deadline).is_err() {
             report.stop = StopReason::ClockError;
@@ -441,6 +550,8 @@ where
             reward: out.reward,
             end: out.end,
             sense_failed,
+            estopped: estopped && !sense_failed,
+            learning,
             prev_work_ns: prev_work,
             policy: learner.policy.params(),
         });
@@ -468,13 +579,23 @@ where
                 let _ = hal.actuator.stop();
             }
         }
+        hook.after_tick(
+            &TickEnd {
+                next_tick: t + 1,
+                episode: ep_index,
+                run_ns: deadline.since(start) + period,
+                save_requested: ev.contains(ControlEvents::SAVE_CHECKPOINT),
+                learning,
+            },
+            learner,
+        );
         alloc_count::exit_tick();
         // 7. account
         let work = work_start.elapsed().as_nanos() as u64;
         prev_work = work;
         report.work.add(work);
         t += 1;
-        report.ticks = t;
+        report.ticks = t - ctl.start_tick;
         deadline = deadline.plus_nanos(period);
         let now = hal.clock.now();
         if now > deadline {

@@ -290,6 +290,13 @@ impl<'a> CartPoleTeacher<'a> {
             t: 0,
         }
     }
+
+    /// The same teacher continuing a session at global step `t` (its
+    /// feedback schedule `alpha * exp(-tau * t)` goes on from there).
+    pub fn starting_at(mut self, t: u64) -> Self {
+        self.t = t;
+        self
+    }
 }
 
 macro_rules! infallible {

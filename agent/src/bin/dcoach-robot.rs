@@ -3,6 +3,30 @@
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use dcoach_agent::session::ResumeMode;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Set by SIGTERM/SIGINT; the tick loop checks it.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_sig: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// SIGTERM and SIGINT set [`STOP`]; the handler resets itself, so a second
+/// signal ends the process at once.
+fn install_signals() -> &'static AtomicBool {
+    // SAFETY: the handler only stores to an atomic (async-signal-safe).
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = on_signal as *const () as usize;
+        sa.sa_flags = libc::SA_RESETHAND;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(libc::SIGTERM, &sa, std::ptr::null_mut());
+        libc::sigaction(libc::SIGINT, &sa, std::ptr::null_mut());
+    }
+    &STOP
+}
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -37,6 +61,21 @@ OPTIONS:
     --summary FILE     write a JSON summary of the run
     --save FILE        write the learned policy (dcoach model file)
     --quiet            no per-episode lines
+    --checkpoint-dir DIR
+                       save checkpoints here; a restart resumes from the
+                       newest valid one (damaged ones are skipped, and said)
+    --checkpoint-every S
+                       seconds of run time between checkpoints (default 60;
+                       0: only on the pad's save button and at exit)
+    --keep N           checkpoints kept (default 3)
+    --resume FILE      resume from this checkpoint file
+    --fresh            start a new session even if DIR holds checkpoints
+    --log DIR          write the session log (every tick) here
+    --log-max-mb MB    size of one log segment file (default 64)
+    --log-keep N       log segment files kept, oldest deleted (default 16)
+
+SIGTERM or SIGINT stops the motors, writes a checkpoint and exits; a second
+signal exits at once.
     -h, --help         this text
 ";
 
@@ -92,6 +131,39 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--summary" => o.summary = Some(PathBuf::from(value(args, &mut i, a)?)),
             "--save" => o.save = Some(PathBuf::from(value(args, &mut i, a)?)),
             "--quiet" => o.print_episodes = false,
+            "--checkpoint-dir" => {
+                o.session.opts.checkpoint_dir = Some(PathBuf::from(value(args, &mut i, a)?))
+            }
+            "--checkpoint-every" => {
+                o.session.opts.checkpoint_every_s =
+                    number(value(args, &mut i, a)?, a, "a number of seconds")?;
+                let e = o.session.opts.checkpoint_every_s;
+                if e.is_nan() || e < 0.0 {
+                    return Err("--checkpoint-every must be 0 or more seconds".into());
+                }
+            }
+            "--keep" => {
+                o.session.opts.keep = number(value(args, &mut i, a)?, a, "a whole number")?;
+                if o.session.opts.keep == 0 {
+                    return Err("--keep must be at least 1".into());
+                }
+            }
+            "--resume" => {
+                o.session.resume = ResumeMode::From(PathBuf::from(value(args, &mut i, a)?))
+            }
+            "--fresh" => o.session.resume = ResumeMode::Fresh,
+            "--log" => o.session.opts.log_dir = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--log-max-mb" => {
+                let mb: f64 = number(value(args, &mut i, a)?, a, "a number of megabytes")?;
+                if mb.is_nan() || mb < 0.0625 {
+                    return Err("--log-max-mb must be at least 0.0625 (64 KiB)".into());
+                }
+                o.session.opts.log_segment_bytes = (mb * 1048576.0) as u64;
+            }
+            "--log-keep" => {
+                o.session.opts.log_keep_segments =
+                    number(value(args, &mut i, a)?, a, "a whole number")?
+            }
             other => return Err(format!("unknown argument \"{other}\" (see --help)")),
         }
         i += 1;
@@ -125,6 +197,8 @@ fn main() -> ExitCode {
         if opts.use_buffer { "on" } else { "off" },
         if opts.realtime { "real" } else { "simulated" }
     );
+    let mut opts = opts;
+    opts.session.stop = Some(install_signals());
     match desk::run(&opts) {
         Ok(r) => {
             let s = &r.summary;
@@ -147,6 +221,18 @@ fn main() -> ExitCode {
                 if r.report.allocation_counting { "" } else { " (counting allocator not installed)" }
             );
             println!("weights sha256 {}", r.weights_sha256);
+            let ss = &s["session"];
+            if ss["stop"] == "Stopped" {
+                println!("stopped by a signal; motors stopped");
+            }
+            if let Some(p) = ss["last_checkpoint"].as_str() {
+                println!(
+                    "checkpoint {p} at tick {} ({} written, snapshot max {:.1} us)",
+                    ss["final_tick"],
+                    ss["checkpoints_written"],
+                    ss["snapshot_us"]["max"].as_f64().unwrap_or(0.0)
+                );
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {

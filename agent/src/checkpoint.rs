@@ -1,0 +1,668 @@
+//! The checkpoint file: everything needed to continue teaching (policy
+//! weights, optimiser state and moments, the correction buffer, counters,
+//! the learner's RNG state, the session's step and episode counters), in one
+//! versioned, checksummed file, written into caller buffers (no allocation).
+//!
+//! Layout (all integers little-endian):
+//! ```text
+//! offset size  field
+//! 0      8     magic b"DCOACHCK"
+//! 8      2     format version (currently 1)
+//! 10     2     header length (64)
+//! 12     24    preset name, UTF-8, NUL padded
+//! 36     20    preset shape S, H1, H2, A, K (u32 each)
+//! 56     8     payload length L (u64)
+//! 64     L     payload:
+//!                u32 n, n bytes postcard of (meta, config, optimiser state,
+//!                stats, RNG), zero padded to a multiple of 4;
+//!                u32 P, then P f32 policy, P f32 Adam m, P f32 Adam v;
+//!                u32 len, u64 appended, len pairs of S + A f32 (oldest first)
+//! 64+L   4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
+//! ```
+//! Writing is split so the control thread only copies: [`snapshot`] fills
+//! header and payload (a few memcpys), [`seal`] adds the CRC (done by the I/O
+//! thread). Loading checks length, magic, version, total length, checksum
+//! (a damaged file), then the preset (a file of another preset, naming both).
+
+use crate::buffer::Correction;
+use crate::learner::{Learner, LearnerConfig, LearnerStats};
+use crate::nn::Mlp;
+use crate::optim::OptimizerState;
+use core::fmt;
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+/// The file's first eight bytes.
+pub const MAGIC: [u8; 8] = *b"DCOACHCK";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u16 = 1;
+/// Bytes before the payload.
+pub const HEADER_LEN: usize = 64;
+/// Bytes reserved for the postcard-encoded small state.
+const BLOB_MAX: usize = 512;
+/// Longest preset name, bytes.
+pub const NAME_LEN: usize = 24;
+
+const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// A preset's identity: name and learner shape.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct PresetShape {
+    name: [u8; NAME_LEN],
+    /// Input (state or latent) dimension.
+    pub s: u32,
+    /// First hidden width.
+    pub h1: u32,
+    /// Second hidden width.
+    pub h2: u32,
+    /// Action dimension.
+    pub a: u32,
+    /// Correction buffer capacity.
+    pub k: u32,
+}
+
+impl PresetShape {
+    /// The shape of `Learner<S, H1, H2, A, K>` under `name` (cut to 24 bytes).
+    pub fn of<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+        name: &str,
+    ) -> Self {
+        let mut n = [0u8; NAME_LEN];
+        let b = name.as_bytes();
+        let len = b.len().min(NAME_LEN);
+        n[..len].copy_from_slice(&b[..len]);
+        PresetShape {
+            name: n,
+            s: S as u32,
+            h1: H1 as u32,
+            h2: H2 as u32,
+            a: A as u32,
+            k: K as u32,
+        }
+    }
+    /// The preset's name.
+    pub fn name(&self) -> &str {
+        let end = self.name.iter().position(|b| *b == 0).unwrap_or(NAME_LEN);
+        core::str::from_utf8(&self.name[..end]).unwrap_or("?")
+    }
+    /// Policy parameter count.
+    pub fn params(&self) -> usize {
+        let (s, h1, h2, a) = (
+            self.s as usize,
+            self.h1 as usize,
+            self.h2 as usize,
+            self.a as usize,
+        );
+        s * h1 + h1 + h1 * h2 + h2 + h2 * a + a
+    }
+}
+
+impl fmt::Debug for PresetShape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+
+impl fmt::Display for PresetShape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "preset \"{}\" (policy {}-{}-{}-{}, buffer K {})",
+            self.name(),
+            self.s,
+            self.h1,
+            self.h2,
+            self.a,
+            self.k
+        )
+    }
+}
+
+/// Session counters stored beside the learner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    /// Global control step the session continues from (ticks done so far).
+    pub tick: u64,
+    /// Episode index the session continues from.
+    pub episode: u32,
+    /// Seed the session started from.
+    pub seed: u64,
+    /// Wall-clock time of the snapshot, ms since the Unix epoch (0: unknown).
+    pub unix_ms: u64,
+    /// Whether learning was enabled (not paused) at the snapshot.
+    pub learning: bool,
+    /// Times the session was resumed before this snapshot.
+    pub resumes: u32,
+    /// Sequence number of the checkpoint within its directory.
+    pub sequence: u64,
+}
+
+/// What a valid checkpoint holds, read without a learner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckpointInfo {
+    /// The preset the file was written for.
+    pub preset: PresetShape,
+    /// Session counters.
+    pub meta: CheckpointMeta,
+    /// The learner's settings.
+    pub config: LearnerConfig,
+    /// The optimiser's step counter and bias-correction products.
+    pub optimizer: OptimizerState,
+    /// The learner's counters.
+    pub stats: LearnerStats,
+    /// Pairs in the correction buffer.
+    pub buffer_len: usize,
+    /// Pairs ever appended to the buffer.
+    pub buffer_appended: u64,
+    /// Total file length, bytes.
+    pub file_len: usize,
+}
+
+/// Why a checkpoint was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CheckpointError {
+    /// The output buffer cannot hold the checkpoint.
+    BufferTooSmall {
+        /// Bytes needed.
+        needed: usize,
+    },
+    /// Fewer bytes than the header or the declared payload need.
+    Truncated {
+        /// Bytes the file should have.
+        expected: usize,
+        /// Bytes it has.
+        found: usize,
+    },
+    /// More bytes than the header declares.
+    TrailingBytes {
+        /// Bytes the file should have.
+        expected: usize,
+        /// Bytes it has.
+        found: usize,
+    },
+    /// Not a dcoach checkpoint.
+    BadMagic,
+    /// A format version this build does not read.
+    UnsupportedVersion {
+        /// Version in the file.
+        found: u16,
+    },
+    /// Contents do not match the checksum: the file is damaged.
+    Checksum {
+        /// CRC stored in the file.
+        stored: u32,
+        /// CRC of the contents.
+        computed: u32,
+    },
+    /// A valid checkpoint of another preset.
+    PresetMismatch {
+        /// Preset in the file.
+        file: PresetShape,
+        /// Preset of this run.
+        expected: PresetShape,
+    },
+    /// The payload does not parse although the checksum matches (written by
+    /// an incompatible build).
+    BadPayload,
+}
+
+impl fmt::Display for CheckpointError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CheckpointError::BufferTooSmall { needed } => {
+                write!(f, "checkpoint buffer too small: {needed} bytes needed")
+            }
+            CheckpointError::Truncated { expected, found } => write!(
+                f,
+                "checkpoint truncated: {found} bytes, expected {expected} (an interrupted copy or a full disk); an older checkpoint is needed"
+            ),
+            CheckpointError::TrailingBytes { expected, found } => write!(
+                f,
+                "checkpoint has trailing bytes: {found} bytes, expected {expected}; it is not a single checkpoint file"
+            ),
+            CheckpointError::BadMagic => {
+                write!(f, "not a dcoach checkpoint (bad magic); pass a file written by dcoach-robot")
+            }
+            CheckpointError::UnsupportedVersion { found } => write!(
+                f,
+                "checkpoint format version {found} is not supported (this build reads version {FORMAT_VERSION}); use a matching dcoach"
+            ),
+            CheckpointError::Checksum { stored, computed } => write!(
+                f,
+                "checkpoint is damaged: checksum {computed:08x} does not match stored {stored:08x}; an older checkpoint is needed"
+            ),
+            CheckpointError::PresetMismatch { file, expected } => write!(
+                f,
+                "checkpoint is for another preset: the file holds {file} but this run uses {expected}; pick a checkpoint directory of this preset or start fresh"
+            ),
+            CheckpointError::BadPayload => write!(
+                f,
+                "checkpoint payload is invalid although its checksum matches (written by an incompatible build)"
+            ),
+        }
+    }
+}
+
+/// Bytes a checkpoint of `Learner<S, H1, H2, A, K>` occupies at most.
+pub const fn capacity<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+>() -> usize {
+    let p = Mlp::<S, H1, H2, A>::PARAMS;
+    HEADER_LEN + 4 + BLOB_MAX + 4 + 12 * p + 4 + 8 + 4 * K * (S + A) + 4
+}
+
+type Blob = (
+    CheckpointMeta,
+    LearnerConfig,
+    OptimizerState,
+    LearnerStats,
+    Pcg64Mcg,
+);
+
+struct Writer<'a> {
+    out: &'a mut [u8],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn bytes(&mut self, b: &[u8]) {
+        self.out[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+    fn u32(&mut self, v: u32) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn f32s(&mut self, v: &[f32]) {
+        #[cfg(target_endian = "little")]
+        self.bytes(bytemuck::cast_slice(v));
+        #[cfg(not(target_endian = "little"))]
+        for x in v {
+            self.bytes(&x.to_le_bytes());
+        }
+    }
+}
+
+struct Reader<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], CheckpointError> {
+        if self.at + n > self.b.len() {
+            return Err(CheckpointError::BadPayload);
+        }
+        let s = &self.b[self.at..self.at + n];
+        self.at += n;
+        Ok(s)
+    }
+    fn u32(&mut self) -> Result<u32, CheckpointError> {
+        let s = self.take(4)?;
+        Ok(u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
+    }
+    fn u64(&mut self) -> Result<u64, CheckpointError> {
+        let s = self.take(8)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(s);
+        Ok(u64::from_le_bytes(a))
+    }
+    fn f32s(&mut self, out: &mut [f32]) -> Result<(), CheckpointError> {
+        let s = self.take(4 * out.len())?;
+        for (o, c) in out.iter_mut().zip(s.chunks_exact(4)) {
+            *o = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        }
+        Ok(())
+    }
+}
+
+/// Copies the learner's whole state and `meta` into `out` (header and
+/// payload, no CRC yet); returns the bytes used. Only copies: cheap enough
+/// for a control tick. [`seal`] must follow before the bytes are a file.
+pub fn snapshot<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+>(
+    learner: &Learner<S, H1, H2, A, K>,
+    preset: &str,
+    meta: &CheckpointMeta,
+    out: &mut [u8],
+) -> Result<usize, CheckpointError> {
+    let shape = PresetShape::of::<S, H1, H2, A, K>(preset);
+    let needed = capacity::<S, H1, H2, A, K>();
+    if out.len() < needed {
+        return Err(CheckpointError::BufferTooSmall { needed });
+    }
+    let mut w = Writer { out, at: 0 };
+    w.bytes(&MAGIC);
+    w.bytes(&FORMAT_VERSION.to_le_bytes());
+    w.bytes(&(HEADER_LEN as u16).to_le_bytes());
+    w.bytes(&shape.name);
+    for d in [shape.s, shape.h1, shape.h2, shape.a, shape.k] {
+        w.u32(d);
+    }
+    w.u64(0); // payload length, filled below
+    debug_assert_eq!(w.at, HEADER_LEN);
+    let blob: Blob = (
+        *meta,
+        learner.cfg,
+        learner.opt_state,
+        learner.stats,
+        learner.rng.clone(),
+    );
+    let blob_at = w.at + 4;
+    let n = postcard::to_slice(&blob, &mut w.out[blob_at..blob_at + BLOB_MAX])
+        .map_err(|_| CheckpointError::BufferTooSmall {
+            needed: needed + BLOB_MAX,
+        })?
+        .len();
+    w.u32(n as u32);
+    w.at += n;
+    let padded = n.next_multiple_of(4);
+    w.out[w.at..blob_at + padded].fill(0);
+    w.at = blob_at + padded;
+    w.u32(Mlp::<S, H1, H2, A>::PARAMS as u32);
+    w.f32s(learner.policy.params());
+    w.f32s(learner.adam_m.params());
+    w.f32s(learner.adam_v.params());
+    w.u32(learner.buffer.len() as u32);
+    w.u64(learner.buffer.appended);
+    for p in learner.buffer.iter_oldest_first() {
+        w.f32s(&p.state);
+        w.f32s(&p.label);
+    }
+    let payload = (w.at - HEADER_LEN) as u64;
+    w.out[56..64].copy_from_slice(&payload.to_le_bytes());
+    Ok(w.at)
+}
+
+/// Appends the CRC to a [`snapshot`] of `len` bytes in `buf`; returns the
+/// file length.
+pub fn seal(buf: &mut [u8], len: usize) -> Result<usize, CheckpointError> {
+    if buf.len() < len + 4 {
+        return Err(CheckpointError::BufferTooSmall { needed: len + 4 });
+    }
+    let crc = CRC.checksum(&buf[..len]);
+    buf[len..len + 4].copy_from_slice(&crc.to_le_bytes());
+    Ok(len + 4)
+}
+
+/// [`snapshot`] then [`seal`]: a complete checkpoint file in `out`.
+pub fn write<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+    learner: &Learner<S, H1, H2, A, K>,
+    preset: &str,
+    meta: &CheckpointMeta,
+    out: &mut [u8],
+) -> Result<usize, CheckpointError> {
+    let n = snapshot(learner, preset, meta, out)?;
+    seal(out, n)
+}
+
+fn preset_of(b: &[u8]) -> PresetShape {
+    let u = |at: usize| u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]]);
+    let mut name = [0u8; NAME_LEN];
+    name.copy_from_slice(&b[12..12 + NAME_LEN]);
+    PresetShape {
+        name,
+        s: u(36),
+        h1: u(40),
+        h2: u(44),
+        a: u(48),
+        k: u(52),
+    }
+}
+
+/// Checks a checkpoint (length, magic, version, checksum) and reads what it
+/// holds, without a learner.
+pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
+    if bytes.len() >= 8 && bytes[..8] != MAGIC {
+        return Err(CheckpointError::BadMagic);
+    }
+    if bytes.len() < HEADER_LEN + 4 {
+        return Err(CheckpointError::Truncated {
+            expected: HEADER_LEN + 4,
+            found: bytes.len(),
+        });
+    }
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    if version != FORMAT_VERSION {
+        return Err(CheckpointError::UnsupportedVersion { found: version });
+    }
+    let mut l = [0u8; 8];
+    l.copy_from_slice(&bytes[56..64]);
+    let payload = u64::from_le_bytes(l);
+    let expected = (HEADER_LEN as u64)
+        .saturating_add(payload)
+        .saturating_add(4)
+        .min(usize::MAX as u64) as usize;
+    if bytes.len() < expected {
+        return Err(CheckpointError::Truncated {
+            expected,
+            found: bytes.len(),
+        });
+    }
+    if bytes.len() > expected {
+        return Err(CheckpointError::TrailingBytes {
+            expected,
+            found: bytes.len(),
+        });
+    }
+    let e = expected - 4;
+    let stored = u32::from_le_bytes([bytes[e], bytes[e + 1], bytes[e + 2], bytes[e + 3]]);
+    let computed = CRC.checksum(&bytes[..e]);
+    if stored != computed {
+        return Err(CheckpointError::Checksum { stored, computed });
+    }
+    let preset = preset_of(bytes);
+    let mut r = Reader {
+        b: &bytes[..e],
+        at: HEADER_LEN,
+    };
+    let n = r.u32()? as usize;
+    let blob = r.take(n)?;
+    let (meta, config, optimizer, stats, _rng): Blob =
+        postcard::from_bytes(blob).map_err(|_| CheckpointError::BadPayload)?;
+    r.take(n.next_multiple_of(4) - n)?;
+    let p = r.u32()? as usize;
+    if p != preset.params() {
+        return Err(CheckpointError::BadPayload);
+    }
+    r.take(12 * p)?;
+    let buffer_len = r.u32()? as usize;
+    let buffer_appended = r.u64()?;
+    let pair = 4 * (preset.s as usize + preset.a as usize);
+    if buffer_len > preset.k as usize || r.b.len() - r.at != buffer_len * pair {
+        return Err(CheckpointError::BadPayload);
+    }
+    Ok(CheckpointInfo {
+        preset,
+        meta,
+        config,
+        optimizer,
+        stats,
+        buffer_len,
+        buffer_appended,
+        file_len: bytes.len(),
+    })
+}
+
+/// Offsets of the three parameter arrays in a valid checkpoint.
+fn params_at(bytes: &[u8]) -> usize {
+    let n = u32::from_le_bytes([
+        bytes[HEADER_LEN],
+        bytes[HEADER_LEN + 1],
+        bytes[HEADER_LEN + 2],
+        bytes[HEADER_LEN + 3],
+    ]) as usize;
+    HEADER_LEN + 4 + n.next_multiple_of(4) + 4
+}
+
+/// The policy parameters of a valid checkpoint (`out` sized to the preset's
+/// parameter count), e.g. to compare with a replay.
+pub fn read_policy(bytes: &[u8], out: &mut [f32]) -> Result<(), CheckpointError> {
+    let info = inspect(bytes)?;
+    if out.len() != info.preset.params() {
+        return Err(CheckpointError::BadPayload);
+    }
+    let mut r = Reader {
+        b: bytes,
+        at: params_at(bytes),
+    };
+    r.f32s(out)
+}
+
+/// Restores `learner` from a checkpoint of preset `preset`; returns the
+/// session counters. The learner is only changed when the file is valid and
+/// of this preset.
+pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+    bytes: &[u8],
+    preset: &str,
+    learner: &mut Learner<S, H1, H2, A, K>,
+) -> Result<CheckpointMeta, CheckpointError> {
+    let info = inspect(bytes)?;
+    let expected = PresetShape::of::<S, H1, H2, A, K>(preset);
+    if info.preset != expected {
+        return Err(CheckpointError::PresetMismatch {
+            file: info.preset,
+            expected,
+        });
+    }
+    let n = u32::from_le_bytes([
+        bytes[HEADER_LEN],
+        bytes[HEADER_LEN + 1],
+        bytes[HEADER_LEN + 2],
+        bytes[HEADER_LEN + 3],
+    ]) as usize;
+    let (_, _, _, _, rng): Blob = postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n])
+        .map_err(|_| CheckpointError::BadPayload)?;
+    let mut r = Reader {
+        b: &bytes[..bytes.len() - 4],
+        at: params_at(bytes),
+    };
+    r.f32s(learner.policy.params_mut())?;
+    r.f32s(learner.adam_m.params_mut())?;
+    r.f32s(learner.adam_v.params_mut())?;
+    let len = r.u32()? as usize;
+    let appended = r.u64()?;
+    learner.cfg = info.config;
+    learner.opt_state = info.optimizer;
+    learner.stats = info.stats;
+    learner.rng = rng;
+    struct Pairs<'r, 'b, const S: usize, const A: usize> {
+        r: &'r mut Reader<'b>,
+        left: usize,
+    }
+    impl<const S: usize, const A: usize> Iterator for Pairs<'_, '_, S, A> {
+        type Item = Correction<S, A>;
+        fn next(&mut self) -> Option<Self::Item> {
+            if self.left == 0 {
+                return None;
+            }
+            self.left -= 1;
+            let mut c = Correction {
+                state: [0.0; S],
+                label: [0.0; A],
+            };
+            // Lengths were checked by `inspect`.
+            let _ = self.r.f32s(&mut c.state);
+            let _ = self.r.f32s(&mut c.label);
+            Some(c)
+        }
+        fn size_hint(&self) -> (usize, Option<usize>) {
+            (self.left, Some(self.left))
+        }
+    }
+    impl<const S: usize, const A: usize> ExactSizeIterator for Pairs<'_, '_, S, A> {}
+    learner.buffer.restore(
+        Pairs::<S, A> {
+            r: &mut r,
+            left: len,
+        },
+        appended,
+    );
+    Ok(info.meta)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preset::cartpole;
+
+    fn taught(seed: u64, steps: u64) -> cartpole::Learner {
+        let mut l = cartpole::Learner::new(cartpole::config(), seed);
+        let mut s = [0.1f32, -0.2, 0.05, 0.3];
+        for t in 0..steps {
+            let mut a = [0.0];
+            l.act(&s, &mut a);
+            let h = [if t % 3 == 0 { 1.0 } else { 0.0 }];
+            l.learn(t, &s, &a, &h);
+            s = [s[1], s[2], s[3], -s[0] * 0.9 + 0.01];
+        }
+        l
+    }
+
+    #[test]
+    fn round_trip_continues_bit_for_bit() {
+        // Wraps the 200-pair ring (600 steps, 200 corrections).
+        let mut a = taught(3, 700);
+        let meta = CheckpointMeta {
+            tick: 700,
+            episode: 4,
+            seed: 3,
+            ..Default::default()
+        };
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
+        let mut b = cartpole::Learner::new(cartpole::config(), 99);
+        assert_eq!(restore(&buf[..n], "cartpole", &mut b).unwrap(), meta);
+        assert_eq!(a.policy.params(), b.policy.params());
+        for t in 700..900u64 {
+            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
+            let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
+            let (mut xa, mut xb) = ([0.0], [0.0]);
+            a.act(&s, &mut xa);
+            b.act(&s, &mut xb);
+            assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
+        }
+        assert_eq!(a.policy.params(), b.policy.params());
+        assert_eq!(a.stats, b.stats);
+    }
+
+    #[test]
+    fn damage_and_other_presets_are_refused() {
+        let l = taught(1, 50);
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let n = write(&l, "cartpole", &CheckpointMeta::default(), &mut buf).unwrap();
+        let mut fresh = cartpole::Learner::new(cartpole::config(), 5);
+        let before = *fresh.policy.params().first().unwrap();
+        assert!(matches!(
+            restore(&buf[..n - 10], "cartpole", &mut fresh),
+            Err(CheckpointError::Truncated { .. })
+        ));
+        let mut flipped = buf;
+        flipped[n / 2] ^= 0x10;
+        assert!(matches!(
+            restore(&flipped[..n], "cartpole", &mut fresh),
+            Err(CheckpointError::Checksum { .. })
+        ));
+        let err = restore(&buf[..n], "cartpole-x", &mut fresh).unwrap_err();
+        assert!(matches!(err, CheckpointError::PresetMismatch { .. }));
+        let mut other = crate::learner::Learner::<4, 32, 32, 1, 200>::new(cartpole::config(), 1);
+        let err = restore(&buf[..n], "cartpole", &mut other).unwrap_err();
+        match err {
+            CheckpointError::PresetMismatch { file, expected } => {
+                assert_eq!((file.h1, expected.h1), (64, 32));
+            }
+            e => panic!("{e:?}"),
+        }
+        assert_eq!(*fresh.policy.params().first().unwrap(), before);
+    }
+}

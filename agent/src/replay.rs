@@ -1,0 +1,201 @@
+//! Exact replay of a session log: re-runs Algorithm 1 on the logged inputs
+//! (state, executed action, correction, step, learning flag) and checks the
+//! policy reproduces every logged action and the final weights bit for bit.
+
+use crate::checkpoint;
+use crate::desk::params_sha256;
+use crate::learner::{Learner, LearnerConfig};
+use crate::session_log::{LogEntry, SessionLog};
+
+/// What a replay found.
+#[derive(Debug, Clone)]
+pub struct ReplayOutcome {
+    /// Ticks re-run.
+    pub ticks: u64,
+    /// Ticks the learner ran.
+    pub learned: u64,
+    /// Corrections re-applied.
+    pub corrections: u64,
+    /// Ticks whose recomputed action differed from the logged one.
+    pub action_mismatches: u64,
+    /// Ticks whose learner report (corrected, updates) differed.
+    pub report_mismatches: u64,
+    /// First tick that differed in any way.
+    pub first_mismatch: Option<u64>,
+    /// SHA-256 of the replayed final policy.
+    pub weights_sha256: String,
+    /// The session's own final SHA-256 (its end record), if it closed cleanly.
+    pub logged_sha256: Option<String>,
+    /// Where the replay started ("seed N" or the checkpoint).
+    pub started_from: String,
+    /// Comparison with `--checkpoint`: (tick, bit-identical policy).
+    pub checkpoint: Option<(u64, bool)>,
+    /// Why the log ended early, if it did (a crash cut the last record).
+    pub log_cut: Option<String>,
+}
+
+impl ReplayOutcome {
+    /// Every check passed (actions, reports, end record and checkpoint).
+    pub fn exact(&self) -> bool {
+        self.action_mismatches == 0
+            && self.report_mismatches == 0
+            && self
+                .logged_sha256
+                .as_ref()
+                .is_none_or(|s| *s == self.weights_sha256)
+            && self.checkpoint.is_none_or(|c| c.1)
+    }
+}
+
+/// Replays `log` with a learner of this preset. `from`: the checkpoint the
+/// session resumed from (required when it did). `check`: a checkpoint to
+/// compare with at its tick (e.g. the robot's last one).
+pub fn replay<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+    log: &SessionLog,
+    preset: &str,
+    from: Option<&[u8]>,
+    check: Option<&[u8]>,
+) -> Result<ReplayOutcome, String> {
+    let first = log.segments.first().ok_or("the log holds no segments")?;
+    if first.index != 0 {
+        return Err(format!(
+            "the log starts at segment {} (earlier ones were rotated away); replay needs the whole session: raise --log-keep or --log-max-mb on the robot",
+            first.index
+        ));
+    }
+    let start = log.start().ok_or("the log has no start record")?;
+    if start["preset"] != preset {
+        return Err(format!(
+            "the log is of preset {} but the replay uses \"{preset}\"",
+            start["preset"]
+        ));
+    }
+    let cfg: LearnerConfig = serde_json::from_value(start["learner_config"].clone())
+        .map_err(|e| format!("the log's learner_config does not parse: {e}"))?;
+    let seed = start["seed"]
+        .as_u64()
+        .ok_or("the log's start record has no seed")?;
+    let mut learner = Box::new(Learner::<S, H1, H2, A, K>::new(cfg, seed));
+    let resumed = &start["start"]["resumed_from"];
+    let started_from = if resumed.is_null() {
+        format!("seed {seed}")
+    } else {
+        let bytes = from.ok_or_else(|| {
+            format!(
+                "this session resumed from checkpoint {} (tick {}); pass it with --from",
+                resumed["file"], resumed["tick"]
+            )
+        })?;
+        let meta = checkpoint::restore(bytes, preset, &mut *learner)
+            .map_err(|e| format!("--from: {e}"))?;
+        let sha = params_sha256(learner.policy.params());
+        if Some(meta.tick) != resumed["tick"].as_u64() || resumed["policy_sha256"] != sha.as_str() {
+            return Err(format!(
+                "--from is not the checkpoint this session resumed from (it holds tick {}, policy {}; the log names tick {}, policy {})",
+                meta.tick, &sha[..16], resumed["tick"], resumed["policy_sha256"]
+            ));
+        }
+        format!("checkpoint at tick {}", meta.tick)
+    };
+    let mut expect_t = start["start"]["tick"].as_u64().unwrap_or(0);
+    let check_at = match check {
+        Some(b) => Some(
+            checkpoint::inspect(b)
+                .map_err(|e| format!("--checkpoint: {e}"))?
+                .meta
+                .tick,
+        ),
+        None => None,
+    };
+    let mut out = ReplayOutcome {
+        ticks: 0,
+        learned: 0,
+        corrections: 0,
+        action_mismatches: 0,
+        report_mismatches: 0,
+        first_mismatch: None,
+        weights_sha256: String::new(),
+        logged_sha256: log
+            .end()
+            .and_then(|e| e["weights_sha256"].as_str().map(String::from)),
+        started_from,
+        checkpoint: None,
+        log_cut: log.segments.iter().find_map(|s| s.stopped_early.clone()),
+    };
+    let compare = |learner: &Learner<S, H1, H2, A, K>, tick: u64| -> Result<(u64, bool), String> {
+        let bytes = check.unwrap_or(&[]);
+        let mut p = vec![0f32; learner.policy.params().len()];
+        checkpoint::read_policy(bytes, &mut p).map_err(|e| format!("--checkpoint: {e}"))?;
+        let same = p
+            .iter()
+            .zip(learner.policy.params())
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        Ok((tick, same))
+    };
+    for e in log.entries() {
+        match e {
+            LogEntry::Dropped(n) => {
+                return Err(format!(
+                    "{n} records were dropped while logging (the I/O thread fell behind); this log cannot be replayed exactly"
+                ))
+            }
+            LogEntry::Tick(tk) => {
+                if tk.t != expect_t {
+                    return Err(format!("the log jumps from tick {expect_t} to {}", tk.t));
+                }
+                if check_at == Some(tk.t) && out.checkpoint.is_none() {
+                    out.checkpoint = Some(compare(&learner, tk.t)?);
+                }
+                if tk.state.len() != S || tk.action.len() != A {
+                    return Err(format!(
+                        "tick {} has {} inputs and {} actions; this preset has {S} and {A}",
+                        tk.t,
+                        tk.state.len(),
+                        tk.action.len()
+                    ));
+                }
+                let s: [f32; S] = core::array::from_fn(|i| tk.state[i]);
+                let a: [f32; A] = core::array::from_fn(|i| tk.action[i]);
+                let h: [f32; A] = core::array::from_fn(|i| tk.h[i]);
+                let mut bad = false;
+                if tk.acted() {
+                    let mut mine = [0f32; A];
+                    learner.act(&s, &mut mine);
+                    if mine.iter().zip(&a).any(|(x, y)| x.to_bits() != y.to_bits()) {
+                        out.action_mismatches += 1;
+                        bad = true;
+                    }
+                }
+                if tk.learned() {
+                    let rep = learner.learn(tk.t, &s, &a, &h);
+                    out.learned += 1;
+                    if rep.corrected {
+                        out.corrections += 1;
+                    }
+                    let logged_corr = tk.flags & crate::session_log::flags::CORRECTED != 0;
+                    if rep.corrected != logged_corr || rep.updates != tk.updates {
+                        out.report_mismatches += 1;
+                        bad = true;
+                    }
+                }
+                if bad && out.first_mismatch.is_none() {
+                    out.first_mismatch = Some(tk.t);
+                }
+                out.ticks += 1;
+                expect_t += 1;
+            }
+            _ => {}
+        }
+    }
+    if check_at == Some(expect_t) && out.checkpoint.is_none() {
+        out.checkpoint = Some(compare(&learner, expect_t)?);
+    }
+    if let (Some(at), None) = (check_at, out.checkpoint) {
+        return Err(format!(
+            "--checkpoint holds tick {at}, outside this log's ticks {}..{expect_t}",
+            start["start"]["tick"]
+        ));
+    }
+    out.weights_sha256 = params_sha256(learner.policy.params());
+    Ok(out)
+}

@@ -1,0 +1,567 @@
+//! The session log: every tick's inputs and outputs as compact framed
+//! records, plus the session's seeds and configuration, in size-bounded
+//! segment files.
+//!
+//! A segment file is a 24-byte header then records:
+//! ```text
+//! header: magic b"DCOACHLG", u16 version (1), u16 0, u32 segment index, u64 session id
+//! record: u32 n, u8 kind, n-1 payload bytes, u32 CRC-32 of kind and payload
+//! ```
+//! Kinds: 1 start (JSON: preset, shape, seed, learner and run settings, the
+//! checkpoint resumed from), 2 tick (binary, below), 3 episode (binary),
+//! 4 checkpoint written (JSON), 5 end (JSON: ticks, final weights SHA-256),
+//! 6 records dropped (u64 count). Every segment starts with a start record,
+//! so each file describes itself. A record cut short by a crash ends the
+//! file; everything before it reads.
+//!
+//! Tick payload, little-endian: `t u64, deadline_ns u64, stamp_ns u64,
+//! sequence u32, held u32, events u16, flags u16 (1 learning, 2 sensing
+//! failed, 4 emergency stop, 8 corrected), updates u8, end u8 (0 none,
+//! 1 failed, 2 time limit, 3 completed, 4 teacher), reward f64,
+//! prev_work_ns u64, S u16, A u16, S f32 state, A f32 action, A f32 h`.
+
+use crate::runtime::{EpisodeRecord, TickRecord};
+use dcoach_hw::EpisodeEnd;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// The segment file's first eight bytes.
+pub const MAGIC: [u8; 8] = *b"DCOACHLG";
+/// The format version this build writes and reads.
+pub const FORMAT_VERSION: u16 = 1;
+/// Bytes of the segment header.
+pub const HEADER_LEN: usize = 24;
+
+/// Record kinds.
+pub mod kind {
+    /// Session start (JSON).
+    pub const START: u8 = 1;
+    /// One tick (binary).
+    pub const TICK: u8 = 2;
+    /// One episode (binary).
+    pub const EPISODE: u8 = 3;
+    /// A checkpoint was written (JSON).
+    pub const CHECKPOINT: u8 = 4;
+    /// Session end (JSON).
+    pub const END: u8 = 5;
+    /// Records dropped because the queue was full (u64).
+    pub const DROPPED: u8 = 6;
+}
+
+const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+
+/// Flag bits of a tick record.
+pub mod flags {
+    /// Learning was enabled.
+    pub const LEARNING: u16 = 1;
+    /// Sensing failed.
+    pub const SENSE_FAILED: u16 = 2;
+    /// The emergency stop held the motors.
+    pub const ESTOPPED: u16 = 4;
+    /// The learner received a correction.
+    pub const CORRECTED: u16 = 8;
+}
+
+fn end_code(e: Option<EpisodeEnd>) -> u8 {
+    match e {
+        None => 0,
+        Some(EpisodeEnd::Failed) => 1,
+        Some(EpisodeEnd::TimeLimit) => 2,
+        Some(EpisodeEnd::Completed) => 3,
+        Some(EpisodeEnd::Teacher) => 4,
+    }
+}
+
+fn end_of(c: u8) -> Option<EpisodeEnd> {
+    match c {
+        1 => Some(EpisodeEnd::Failed),
+        2 => Some(EpisodeEnd::TimeLimit),
+        3 => Some(EpisodeEnd::Completed),
+        4 => Some(EpisodeEnd::Teacher),
+        _ => None,
+    }
+}
+
+/// The name of an episode end as logs and exports spell it.
+pub fn end_name(e: Option<EpisodeEnd>) -> &'static str {
+    match e {
+        Some(EpisodeEnd::Failed) => "failed",
+        Some(EpisodeEnd::TimeLimit) => "time_limit",
+        Some(EpisodeEnd::Completed) => "completed",
+        Some(EpisodeEnd::Teacher) => "teacher",
+        None => "run_end",
+    }
+}
+
+/// A tick as the control thread queues it: fixed size, no allocation.
+#[derive(Debug, Clone, Copy)]
+pub struct TickRow<const S: usize, const A: usize> {
+    /// Global step.
+    pub t: u64,
+    /// Scheduled time, ns.
+    pub deadline_ns: u64,
+    /// Observation time, ns.
+    pub stamp_ns: u64,
+    /// Observation sequence number.
+    pub sequence: u32,
+    /// Held teacher signals.
+    pub held: u32,
+    /// Control events.
+    pub events: u16,
+    /// [`flags`] bits.
+    pub flags: u16,
+    /// Gradient steps taken.
+    pub updates: u8,
+    /// Episode end code.
+    pub end: u8,
+    /// Reward.
+    pub reward: f64,
+    /// Work time of the previous tick, ns.
+    pub prev_work_ns: u64,
+    /// The learner's input.
+    pub state: [f32; S],
+    /// The executed action.
+    pub action: [f32; A],
+    /// The correction.
+    pub h: [f32; A],
+}
+
+impl<const S: usize, const A: usize> TickRow<S, A> {
+    /// Copies a runtime record (no allocation).
+    pub fn from_record(r: &TickRecord<'_>) -> Self {
+        let mut row = TickRow {
+            t: r.t,
+            deadline_ns: r.deadline.0,
+            stamp_ns: r.stamp.time.0,
+            sequence: r.stamp.sequence,
+            held: r.held,
+            events: r.events.0,
+            flags: (if r.learning { flags::LEARNING } else { 0 })
+                | (if r.sense_failed {
+                    flags::SENSE_FAILED
+                } else {
+                    0
+                })
+                | (if r.estopped { flags::ESTOPPED } else { 0 })
+                | (if r.learn.corrected {
+                    flags::CORRECTED
+                } else {
+                    0
+                }),
+            updates: r.learn.updates,
+            end: end_code(r.end),
+            reward: r.reward,
+            prev_work_ns: r.prev_work_ns,
+            state: [0.0; S],
+            action: [0.0; A],
+            h: [0.0; A],
+        };
+        row.state.copy_from_slice(&r.state[..S]);
+        row.action.copy_from_slice(&r.action[..A]);
+        row.h.copy_from_slice(&r.h[..A]);
+        row
+    }
+
+    /// Appends the record payload (without framing) to `out`.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.t.to_le_bytes());
+        out.extend_from_slice(&self.deadline_ns.to_le_bytes());
+        out.extend_from_slice(&self.stamp_ns.to_le_bytes());
+        out.extend_from_slice(&self.sequence.to_le_bytes());
+        out.extend_from_slice(&self.held.to_le_bytes());
+        out.extend_from_slice(&self.events.to_le_bytes());
+        out.extend_from_slice(&self.flags.to_le_bytes());
+        out.push(self.updates);
+        out.push(self.end);
+        out.extend_from_slice(&self.reward.to_le_bytes());
+        out.extend_from_slice(&self.prev_work_ns.to_le_bytes());
+        out.extend_from_slice(&(S as u16).to_le_bytes());
+        out.extend_from_slice(&(A as u16).to_le_bytes());
+        for v in self.state.iter().chain(&self.action).chain(&self.h) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+}
+
+/// A tick read back from a log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggedTick {
+    /// Global step.
+    pub t: u64,
+    /// Scheduled time, ns.
+    pub deadline_ns: u64,
+    /// Observation time, ns.
+    pub stamp_ns: u64,
+    /// Observation sequence number.
+    pub sequence: u32,
+    /// Held teacher signals.
+    pub held: u32,
+    /// Control events.
+    pub events: u16,
+    /// [`flags`] bits.
+    pub flags: u16,
+    /// Gradient steps taken.
+    pub updates: u8,
+    /// How the episode ended with this tick.
+    pub end: Option<EpisodeEnd>,
+    /// Reward.
+    pub reward: f64,
+    /// Work time of the previous tick, ns.
+    pub prev_work_ns: u64,
+    /// The learner's input.
+    pub state: Vec<f32>,
+    /// The executed action.
+    pub action: Vec<f32>,
+    /// The correction.
+    pub h: Vec<f32>,
+}
+
+impl LoggedTick {
+    /// The policy computed the action this tick.
+    pub fn acted(&self) -> bool {
+        self.flags & (flags::SENSE_FAILED | flags::ESTOPPED) == 0
+    }
+    /// The learner ran this tick (Algorithm 1's step).
+    pub fn learned(&self) -> bool {
+        self.acted() && self.flags & flags::LEARNING != 0
+    }
+}
+
+/// Appends the binary episode payload to `out`.
+pub fn encode_episode(e: &EpisodeRecord, out: &mut Vec<u8>) {
+    out.extend_from_slice(&e.index.to_le_bytes());
+    out.extend_from_slice(&e.ret.to_le_bytes());
+    out.extend_from_slice(&e.steps.to_le_bytes());
+    out.extend_from_slice(&e.corrections.to_le_bytes());
+    out.extend_from_slice(&e.end_minute.to_le_bytes());
+    out.push(end_code(e.end));
+    out.extend_from_slice(&e.progress.to_le_bytes());
+}
+
+/// Frames one record: length, kind, payload, CRC.
+pub fn frame(kind: u8, payload: &[u8], out: &mut Vec<u8>) {
+    out.extend_from_slice(&(payload.len() as u32 + 1).to_le_bytes());
+    let start = out.len();
+    out.push(kind);
+    out.extend_from_slice(payload);
+    let crc = CRC.checksum(&out[start..]);
+    out.extend_from_slice(&crc.to_le_bytes());
+}
+
+/// The segment header bytes.
+pub fn segment_header(segment: u32, session: u64) -> [u8; HEADER_LEN] {
+    let mut h = [0u8; HEADER_LEN];
+    h[..8].copy_from_slice(&MAGIC);
+    h[8..10].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    h[12..16].copy_from_slice(&segment.to_le_bytes());
+    h[16..24].copy_from_slice(&session.to_le_bytes());
+    h
+}
+
+/// One record read back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LogEntry {
+    /// Session start.
+    Start(Value),
+    /// One tick.
+    Tick(LoggedTick),
+    /// One episode.
+    Episode(EpisodeRecord),
+    /// A checkpoint was written.
+    Checkpoint(Value),
+    /// Session end.
+    End(Value),
+    /// Records lost because the queue was full.
+    Dropped(u64),
+}
+
+/// A segment read back.
+#[derive(Debug, Clone)]
+pub struct Segment {
+    /// Segment index within the session.
+    pub index: u32,
+    /// Session id.
+    pub session: u64,
+    /// The records in order.
+    pub entries: Vec<LogEntry>,
+    /// Why reading stopped before the end of the file (a crash cut the last
+    /// record, or damage), if it did.
+    pub stopped_early: Option<String>,
+}
+
+struct Cur<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl Cur<'_> {
+    fn n<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let s = self.b.get(self.at..self.at + N)?;
+        self.at += N;
+        s.try_into().ok()
+    }
+    fn u8(&mut self) -> Option<u8> {
+        self.n::<1>().map(|b| b[0])
+    }
+    fn u16(&mut self) -> Option<u16> {
+        self.n().map(u16::from_le_bytes)
+    }
+    fn u32(&mut self) -> Option<u32> {
+        self.n().map(u32::from_le_bytes)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        self.n().map(u64::from_le_bytes)
+    }
+    fn f64(&mut self) -> Option<f64> {
+        self.n().map(f64::from_le_bytes)
+    }
+    fn f32s(&mut self, k: usize) -> Option<Vec<f32>> {
+        (0..k).map(|_| self.n().map(f32::from_le_bytes)).collect()
+    }
+}
+
+fn decode_tick(p: &[u8]) -> Option<LoggedTick> {
+    let mut c = Cur { b: p, at: 0 };
+    let t = c.u64()?;
+    let deadline_ns = c.u64()?;
+    let stamp_ns = c.u64()?;
+    let sequence = c.u32()?;
+    let held = c.u32()?;
+    let events = c.u16()?;
+    let fl = c.u16()?;
+    let updates = c.u8()?;
+    let end = end_of(c.u8()?);
+    let reward = c.f64()?;
+    let prev_work_ns = c.u64()?;
+    let s = c.u16()? as usize;
+    let a = c.u16()? as usize;
+    let state = c.f32s(s)?;
+    let action = c.f32s(a)?;
+    let h = c.f32s(a)?;
+    if c.at != p.len() {
+        return None;
+    }
+    Some(LoggedTick {
+        t,
+        deadline_ns,
+        stamp_ns,
+        sequence,
+        held,
+        events,
+        flags: fl,
+        updates,
+        end,
+        reward,
+        prev_work_ns,
+        state,
+        action,
+        h,
+    })
+}
+
+fn decode_episode(p: &[u8]) -> Option<EpisodeRecord> {
+    let mut c = Cur { b: p, at: 0 };
+    let e = EpisodeRecord {
+        index: c.u32()?,
+        ret: c.f64()?,
+        steps: c.u32()?,
+        corrections: c.u32()?,
+        end_minute: c.f64()?,
+        end: end_of(c.u8()?),
+        progress: c.f64()?,
+    };
+    (c.at == p.len()).then_some(e)
+}
+
+/// Parses a segment file's bytes; `Err` when it is not a session log at all.
+pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
+    if bytes.len() < HEADER_LEN || bytes[..8] != MAGIC {
+        return Err("not a dcoach session log (bad magic or shorter than its header)".into());
+    }
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "session log format version {version} is not supported (this build reads {FORMAT_VERSION})"
+        ));
+    }
+    let index = u32::from_le_bytes(bytes[12..16].try_into().unwrap_or([0; 4]));
+    let session = u64::from_le_bytes(bytes[16..24].try_into().unwrap_or([0; 8]));
+    let mut entries = Vec::new();
+    let mut at = HEADER_LEN;
+    let mut stopped_early = None;
+    while at < bytes.len() {
+        let Some(nb) = bytes.get(at..at + 4) else {
+            stopped_early = Some(format!(
+                "record at byte {at} cut short (crash while writing)"
+            ));
+            break;
+        };
+        let n = u32::from_le_bytes(nb.try_into().unwrap_or([0; 4])) as usize;
+        let Some(body) = bytes.get(at + 4..at + 4 + n + 4).filter(|_| n >= 1) else {
+            stopped_early = Some(format!(
+                "record at byte {at} cut short (crash while writing)"
+            ));
+            break;
+        };
+        let (content, crc) = body.split_at(n);
+        let stored = u32::from_le_bytes(crc.try_into().unwrap_or([0; 4]));
+        if CRC.checksum(content) != stored {
+            stopped_early = Some(format!("record at byte {at} is damaged (checksum)"));
+            break;
+        }
+        let payload = &content[1..];
+        let json = |p: &[u8]| serde_json::from_slice::<Value>(p).ok();
+        let entry = match content[0] {
+            kind::START => json(payload).map(LogEntry::Start),
+            kind::TICK => decode_tick(payload).map(LogEntry::Tick),
+            kind::EPISODE => decode_episode(payload).map(LogEntry::Episode),
+            kind::CHECKPOINT => json(payload).map(LogEntry::Checkpoint),
+            kind::END => json(payload).map(LogEntry::End),
+            kind::DROPPED => payload
+                .try_into()
+                .ok()
+                .map(|b| LogEntry::Dropped(u64::from_le_bytes(b))),
+            _ => None,
+        };
+        match entry {
+            Some(e) => entries.push(e),
+            None => {
+                stopped_early = Some(format!(
+                    "record at byte {at} (kind {}) does not parse",
+                    content[0]
+                ));
+                break;
+            }
+        }
+        at += 4 + n + 4;
+    }
+    Ok(Segment {
+        index,
+        session,
+        entries,
+        stopped_early,
+    })
+}
+
+/// The file name of segment `segment` of session `session`.
+pub fn segment_name(session: u64, segment: u32) -> String {
+    format!("session-{session:016x}-{segment:05}.dlog")
+}
+
+fn parse_name(name: &str) -> Option<(u64, u32)> {
+    let rest = name.strip_prefix("session-")?.strip_suffix(".dlog")?;
+    let (s, g) = rest.split_once('-')?;
+    Some((u64::from_str_radix(s, 16).ok()?, g.parse().ok()?))
+}
+
+/// Every segment file in `dir` as (session, segment, path), sorted.
+pub fn list_segments(dir: &Path) -> std::io::Result<Vec<(u64, u32, PathBuf)>> {
+    let mut v = Vec::new();
+    for e in std::fs::read_dir(dir)? {
+        let e = e?;
+        if let Some((s, g)) = e.file_name().to_str().and_then(parse_name) {
+            v.push((s, g, e.path()));
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// A whole session read back from its segments.
+#[derive(Debug, Clone)]
+pub struct SessionLog {
+    /// The segments in order.
+    pub segments: Vec<Segment>,
+    /// The files read.
+    pub files: Vec<PathBuf>,
+}
+
+impl SessionLog {
+    /// Reads a session: `path` is a log directory (its newest session), or
+    /// one segment file (that segment and the session's later ones).
+    pub fn open(path: &Path) -> Result<Self, String> {
+        let (dir, session, first) = if path.is_dir() {
+            let segs = list_segments(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let newest = segs.iter().map(|s| s.0).max().ok_or_else(|| {
+                format!(
+                    "{}: no session-*.dlog files in this directory",
+                    path.display()
+                )
+            })?;
+            let first = segs
+                .iter()
+                .filter(|s| s.0 == newest)
+                .map(|s| s.1)
+                .min()
+                .unwrap_or(0);
+            (path.to_path_buf(), newest, first)
+        } else {
+            let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let seg = parse_segment(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+            let dir = path
+                .parent()
+                .map(Path::to_path_buf)
+                .unwrap_or_else(|| ".".into());
+            (dir, seg.session, seg.index)
+        };
+        let mut segments = Vec::new();
+        let mut files = Vec::new();
+        let mut idx = first;
+        loop {
+            let p = dir.join(segment_name(session, idx));
+            if !p.exists() {
+                if segments.is_empty() && path.is_file() {
+                    // A renamed single file.
+                    let bytes =
+                        std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+                    segments.push(parse_segment(&bytes)?);
+                    files.push(path.to_path_buf());
+                }
+                break;
+            }
+            let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            segments.push(parse_segment(&bytes).map_err(|e| format!("{}: {e}", p.display()))?);
+            files.push(p);
+            idx += 1;
+        }
+        Ok(SessionLog { segments, files })
+    }
+
+    /// The copy of the checkpoint a resumed session started from, which the
+    /// session wrote beside its log (`None`: not resumed, or no copy).
+    pub fn resumed_from_copy(&self) -> Option<PathBuf> {
+        let name = self.start()?["start"]["resumed_from"]["copy"]
+            .as_str()?
+            .to_string();
+        Some(self.files.first()?.parent()?.join(name))
+    }
+
+    /// The first segment's start record.
+    pub fn start(&self) -> Option<&Value> {
+        self.entries().find_map(|e| match e {
+            LogEntry::Start(v) => Some(v),
+            _ => None,
+        })
+    }
+
+    /// The end record, if the session closed cleanly.
+    pub fn end(&self) -> Option<&Value> {
+        self.entries().find_map(|e| match e {
+            LogEntry::End(v) => Some(v),
+            _ => None,
+        })
+    }
+
+    /// Every record in order.
+    pub fn entries(&self) -> impl Iterator<Item = &LogEntry> {
+        self.segments.iter().flat_map(|s| s.entries.iter())
+    }
+
+    /// Every tick in order.
+    pub fn ticks(&self) -> impl Iterator<Item = &LoggedTick> {
+        self.entries().filter_map(|e| match e {
+            LogEntry::Tick(t) => Some(t),
+            _ => None,
+        })
+    }
+}
