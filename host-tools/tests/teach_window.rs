@@ -401,3 +401,38 @@ fn cart_pole_in_a_window() {
     let red_before = count(&img, PANEL_X, WIN_W, |p| p == [240, 80, 80]);
     assert_eq!(red_before, 0.0, "PAUSED shown while learning");
 }
+
+#[test]
+fn duckie_in_a_window() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let x = start_xvfb();
+    let dir = out_dir("teach-duckie");
+    let mut s = start_teach(&x, "duckie", &dir, &[]);
+    std::thread::sleep(Duration::from_secs(2));
+    // Up = speed + (decoupled over speed, steer).
+    xdotool(&x.display, &["keydown", "Up"]);
+    std::thread::sleep(Duration::from_millis(1000));
+    let img = screenshot(&x.display, &s.id, &dir.join("duckie.png"));
+    xdotool(&x.display, &["keyup", "Up"]);
+    let sum = quit(&x, &mut s);
+    let corr = sum["learner"]["corrections"].as_u64().unwrap();
+    assert!((5..=80).contains(&corr), "learner corrections {corr}");
+    load(&dir.join("policy.model"), &[256, 300, 300, 2]);
+
+    assert_eq!((img.0, img.1), (WIN_W, WIN_H));
+    let (ax, ay) = ARROWS;
+    assert_eq!(px(&img, ax, ay - ARROW_PROBE), ARROW_ON, "up arrow lit");
+    assert_eq!(px(&img, ax, ay + ARROW_PROBE), ARROW_OFF, "down arrow dark");
+    // The camera view: gray levels, not one flat colour.
+    let mut levels = [false; 256];
+    for y in 0..WIN_H {
+        for x in 0..PANEL_X {
+            let [r, g, b] = px(&img, x, y);
+            if r == g && g == b {
+                levels[r as usize] = true;
+            }
+        }
+    }
+    let n = levels.iter().filter(|l| **l).count();
+    assert!(n >= 8, "the camera view shows only {n} gray levels");
+}

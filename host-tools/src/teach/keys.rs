@@ -62,6 +62,15 @@ impl ArrowMap {
         left: Some(2),
         right: Some(3),
     };
+    /// Duckie (decoupled over speed, steer): up 0 (speed +), down 1, left 2
+    /// (steer +, turn left), right 3 — the gamepad's default layout.
+    pub const DUCKIE: ArrowMap = ArrowMap {
+        up: Some(0),
+        down: Some(1),
+        left: Some(2),
+        right: Some(3),
+    };
+
     /// The held bit set for the arrows held (up, down, left, right).
     pub fn held(&self, up: bool, down: bool, left: bool, right: bool) -> u32 {
         let mut bits = 0u32;
@@ -135,6 +144,13 @@ mod tests {
         m.correction(ArrowMap::CART_POLE.held(false, false, true, false), &mut h);
         assert_eq!(h, [-1.0]);
         assert!(!m.correction(ArrowMap::CART_POLE.held(true, true, false, false), &mut h));
+        // Duckie: up = speed +, left = steer + (turn left).
+        let m = FeedbackMapping::decoupled(2);
+        let mut h = [0.0f32; 2];
+        m.correction(ArrowMap::DUCKIE.held(true, false, true, false), &mut h);
+        assert_eq!(h, [1.0, 1.0]);
+        m.correction(ArrowMap::DUCKIE.held(false, true, false, true), &mut h);
+        assert_eq!(h, [-1.0, -1.0]);
     }
 
     #[test]

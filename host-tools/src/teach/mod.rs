@@ -17,11 +17,13 @@ mod view;
 
 use dcoach_agent::clock::RealClock;
 use dcoach_agent::desk::write_atomic;
+use dcoach_agent::duckie;
+use dcoach_agent::duckie_features::{Features, GrayObserver};
+use dcoach_agent::encoder::Encoder;
 use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
-use dcoach_agent::model::{self, ModelKind, Shape};
-use dcoach_agent::nn::Mlp;
+use dcoach_agent::model::{self, Shape};
 use dcoach_agent::optim::OptimizerConfig;
 use dcoach_agent::pixels::{load_encoder, load_pixel_policy, PixelObserver};
 use dcoach_agent::preset::{car_racing, cartpole};
@@ -30,12 +32,18 @@ use dcoach_agent::runtime::{
 };
 use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
 use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
-use dcoach_hw::{Camera, ControlEvents, EpisodeEnd, ErrorKind, Stamp};
+use dcoach_hw::{
+    Camera, ControlEvents, EpisodeEnd, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp,
+};
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor, CAR_RACING_HZ,
 };
 use dcoach_sims::cartpole::{
     CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor,
+};
+use dcoach_sims::duckie::{
+    actuator as duckie_actuator, CameraModel, DuckieCamera, DuckieConfig, DuckieMonitor,
+    DuckieWorld,
 };
 use keys::{ArrowMap, KeyState, KeyboardInput};
 use serde_json::json;
@@ -86,6 +94,7 @@ pub struct Args {
 enum Env {
     CartPole,
     CarRacing,
+    Duckie,
 }
 
 impl Env {
@@ -93,11 +102,7 @@ impl Env {
         match s {
             "cartpole" | "cart-pole" => Ok(Env::CartPole),
             "car-racing" | "carracing" | "car_racing" => Ok(Env::CarRacing),
-            "duckie" => Err(
-                "--env duckie: the Duckie lane simulator is not in this build yet; \
-                 use --env cartpole or --env car-racing"
-                    .into(),
-            ),
+            "duckie" => Ok(Env::Duckie),
             other => Err(format!(
                 "--env: unknown world \"{other}\"; expected cartpole, car-racing or duckie"
             )),
@@ -107,6 +112,7 @@ impl Env {
         match self {
             Env::CartPole => "cartpole",
             Env::CarRacing => "car-racing",
+            Env::Duckie => "duckie",
         }
     }
 }
@@ -128,8 +134,6 @@ pub mod car_racing_standin {
     pub const K: usize = 1000;
     /// The learner type.
     pub type Learner = super::Learner<S, H, H, A, K>;
-    /// Parameter count.
-    pub const PARAMS: usize = Mlp::<S, H, H, A>::PARAMS;
 
     /// Algorithm 1 settings.
     pub const fn config() -> LearnerConfig {
@@ -149,10 +153,6 @@ pub mod car_racing_standin {
             action_low: low,
             action_high: high,
         }
-    }
-    /// The policy's shape descriptor.
-    pub fn shape() -> Shape {
-        Shape::new(ModelKind::Policy, &Mlp::<S, H, H, A>::SHAPE)
     }
 }
 
@@ -180,6 +180,40 @@ impl Observer<{ car_racing_standin::S }> for GrayBlocks<'_> {
             }
         }
         Ok(stamp)
+    }
+}
+
+/// The Duckie camera, keeping a copy of each frame for the window.
+struct TeeCamera<'a> {
+    camera: DuckieCamera<'a>,
+    last: &'a RefCell<Vec<u8>>,
+}
+
+impl ErrorType for TeeCamera<'_> {
+    type Error = core::convert::Infallible;
+}
+
+impl Camera for TeeCamera<'_> {
+    fn format(&self) -> FrameFormat {
+        self.camera.format()
+    }
+    fn capture(&mut self, out: &mut [u8]) -> Result<Stamp, Self::Error> {
+        let st = self.camera.capture(out)?;
+        let mut last = self.last.borrow_mut();
+        let n = last.len().min(out.len());
+        last[..n].copy_from_slice(&out[..n]);
+        Ok(st)
+    }
+}
+
+/// The Duckie camera's last gray frame as RGB.
+struct GrayCapture<'a>(&'a RefCell<Vec<u8>>);
+impl Capture for GrayCapture<'_> {
+    fn capture(&self, snap: &mut Snapshot) {
+        let g = self.0.borrow();
+        for (px, v) in snap.pixels.chunks_exact_mut(3).zip(g.iter()) {
+            px.fill(*v);
+        }
     }
 }
 
@@ -230,6 +264,23 @@ fn layout(env: Env) -> Layout {
                 arrows: ArrowMap::CAR_RACING,
                 rate_hz: CAR_RACING_HZ,
                 scene: Scene::Frame { w: 96, h: 96 },
+            }
+        }
+        Env::Duckie => {
+            low[..2].copy_from_slice(&duckie::ACTION_LOW);
+            high[..2].copy_from_slice(&duckie::ACTION_HIGH);
+            let cam = CameraModel::default();
+            Layout {
+                title: "DUCKIE",
+                dims: &["SPEED", "STEER"],
+                low,
+                high,
+                arrows: ArrowMap::DUCKIE,
+                rate_hz: duckie::RATE_HZ,
+                scene: Scene::Frame {
+                    w: cam.width as usize,
+                    h: cam.height_px as usize,
+                },
             }
         }
     }
@@ -374,26 +425,43 @@ pub fn run(a: Args) -> Result<(), String> {
         keys: Arc::new(KeyState::default()),
         done: AtomicBool::new(false),
     };
+    let gray_len = match layout.scene {
+        Scene::Frame { w, h } => w * h,
+        Scene::CartPole => 0,
+    };
     let pixels = match layout.scene {
         Scene::Frame { w, h } => w * h * 3,
         Scene::CartPole => 0,
     };
     let (frames_w, mut frames_r) = triple::triple(Snapshot::new(pixels));
-    // Car Racing's encoder: from the resume bundle, else --encoder, else the stand-in.
-    let pixel = env == Env::CarRacing && (a.encoder.is_some() || a.resume.is_some());
     let (n_params, shape) = match env {
         Env::CartPole => (cartpole::Policy::PARAMS, cartpole::shape()),
-        Env::CarRacing if pixel => (car_racing::Policy::PARAMS, car_racing::shape()),
-        Env::CarRacing => (car_racing_standin::PARAMS, car_racing_standin::shape()),
+        // The stand-in has the pixel preset's head shape (256-300-300-3).
+        Env::CarRacing => (car_racing::Policy::PARAMS, car_racing::shape()),
+        Env::Duckie => (duckie::Policy::PARAMS, duckie::shape()),
     };
+    // The frozen encoder: --encoder, else the resume bundle's, else the stand-in.
+    let mut encoder = match (&a.encoder, env) {
+        (Some(_), Env::CartPole) => {
+            return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
+        }
+        (Some(e), _) => Some(load_encoder(e)?),
+        (None, _) => None,
+    };
+    // Read before any thread starts, so a bad file loses nothing.
     let mut resume_params = None;
-    let mut encoder = None;
     if let Some(p) = &a.resume {
         let mut params = vec![0.0f32; n_params];
-        if pixel {
-            encoder = Some(load_pixel_policy(p, &shape, &mut params)?);
+        let bundle = if env == Env::CartPole {
+            None
         } else {
-            load_policy(p, &shape, &mut params)?;
+            load_pixel_policy(p, &shape, &mut params).ok()
+        };
+        match bundle {
+            Some(w) => {
+                encoder.get_or_insert(w);
+            }
+            None => load_policy(p, &shape, &mut params)?,
         }
         eprintln!(
             "teach: resuming from {} ({} parameters)",
@@ -402,19 +470,14 @@ pub fn run(a: Args) -> Result<(), String> {
         );
         resume_params = Some(params);
     }
-    if encoder.is_none() {
-        if let (true, Some(e)) = (pixel, &a.encoder) {
-            encoder = Some(load_encoder(e)?);
-        }
-    }
     let file = match encoder {
         Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
         None => PolicyFile::Plain(shape),
     };
-    if env == Env::CarRacing && encoder.is_none() {
+    if env != Env::CartPole && encoder.is_none() {
         eprintln!(
-            "teach: no --encoder: Car Racing sees a 16x16 gray stand-in of its frame; \
-             the policy will not load on the robot (train one with `dcoach train-encoder`)"
+            "teach: no --encoder: the policy sees a 16x16 gray stand-in of the frame, \
+             not the robot's pixel preset (train an encoder with `dcoach train-encoder`)"
         );
     }
     let (policy_w, mut policy_r) = triple::triple(PolicySnap {
@@ -434,6 +497,7 @@ pub fn run(a: Args) -> Result<(), String> {
         mapping: match env {
             Env::CartPole => FeedbackMapping::decoupled(1),
             Env::CarRacing => FeedbackMapping::car_racing_coupled(),
+            Env::Duckie => FeedbackMapping::decoupled(2),
         },
         learning: !a.paused,
         episode_capacity: 100_000,
@@ -488,6 +552,9 @@ pub fn run(a: Args) -> Result<(), String> {
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
             .spawn_scoped(scope, move || {
+                // Real-time priority where permitted, as on the robot.
+                let rt = dcoach_agent::rt::setup(50);
+                eprintln!("teach: control thread: {}", rt.describe());
                 let r = match env {
                     Env::CartPole => {
                         let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
@@ -509,6 +576,51 @@ pub fn run(a: Args) -> Result<(), String> {
                             actuator: CartPoleActuator(&world),
                             input,
                             monitor: CartPoleMonitor(&world),
+                            clock: RealClock,
+                        };
+                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        ControlResult {
+                            report,
+                            params: learner.policy.params().to_vec(),
+                            corrections_learner: learner.stats.corrections,
+                            single_updates: learner.stats.single_updates,
+                            batch_updates: learner.stats.batch_updates,
+                            tick_interval: sink.tick_interval.clone(),
+                            corrections_ticks: sink.corrections(),
+                            saves: sink.saves(),
+                            episodes_dropped: sink.episodes_dropped,
+                        }
+                    }
+                    Env::Duckie => {
+                        let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
+                        let last = RefCell::new(vec![0u8; gray_len]);
+                        let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
+                        if let Some(p) = &resume_params {
+                            learner.policy.params_mut().copy_from_slice(p);
+                        }
+                        let mut sink = TeachSink::new(
+                            GrayCapture(&last),
+                            frames_w,
+                            policy_w,
+                            producer,
+                            run_cfg.rate_hz,
+                            run_cfg.learning,
+                        );
+                        let features = match encoder {
+                            Some(w) => Features::Encoder(Box::new(Encoder::new(w))),
+                            None => Features::Pooled,
+                        };
+                        let camera = TeeCamera {
+                            camera: DuckieCamera::new(&world),
+                            last: &last,
+                        };
+                        let observer = GrayObserver::new(camera, features)
+                            .expect("the Duckie camera is Gray8 64x64");
+                        let mut hal = Hal {
+                            observer,
+                            actuator: duckie_actuator(&world, Kinematics::DUCKIETOWN_DEFAULT),
+                            input,
+                            monitor: DuckieMonitor::new(&world),
                             clock: RealClock,
                         };
                         let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
@@ -772,6 +884,8 @@ pub fn run(a: Args) -> Result<(), String> {
                 Env::CartPole => "state (x, x', theta, theta')",
                 Env::CarRacing if encoder.is_some() => "pixels: 64x64 gray, frozen encoder, 256 latent",
                 Env::CarRacing => "stand-in: 16x16 gray blocks of the 96x96 frame (256 values)",
+                Env::Duckie if encoder.is_some() => "camera: 64x64 gray, frozen encoder, 256 latent",
+                Env::Duckie => "camera: 64x64 gray, 16x16 pooled stand-in (256 values)",
             },
             "checkpoint_format": match file {
                 PolicyFile::Plain(_) => "model",
