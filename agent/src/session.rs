@@ -601,8 +601,14 @@ pub fn with_session<
                 loop {
                     let finished = done.load(Ordering::Acquire);
                     let mut busy = false;
+                    // The end record waits for the checkpoints queued before it.
+                    let mut end_item = None;
                     while let Some(item) = log_c.dequeue() {
                         busy = true;
+                        if matches!(item, LogItem::End(_)) {
+                            end_item = Some(item);
+                            continue;
+                        }
                         if let Some(w) = log.as_mut() {
                             match w.item(&item) {
                                 Ok(()) => st.log_records += 1,
@@ -670,6 +676,12 @@ pub fn with_session<
                             }
                         }
                         let _ = empty_p.enqueue(job.buf);
+                    }
+                    if let (Some(item), Some(w)) = (end_item, log.as_mut()) {
+                        match w.item(&item) {
+                            Ok(()) => st.log_records += 1,
+                            Err(e) => note_err(&mut st, "session log", e),
+                        }
                     }
                     if let Some(w) = log.as_mut() {
                         if let Err(e) = w.flush(finished) {

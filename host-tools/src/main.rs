@@ -7,7 +7,12 @@ use std::process::ExitCode;
 
 mod envs;
 mod eval;
+mod deploy;
 mod experiment;
+mod inspect;
+mod log_cmd;
+mod plot;
+mod replay;
 mod png_io;
 mod render;
 mod teach;
@@ -27,6 +32,16 @@ struct Cli {
 enum Command {
     /// Teach over many seeds with the simulated teacher and print the learning curve.
     Experiment(experiment::Args),
+    /// Build, bundle and install the robot binary on a robot over ssh.
+    Deploy(deploy::Args),
+    /// Re-run the learner on a session log and check the weights bit for bit.
+    Replay(replay::Args),
+    /// Session log tools (export as CSV or JSON lines).
+    Log(log_cmd::Args),
+    /// Plot a session's learning curve (return or track %, corrections per minute) to PNG.
+    Plot(plot::Args),
+    /// Print what a model, checkpoint or session log holds.
+    Inspect(inspect::Args),
     /// Score a driver over many tracks (mean, s.d., min, max, count >= 900).
     Eval(eval::Args),
     /// Print one seed's track (centreline, kerbs, tiles, start pose).
@@ -41,6 +56,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Experiment(a) => experiment::run(a),
+        Command::Deploy(a) => deploy::run(a),
+        Command::Replay(a) => replay::run(a),
+        Command::Log(a) => log_cmd::run(a),
+        Command::Plot(a) => plot::run(a),
+        Command::Inspect(a) => inspect::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Track(a) => track::run(a),
         Command::Render(a) => render::run(a),

@@ -1,0 +1,139 @@
+//! `dcoach inspect FILE`: what a model, checkpoint or session log holds.
+
+use clap::Args as ClapArgs;
+use dcoach_agent::checkpoint;
+use dcoach_agent::desk::params_sha256;
+use dcoach_agent::model;
+use dcoach_agent::session_log::{self, LogEntry};
+use std::path::PathBuf;
+
+/// Arguments of `dcoach inspect`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A model (.dcm), checkpoint (.dck) or session log (.dlog) file, or a log directory.
+    file: PathBuf,
+}
+
+fn inspect_model(bytes: &[u8]) -> Result<(), String> {
+    let shape = model::read_shape(bytes).map_err(|e| e.to_string())?;
+    let n = (bytes.len() - shape.file_len(0)) / 4;
+    let mut p = vec![0f32; n];
+    model::read_model(bytes, &shape, &mut p).map_err(|e| e.to_string())?;
+    println!("dcoach model file, format {}", model::FORMAT_VERSION);
+    println!("  {shape}, {n} parameters, {} bytes", bytes.len());
+    println!("  params_sha256 {}", params_sha256(&p));
+    Ok(())
+}
+
+fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
+    let i = checkpoint::inspect(bytes).map_err(|e| e.to_string())?;
+    let mut p = vec![0f32; i.preset.params()];
+    checkpoint::read_policy(bytes, &mut p).map_err(|e| e.to_string())?;
+    println!(
+        "dcoach checkpoint, format {} (valid, CRC checked)",
+        checkpoint::FORMAT_VERSION
+    );
+    println!(
+        "  {}, {} parameters, {} bytes",
+        i.preset,
+        i.preset.params(),
+        i.file_len
+    );
+    println!(
+        "  session: tick {}, episode {}, seed {}, sequence {}, resumed {} times, learning {}, written at unix ms {}",
+        i.meta.tick, i.meta.episode, i.meta.seed, i.meta.sequence, i.meta.resumes,
+        if i.meta.learning { "on" } else { "paused" }, i.meta.unix_ms
+    );
+    println!(
+        "  learner: {:?} lr {}, optimiser steps {}, corrections {}, single updates {}, batch updates {}",
+        i.config.optimizer.kind, i.config.optimizer.lr, i.optimizer.steps, i.stats.corrections,
+        i.stats.single_updates, i.stats.batch_updates
+    );
+    println!(
+        "  buffer: {} of {} pairs ({} ever appended)",
+        i.buffer_len, i.preset.k, i.buffer_appended
+    );
+    println!("  params_sha256 {}", params_sha256(&p));
+    Ok(())
+}
+
+fn inspect_log(path: &std::path::Path) -> Result<(), String> {
+    let log = session_log::SessionLog::open(path)?;
+    let start = log.start().cloned().unwrap_or_default();
+    println!("dcoach session log, format {}", session_log::FORMAT_VERSION);
+    for (f, s) in log.files.iter().zip(&log.segments) {
+        let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+        println!(
+            "  segment {} {}: {} records, {} bytes{}",
+            s.index,
+            f.display(),
+            s.entries.len(),
+            size,
+            s.stopped_early
+                .as_ref()
+                .map(|e| format!(" (ends early: {e})"))
+                .unwrap_or_default()
+        );
+    }
+    println!(
+        "  preset {}, seed {}, recorded on {}, starts at tick {}{}",
+        start["preset"],
+        start["seed"],
+        start["arch"],
+        start["start"]["tick"],
+        if start["start"]["resumed_from"].is_null() {
+            String::new()
+        } else {
+            format!(", resumed from {}", start["start"]["resumed_from"]["file"])
+        }
+    );
+    let (mut ticks, mut eps, mut corr, mut ck, mut dropped) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut first, mut last) = (None, 0u64);
+    for e in log.entries() {
+        match e {
+            LogEntry::Tick(t) => {
+                ticks += 1;
+                first.get_or_insert(t.t);
+                last = t.t;
+                if t.flags & session_log::flags::CORRECTED != 0 {
+                    corr += 1;
+                }
+            }
+            LogEntry::Episode(_) => eps += 1,
+            LogEntry::Checkpoint(_) => ck += 1,
+            LogEntry::Dropped(n) => dropped += n,
+            _ => {}
+        }
+    }
+    println!(
+        "  {ticks} ticks ({}..{last}), {eps} episodes, {corr} corrections, {ck} checkpoints written, {dropped} records dropped",
+        first.unwrap_or(0)
+    );
+    match log.end() {
+        Some(e) => println!(
+            "  ended: {} after {} ticks, weights_sha256 {}",
+            e["stop"], e["ticks"], e["weights_sha256"]
+        ),
+        None => println!("  no end record: the session did not close cleanly (crash, power loss)"),
+    }
+    Ok(())
+}
+
+/// Runs `dcoach inspect`.
+pub fn run(a: Args) -> Result<(), String> {
+    let name = a.file.display().to_string();
+    if a.file.is_dir() {
+        return inspect_log(&a.file).map_err(|e| format!("{name}: {e}"));
+    }
+    let bytes = std::fs::read(&a.file).map_err(|e| format!("{name}: {e}"))?;
+    let r = if bytes.starts_with(&model::MAGIC) {
+        inspect_model(&bytes)
+    } else if bytes.starts_with(&checkpoint::MAGIC) {
+        inspect_checkpoint(&bytes)
+    } else if bytes.starts_with(&session_log::MAGIC) {
+        inspect_log(&a.file)
+    } else {
+        Err("not a dcoach model, checkpoint or session log (unknown magic)".into())
+    };
+    r.map_err(|e| format!("{name}: {e}"))
+}

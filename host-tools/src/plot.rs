@@ -1,0 +1,350 @@
+//! `dcoach plot LOG --out curve.png`: the learning curve as the paper plots
+//! it (return or track % per episode, and corrections per minute, against
+//! minutes of teaching), drawn straight into a PNG (no font or plotting
+//! dependencies: a built-in 3x5 pixel font).
+
+use clap::Args as ClapArgs;
+use dcoach_agent::session_log::{flags, LogEntry, SessionLog};
+use std::path::PathBuf;
+
+/// Arguments of `dcoach plot`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A session log directory (its newest session) or one segment file.
+    log: PathBuf,
+    /// Output PNG.
+    #[arg(long, short)]
+    out: PathBuf,
+    /// Top panel: "return", "progress" (track %) or "auto" (progress when the world reports it).
+    #[arg(long, default_value = "auto")]
+    metric: String,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 960)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 640)]
+    height: u32,
+}
+
+const FONT: &[(char, [&str; 5])] = &[
+    ('0', ["###", "#.#", "#.#", "#.#", "###"]),
+    ('1', [".#.", "##.", ".#.", ".#.", "###"]),
+    ('2', ["###", "..#", "###", "#..", "###"]),
+    ('3', ["###", "..#", ".##", "..#", "###"]),
+    ('4', ["#.#", "#.#", "###", "..#", "..#"]),
+    ('5', ["###", "#..", "###", "..#", "###"]),
+    ('6', ["###", "#..", "###", "#.#", "###"]),
+    ('7', ["###", "..#", ".#.", ".#.", ".#."]),
+    ('8', ["###", "#.#", "###", "#.#", "###"]),
+    ('9', ["###", "#.#", "###", "..#", "###"]),
+    ('.', ["...", "...", "...", "...", ".#."]),
+    ('-', ["...", "...", "###", "...", "..."]),
+    ('%', ["#.#", "..#", ".#.", "#..", "#.#"]),
+    ('/', ["..#", "..#", ".#.", "#..", "#.."]),
+    (' ', ["...", "...", "...", "...", "..."]),
+    (':', ["...", ".#.", "...", ".#.", "..."]),
+    ('A', [".#.", "#.#", "###", "#.#", "#.#"]),
+    ('B', ["##.", "#.#", "##.", "#.#", "##."]),
+    ('C', [".##", "#..", "#..", "#..", ".##"]),
+    ('D', ["##.", "#.#", "#.#", "#.#", "##."]),
+    ('E', ["###", "#..", "##.", "#..", "###"]),
+    ('F', ["###", "#..", "##.", "#..", "#.."]),
+    ('G', [".##", "#..", "#.#", "#.#", ".##"]),
+    ('H', ["#.#", "#.#", "###", "#.#", "#.#"]),
+    ('I', ["###", ".#.", ".#.", ".#.", "###"]),
+    ('J', ["..#", "..#", "..#", "#.#", ".#."]),
+    ('K', ["#.#", "#.#", "##.", "#.#", "#.#"]),
+    ('L', ["#..", "#..", "#..", "#..", "###"]),
+    ('M', ["#.#", "###", "###", "#.#", "#.#"]),
+    ('N', ["##.", "#.#", "#.#", "#.#", "#.#"]),
+    ('O', [".#.", "#.#", "#.#", "#.#", ".#."]),
+    ('P', ["##.", "#.#", "##.", "#..", "#.."]),
+    ('Q', [".#.", "#.#", "#.#", "##.", ".##"]),
+    ('R', ["##.", "#.#", "##.", "#.#", "#.#"]),
+    ('S', [".##", "#..", ".#.", "..#", "##."]),
+    ('T', ["###", ".#.", ".#.", ".#.", ".#."]),
+    ('U', ["#.#", "#.#", "#.#", "#.#", "###"]),
+    ('V', ["#.#", "#.#", "#.#", "#.#", ".#."]),
+    ('W', ["#.#", "#.#", "###", "###", "#.#"]),
+    ('X', ["#.#", "#.#", ".#.", "#.#", "#.#"]),
+    ('Y', ["#.#", "#.#", ".#.", ".#.", ".#."]),
+    ('Z', ["###", "..#", ".#.", "#..", "###"]),
+    ('(', [".#.", "#..", "#..", "#..", ".#."]),
+    (')', [".#.", "..#", "..#", "..#", ".#."]),
+];
+
+struct Canvas {
+    w: u32,
+    h: u32,
+    px: Vec<u8>,
+}
+
+impl Canvas {
+    fn new(w: u32, h: u32) -> Self {
+        Canvas {
+            w,
+            h,
+            px: vec![255; (w * h * 3) as usize],
+        }
+    }
+    fn set(&mut self, x: i64, y: i64, c: [u8; 3]) {
+        if x >= 0 && y >= 0 && (x as u32) < self.w && (y as u32) < self.h {
+            let i = ((y as u32 * self.w + x as u32) * 3) as usize;
+            self.px[i..i + 3].copy_from_slice(&c);
+        }
+    }
+    fn rect(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: [u8; 3]) {
+        for y in y0.min(y1)..=y0.max(y1) {
+            for x in x0.min(x1)..=x0.max(x1) {
+                self.set(x, y, c);
+            }
+        }
+    }
+    fn line(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, c: [u8; 3], thick: i64) {
+        let n = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as i64).max(1);
+        for i in 0..=n {
+            let t = i as f64 / n as f64;
+            let (x, y) = (
+                (x0 + (x1 - x0) * t).round() as i64,
+                (y0 + (y1 - y0) * t).round() as i64,
+            );
+            self.rect(
+                x - thick / 2,
+                y - thick / 2,
+                x + (thick - 1) / 2,
+                y + (thick - 1) / 2,
+                c,
+            );
+        }
+    }
+    fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: [u8; 3]) {
+        for (k, ch) in s.to_uppercase().chars().enumerate() {
+            let Some((_, g)) = FONT.iter().find(|(f, _)| *f == ch) else {
+                continue;
+            };
+            for (r, row) in g.iter().enumerate() {
+                for (q, b) in row.bytes().enumerate() {
+                    if b == b'#' {
+                        let (px, py) =
+                            (x + (k as i64 * 4 + q as i64) * scale, y + r as i64 * scale);
+                        self.rect(px, py, px + scale - 1, py + scale - 1, c);
+                    }
+                }
+            }
+        }
+    }
+    fn text_width(s: &str, scale: i64) -> i64 {
+        s.chars().count() as i64 * 4 * scale
+    }
+}
+
+fn nice_step(span: f64) -> f64 {
+    let raw = span / 5.0;
+    let p = 10f64.powf(raw.log10().floor());
+    [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * p)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * p)
+}
+
+fn fmt_tick(v: f64, step: f64) -> String {
+    if step >= 1.0 {
+        format!("{v:.0}")
+    } else if step >= 0.1 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// One panel: axes, ticks, title and the series (points joined by lines, or bars).
+#[allow(clippy::too_many_arguments)]
+fn panel(
+    c: &mut Canvas,
+    top: i64,
+    height: i64,
+    title: &str,
+    xmax: f64,
+    pts: &[(f64, f64)],
+    bars: bool,
+    color: [u8; 3],
+) {
+    let (left, right) = (70i64, c.w as i64 - 20);
+    let (y0, y1) = (top + 24, top + height - 30);
+    let ymin = pts.iter().map(|p| p.1).fold(0.0f64, f64::min);
+    let mut ymax = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+    if ymax.is_nan() || ymax <= ymin {
+        ymax = ymin + 1.0;
+    }
+    let xmax = if xmax > 0.0 { xmax } else { 1.0 };
+    let sx = |x: f64| left as f64 + x / xmax * (right - left) as f64;
+    let sy = |y: f64| y1 as f64 - (y - ymin) / (ymax - ymin) * (y1 - y0) as f64;
+    let grey = [200, 200, 200];
+    let black = [0, 0, 0];
+    let ys = nice_step(ymax - ymin);
+    let mut v = (ymin / ys).ceil() * ys;
+    while v <= ymax + 1e-9 {
+        let y = sy(v) as i64;
+        c.rect(left, y, right, y, grey);
+        let label = fmt_tick(v, ys);
+        c.text(
+            left - 6 - Canvas::text_width(&label, 2),
+            y - 5,
+            &label,
+            2,
+            black,
+        );
+        v += ys;
+    }
+    let xs = nice_step(xmax);
+    let mut v = 0.0;
+    while v <= xmax + 1e-9 {
+        let x = sx(v) as i64;
+        c.rect(x, y0, x, y1, grey);
+        let label = fmt_tick(v, xs);
+        c.text(
+            x - Canvas::text_width(&label, 2) / 2,
+            y1 + 6,
+            &label,
+            2,
+            black,
+        );
+        v += xs;
+    }
+    c.rect(left, y0, left, y1, black);
+    c.rect(left, y1, right, y1, black);
+    c.text(left, top + 4, title, 3, black);
+    if bars {
+        let w = ((right - left) as f64 / xmax).max(1.0);
+        for &(x, y) in pts {
+            let (bx, by) = (sx(x), sy(y));
+            c.rect(
+                bx as i64 + 1,
+                by as i64,
+                (bx + w) as i64 - 1,
+                sy(ymin.max(0.0)) as i64,
+                color,
+            );
+        }
+    } else {
+        for w in pts.windows(2) {
+            c.line(sx(w[0].0), sy(w[0].1), sx(w[1].0), sy(w[1].1), color, 2);
+        }
+        for &(x, y) in pts {
+            c.rect(
+                sx(x) as i64 - 2,
+                sy(y) as i64 - 2,
+                sx(x) as i64 + 2,
+                sy(y) as i64 + 2,
+                color,
+            );
+        }
+    }
+}
+
+/// Title, per-episode (minute, value), corrections per minute (minute, count), minutes.
+pub type Series = (String, Vec<(f64, f64)>, Vec<(f64, f64)>, f64);
+
+/// The two series of a log: per-episode metric and corrections per minute.
+pub fn series(log: &SessionLog, metric: &str) -> Result<Series, String> {
+    let episodes: Vec<_> = log
+        .entries()
+        .filter_map(|e| match e {
+            LogEntry::Episode(ep) => Some(*ep),
+            _ => None,
+        })
+        .collect();
+    let progress = match metric {
+        "progress" => true,
+        "return" => false,
+        "auto" => !episodes.is_empty() && episodes.iter().all(|e| e.progress >= 0.0),
+        other => {
+            return Err(format!(
+                "--metric: \"{other}\" is not one of return, progress, auto"
+            ))
+        }
+    };
+    let top: Vec<(f64, f64)> = episodes
+        .iter()
+        .map(|e| {
+            (
+                e.end_minute,
+                if progress { 100.0 * e.progress } else { e.ret },
+            )
+        })
+        .collect();
+    let t0 = log.ticks().next().map(|t| t.deadline_ns).unwrap_or(0);
+    let mut per_min: Vec<u64> = Vec::new();
+    let mut last_min = 0.0f64;
+    for t in log.ticks() {
+        let m = t.deadline_ns.saturating_sub(t0) as f64 / 60e9;
+        last_min = last_min.max(m);
+        if t.flags & flags::CORRECTED != 0 {
+            let i = m as usize;
+            if per_min.len() <= i {
+                per_min.resize(i + 1, 0);
+            }
+            per_min[i] += 1;
+        }
+    }
+    let minutes = last_min.max(top.last().map(|p| p.0).unwrap_or(0.0));
+    per_min.resize(minutes.ceil().max(1.0) as usize, 0);
+    let bottom = per_min
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (i as f64, *n as f64))
+        .collect();
+    let title = if progress {
+        "track % per episode"
+    } else {
+        "return per episode"
+    };
+    Ok((title.into(), top, bottom, minutes))
+}
+
+/// Runs `dcoach plot`.
+pub fn run(a: Args) -> Result<(), String> {
+    let log = SessionLog::open(&a.log)?;
+    let (title, top, bottom, minutes) = series(&log, &a.metric)?;
+    let minutes = minutes.max(bottom.len() as f64);
+    let (w, h) = (a.width.max(320), a.height.max(240));
+    let mut c = Canvas::new(w, h);
+    let ph = (h as i64 - 30) / 2;
+    panel(&mut c, 0, ph, &title, minutes, &top, false, [30, 90, 200]);
+    panel(
+        &mut c,
+        ph,
+        ph,
+        "corrections per minute",
+        minutes,
+        &bottom,
+        true,
+        [220, 110, 30],
+    );
+    let lab = "minutes of teaching";
+    c.text(
+        w as i64 / 2 - Canvas::text_width(lab, 2) / 2,
+        h as i64 - 22,
+        lab,
+        2,
+        [0, 0, 0],
+    );
+    let f = std::fs::File::create(&a.out).map_err(|e| format!("--out {}: {e}", a.out.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut wr = enc
+        .write_header()
+        .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
+    wr.write_image_data(&c.px)
+        .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
+    println!(
+        "plot: {} episodes, {} minutes, {} corrections -> {}",
+        top.len(),
+        bottom.len(),
+        bottom.iter().map(|p| p.1).sum::<f64>(),
+        a.out.display()
+    );
+    Ok(())
+}

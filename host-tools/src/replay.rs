@@ -1,0 +1,107 @@
+//! `dcoach replay LOG`: re-runs the learner on a session log's inputs and
+//! checks the final weights against the session's and a checkpoint's.
+
+use clap::Args as ClapArgs;
+use dcoach_agent::preset::cartpole;
+use dcoach_agent::replay::{replay, ReplayOutcome};
+use dcoach_agent::session_log::SessionLog;
+use std::path::PathBuf;
+
+/// Arguments of `dcoach replay`.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// A session log directory (its newest session) or one segment file.
+    log: PathBuf,
+    /// A checkpoint of the session to compare with at its tick (e.g. the robot's last).
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// The checkpoint the session resumed from (needed when it resumed).
+    #[arg(long)]
+    from: Option<PathBuf>,
+}
+
+fn read(p: &Option<PathBuf>, flag: &str) -> Result<Option<Vec<u8>>, String> {
+    p.as_ref()
+        .map(|p| std::fs::read(p).map_err(|e| format!("{flag} {}: {e}", p.display())))
+        .transpose()
+}
+
+/// Replays a log of any known preset.
+pub fn replay_any(
+    log: &SessionLog,
+    from: Option<&[u8]>,
+    check: Option<&[u8]>,
+) -> Result<ReplayOutcome, String> {
+    let start = log.start().ok_or("the log has no start record")?;
+    let preset = start["preset"].as_str().unwrap_or("");
+    use cartpole as c;
+    match preset {
+        "cartpole" => {
+            replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(log, preset, from, check)
+        }
+        other => Err(format!(
+            "the log is of preset \"{other}\", which this build cannot replay (known: cartpole)"
+        )),
+    }
+}
+
+/// Runs `dcoach replay`.
+pub fn run(a: Args) -> Result<(), String> {
+    let log = SessionLog::open(&a.log)?;
+    let from = read(
+        &a.from.clone().or_else(|| log.resumed_from_copy()),
+        "--from",
+    )?;
+    let check = read(&a.checkpoint, "--checkpoint")?;
+    let out = replay_any(&log, from.as_deref(), check.as_deref())?;
+    let start = log.start().cloned().unwrap_or_default();
+    println!(
+        "replay: {} ticks of {} ({} segment file(s)) from {}, recorded on {}; {} learning steps, {} corrections",
+        out.ticks,
+        start["preset"].as_str().unwrap_or("?"),
+        log.files.len(),
+        out.started_from,
+        start["arch"].as_str().unwrap_or("?"),
+        out.learned,
+        out.corrections
+    );
+    if let Some(c) = &out.log_cut {
+        println!("note: the log ends early: {c} (replayed up to there)");
+    }
+    if out.action_mismatches == 0 && out.report_mismatches == 0 {
+        println!("actions: every logged action reproduced bit for bit");
+    } else {
+        println!(
+            "actions: {} actions and {} learner reports differ, first at tick {}",
+            out.action_mismatches,
+            out.report_mismatches,
+            out.first_mismatch.unwrap_or(0)
+        );
+    }
+    println!("weights_sha256 {}", out.weights_sha256);
+    match &out.logged_sha256 {
+        Some(s) if *s == out.weights_sha256 => println!("session end record: {s} (identical)"),
+        Some(s) => println!("session end record: {s} (DIFFERENT)"),
+        None => println!("session end record: none (the session did not close cleanly)"),
+    }
+    if let Some((tick, same)) = out.checkpoint {
+        println!(
+            "checkpoint {}: tick {tick}, policy {}",
+            a.checkpoint
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            if same {
+                "identical bit for bit"
+            } else {
+                "DIFFERENT"
+            }
+        );
+    }
+    if out.exact() {
+        println!("replay: EXACT");
+        Ok(())
+    } else {
+        Err("replay: the replayed learner differs from the session".into())
+    }
+}

@@ -1,0 +1,296 @@
+//! `dcoach deploy`, `replay`, `inspect`, `log export` and `plot` on real files.
+
+use dcoach_agent::desk::{self, DeskOptions};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const DCOACH: &str = env!("CARGO_BIN_EXE_dcoach");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dcoach-tools-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let o = Command::new(DCOACH).args(args).output().unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn desk_run(dir: &Path, minutes: f64) -> desk::DeskResult {
+    let mut o = DeskOptions {
+        minutes,
+        seed: 4,
+        print_episodes: false,
+        eval_episodes: 0,
+        ..DeskOptions::default()
+    };
+    o.session.opts.checkpoint_dir = Some(dir.join("ck"));
+    o.session.opts.log_dir = Some(dir.join("log"));
+    desk::run(&o).unwrap()
+}
+
+#[test]
+fn replay_inspect_export_and_plot_a_desk_session() {
+    let d = tmp("session");
+    let r = desk_run(&d, 3.0);
+    let ck = dcoach_agent::session::list_checkpoints(&d.join("ck")).unwrap()[0]
+        .1
+        .clone();
+    let ck_s = ck.to_str().unwrap();
+    let log = d.join("log");
+    let log_s = log.to_str().unwrap();
+    let (ok, out, err) = run(&["replay", log_s, "--checkpoint", ck_s]);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("replay: EXACT"), "{out}");
+    assert!(
+        out.contains(&format!("weights_sha256 {}", r.weights_sha256)),
+        "{out}"
+    );
+    assert!(out.contains("identical bit for bit"), "{out}");
+    let (ok, out, _) = run(&["inspect", ck_s]);
+    assert!(ok);
+    assert!(
+        out.contains("preset \"cartpole\" (policy 4-64-64-1, buffer K 200)"),
+        "{out}"
+    );
+    assert!(out.contains("tick 4050"), "{out}");
+    assert!(
+        out.contains(&format!("params_sha256 {}", r.weights_sha256)),
+        "{out}"
+    );
+    let (ok, out, _) = run(&["inspect", log_s]);
+    assert!(ok);
+    assert!(out.contains("4050 ticks (0..4049)"), "{out}");
+    // A damaged checkpoint is refused with the reason.
+    let mut b = std::fs::read(&ck).unwrap();
+    b[200] ^= 1;
+    let bad = d.join("bad.dck");
+    std::fs::write(&bad, &b).unwrap();
+    let (ok, _, err) = run(&["inspect", bad.to_str().unwrap()]);
+    assert!(
+        !ok && err.contains("checkpoint is damaged: checksum"),
+        "{err}"
+    );
+    // Export: one CSV row per tick, JSON lines for every record.
+    let csv = d.join("t.csv");
+    let (ok, _, err) = run(&[
+        "log",
+        "export",
+        log_s,
+        "--csv",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("t,time_s,s0,s1,s2,s3,a0,h0,held"));
+    assert_eq!(lines.count(), 4050);
+    let jl = d.join("t.jsonl");
+    let (ok, _, _) = run(&[
+        "log",
+        "export",
+        log_s,
+        "--jsonl",
+        "--out",
+        jl.to_str().unwrap(),
+    ]);
+    assert!(ok);
+    let kinds: Vec<String> = std::fs::read_to_string(&jl)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["kind"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .collect();
+    assert_eq!(kinds.first().map(String::as_str), Some("start"));
+    assert_eq!(kinds.last().map(String::as_str), Some("end"));
+    assert_eq!(kinds.iter().filter(|k| *k == "tick").count(), 4050);
+    assert_eq!(
+        kinds.iter().filter(|k| *k == "episode").count(),
+        r.report.episodes.len()
+    );
+    // Plot: a PNG of the requested size with both series drawn.
+    let png = d.join("curve.png");
+    let (ok, out, err) = run(&["plot", log_s, "--out", png.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("3 minutes"), "{out}");
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let mut rd = dec.read_info().unwrap();
+    let mut px = vec![0; rd.output_buffer_size().unwrap()];
+    rd.next_frame(&mut px).unwrap();
+    assert_eq!((rd.info().width, rd.info().height), (960, 640));
+    let blue = px.chunks(3).filter(|p| p == &[30, 90, 200]).count();
+    let orange = px.chunks(3).filter(|p| p == &[220, 110, 30]).count();
+    assert!(blue > 200 && orange > 200, "blue {blue} orange {orange}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+fn sh(cmd: &str, root: &Path) -> (bool, String) {
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .env("ROOT", root)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+    )
+}
+
+#[test]
+fn deploy_bundle_installs_into_a_versioned_layout_and_rolls_back() {
+    let d = tmp("deploy");
+    let fake_bin = d.join("dcoach-robot");
+    std::fs::write(&fake_bin, "#!/bin/sh\necho robot\n").unwrap();
+    std::fs::write(d.join("robot.toml"), "[robot]\nmodel = \"DB21\"\n").unwrap();
+    std::fs::write(d.join("enc.dcm"), b"DCOACHMD").unwrap();
+    let out_dir = d.join("out");
+    let mut tarballs = Vec::new();
+    for v in ["1.0.0", "1.1.0"] {
+        let (ok, out, err) = run(&[
+            "deploy",
+            "--host",
+            "duckie@db21.local",
+            "--dry-run",
+            "--version",
+            v,
+            "--binary",
+            fake_bin.to_str().unwrap(),
+            "--config",
+            d.join("robot.toml").to_str().unwrap(),
+            "--encoder",
+            d.join("enc.dcm").to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(ok, "{out}{err}");
+        let tb = out_dir.join(format!("dcoach-{v}-aarch64-unknown-linux-musl.tar.gz"));
+        assert!(out.contains(&format!("bundle: {}", tb.display())), "{out}");
+        assert!(out.contains(&format!(
+            "would run: scp -o BatchMode=yes -o ConnectTimeout=10 {} duckie@db21.local:/tmp/dcoach-{v}-aarch64-unknown-linux-musl.tar.gz",
+            tb.display()
+        )), "{out}");
+        assert!(out.contains(&format!("would run: ssh -o BatchMode=yes -o ConnectTimeout=10 duckie@db21.local 'set -e; cd /tmp && rm -rf dcoach-{v} && tar -xzf dcoach-{v}-aarch64-unknown-linux-musl.tar.gz && sudo ./dcoach-{v}/install.sh")), "{out}");
+        tarballs.push(tb);
+    }
+    let listing = Command::new("tar")
+        .arg("-tzf")
+        .arg(&tarballs[0])
+        .output()
+        .unwrap();
+    let mut names: Vec<String> = String::from_utf8_lossy(&listing.stdout)
+        .lines()
+        .filter(|l| !l.ends_with('/'))
+        .map(String::from)
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "dcoach-1.0.0/MANIFEST.sha256",
+            "dcoach-1.0.0/VERSION",
+            "dcoach-1.0.0/bin/dcoach-robot",
+            "dcoach-1.0.0/config/robot.toml",
+            "dcoach-1.0.0/docker-run.sh",
+            "dcoach-1.0.0/install.sh",
+            "dcoach-1.0.0/models/encoder.dcm",
+            "dcoach-1.0.0/rollback.sh",
+            "dcoach-1.0.0/systemd/dcoach-robot.service",
+        ]
+    );
+    // Install both into a temporary root with the robot's own scripts.
+    let root = d.join("root");
+    for (tb, v) in tarballs.iter().zip(["1.0.0", "1.1.0"]) {
+        let x = d.join(format!("x-{v}"));
+        std::fs::create_dir_all(&x).unwrap();
+        assert!(Command::new("tar")
+            .arg("-xzf")
+            .arg(tb)
+            .arg("-C")
+            .arg(&x)
+            .status()
+            .unwrap()
+            .success());
+        let (ok, out) = sh(&format!("{}/dcoach-{v}/install.sh", x.display()), &root);
+        assert!(ok, "{out}");
+        assert!(out.contains(&format!("installed {v}")), "{out}");
+    }
+    let base = root.join("opt/dcoach");
+    let link = |n: &str| {
+        std::fs::read_link(base.join(n))
+            .unwrap()
+            .display()
+            .to_string()
+    };
+    assert_eq!(link("current"), "releases/1.1.0");
+    assert_eq!(link("previous"), "releases/1.0.0");
+    for f in [
+        "bin/dcoach-robot",
+        "config/robot.toml",
+        "models/encoder.dcm",
+        "rollback.sh",
+    ] {
+        assert!(base.join("current").join(f).exists(), "{f}");
+    }
+    assert!(root.join("var/lib/dcoach/checkpoints").is_dir());
+    assert!(root.join("var/lib/dcoach/logs").is_dir());
+    let unit =
+        std::fs::read_to_string(root.join("etc/systemd/system/dcoach-robot.service")).unwrap();
+    assert!(unit.contains("ExecStart=/opt/dcoach/current/bin/dcoach-robot --config /opt/dcoach/current/config/robot.toml --checkpoint-dir /var/lib/dcoach/checkpoints"), "{unit}");
+    assert!(unit.contains("KillSignal=SIGTERM"));
+    let docker = std::fs::read_to_string(base.join("current/docker-run.sh")).unwrap();
+    assert!(
+        docker.contains("--privileged --network host")
+            && docker.contains("-v /var/lib/dcoach:/var/lib/dcoach")
+    );
+    let out = Command::new(base.join("current/bin/dcoach-robot"))
+        .output()
+        .unwrap();
+    assert_eq!(String::from_utf8_lossy(&out.stdout), "robot\n");
+    // Rollback is one command, and running it again rolls forward.
+    let (ok, out) = sh(&format!("{}/current/rollback.sh", base.display()), &root);
+    assert!(
+        ok && out.contains("rolled back to 1.0.0 (was 1.1.0)"),
+        "{out}"
+    );
+    assert_eq!(link("current"), "releases/1.0.0");
+    assert_eq!(link("previous"), "releases/1.1.0");
+    let (ok, _) = sh(&format!("{}/current/rollback.sh", base.display()), &root);
+    assert!(ok);
+    assert_eq!(link("current"), "releases/1.1.0");
+    // A damaged bundle is refused before anything changes.
+    let x = d.join("x-1.0.0/dcoach-1.0.0");
+    std::fs::write(x.join("config/robot.toml"), "tampered").unwrap();
+    let (ok, out) = sh(&format!("{}/install.sh", x.display()), &root);
+    assert!(!ok && out.contains("bundle damaged"), "{out}");
+    assert_eq!(link("current"), "releases/1.1.0");
+    // The rollback command over ssh, printed.
+    let (ok, out, _) = run(&[
+        "deploy",
+        "--host",
+        "duckie@db21.local",
+        "--rollback",
+        "--dry-run",
+    ]);
+    assert!(ok);
+    assert!(out.contains("would run: ssh -o BatchMode=yes -o ConnectTimeout=10 duckie@db21.local 'sudo /opt/dcoach/current/rollback.sh'"), "{out}");
+    let _ = std::fs::remove_dir_all(&d);
+}
