@@ -3,6 +3,7 @@
 //! and Esc quits with a checkpoint. Needs Xvfb, xdotool and ImageMagick's
 //! `import` (`bash scripts/setup.sh` installs them).
 
+use dcoach_agent::checkpoint;
 use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::model::{self, ModelKind, Shape};
 use dcoach_agent::pixels::load_pixel_policy;
@@ -201,8 +202,12 @@ fn start_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Session {
     let stderr = std::fs::File::create(dir.join("stderr.txt")).unwrap();
     let mut app = Command::new(env!("CARGO_BIN_EXE_dcoach"))
         .args(["teach", "--env", env, "--seed", "3"])
-        .arg("--checkpoint")
+        .arg("--save")
         .arg(dir.join("policy.model"))
+        .arg("--checkpoint-dir")
+        .arg(dir.join("checkpoints"))
+        .arg("--log")
+        .arg(dir.join("log"))
         .arg("--summary")
         .arg(dir.join("summary.json"))
         .args(extra)
@@ -236,7 +241,21 @@ fn quit(x: &Xvfb, s: &mut Session) -> Value {
     let err = std::fs::read_to_string(s.dir.join("stderr.txt")).unwrap();
     assert!(status.success(), "dcoach teach failed: {err}");
     let text = std::fs::read_to_string(s.dir.join("summary.json")).expect("summary written");
-    serde_json::from_str(&text).unwrap()
+    let sum: Value = serde_json::from_str(&text).unwrap();
+    // The robot's session machinery: a whole-learner checkpoint at the end
+    // (and on S), and a log record per tick.
+    let sess = &sum["session"];
+    assert!(sess["checkpoints_written"].as_u64().unwrap() >= 1, "{sess}");
+    let last = PathBuf::from(sess["last_checkpoint"].as_str().expect("a checkpoint"));
+    let info = checkpoint::inspect(&std::fs::read(&last).unwrap()).expect("checkpoint valid");
+    assert_eq!(
+        info.meta.tick,
+        sum["ticks"].as_u64().unwrap(),
+        "checkpoint at the last tick"
+    );
+    assert!(sess["log_records"].as_u64().unwrap() >= sum["ticks"].as_u64().unwrap());
+    assert_eq!(sess["log_dropped"], 0);
+    sum
 }
 
 fn load(path: &Path, dims: &[u32]) -> Vec<f32> {
@@ -301,6 +320,10 @@ fn car_racing_in_a_window_learns_from_held_arrows() {
     assert!(sum["learner"]["batch_updates"].as_u64().unwrap() > 0);
     assert_eq!(sum["stop"], "quit");
     assert_eq!(sum["checkpoint_requests"], 1);
+    assert!(
+        sum["session"]["checkpoints_written"].as_u64().unwrap() >= 2,
+        "S and Esc"
+    );
     assert_eq!(sum["allocations_during_ticks"], 0);
     assert!(
         sum["ticks"].as_u64().unwrap() > corr,

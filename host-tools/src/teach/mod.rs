@@ -25,10 +25,13 @@ use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
 use dcoach_agent::model::{self, Shape};
 use dcoach_agent::optim::OptimizerConfig;
-use dcoach_agent::pixels::{load_encoder, load_pixel_policy, PixelObserver};
+use dcoach_agent::pixels::{load_encoder, PixelObserver};
 use dcoach_agent::preset::{car_racing, cartpole};
 use dcoach_agent::runtime::{
-    self, EpisodeRecord, Hal, Observer, RunConfig, RunReport, StateObserver, StopReason, WorkStats,
+    EpisodeRecord, Hal, Observer, RunConfig, RunReport, StateObserver, StopReason, WorkStats,
+};
+use dcoach_agent::session::{
+    self, DeskSession, ResumeMode, SessionOptions, SessionStats, StartPoint,
 };
 use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
 use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
@@ -64,12 +67,19 @@ pub struct Args {
     /// A gamepad (Linux joystick device), read through the robot's mapping.
     #[arg(long, value_name = "/dev/input/jsN")]
     gamepad: Option<PathBuf>,
-    /// Start from this policy file (written by S, Esc or `dcoach-robot --save`).
+    /// Resume from this checkpoint (the whole learner: weights, optimiser,
+    /// buffer, counters), as written here or by `dcoach-robot`.
     #[arg(long, value_name = "CHECKPOINT")]
     resume: Option<PathBuf>,
-    /// Where S and Esc save the policy (default: teach-ENV.model).
+    /// Checkpoint directory: S and Esc write the whole learner here (default teach-ENV/checkpoints).
+    #[arg(long, value_name = "DIR")]
+    checkpoint_dir: Option<PathBuf>,
+    /// Session log directory, every tick (default teach-ENV/log).
+    #[arg(long, value_name = "DIR")]
+    log: Option<PathBuf>,
+    /// The deployable policy file S and Esc also write (default teach-ENV/policy.model).
     #[arg(long, value_name = "PATH")]
-    checkpoint: Option<PathBuf>,
+    save: Option<PathBuf>,
     /// Seed of the weights, the mini-batches and the world's episodes.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -310,6 +320,8 @@ struct Plumbing {
 
 /// What the control thread hands back.
 struct ControlResult {
+    session: SessionStats,
+    start: serde_json::Value,
     report: RunReport,
     params: Vec<f32>,
     corrections_learner: u64,
@@ -319,6 +331,18 @@ struct ControlResult {
     corrections_ticks: u64,
     saves: u32,
     episodes_dropped: u64,
+}
+
+/// The session log's start record.
+fn start_record(preset: &str, seed: u64, env: Env, start: &StartPoint) -> serde_json::Value {
+    json!({
+        "preset": preset,
+        "seed": seed,
+        "env": env.name(),
+        "teacher": "person (dcoach teach: keyboard / gamepad)",
+        "realtime": true,
+        "start": start.json(),
+    })
 }
 
 fn end_name(e: Option<EpisodeEnd>) -> &'static str {
@@ -371,13 +395,6 @@ fn save_policy(path: &Path, file: &PolicyFile, params: &[f32]) -> Result<(), Str
     write_atomic(path, &buf[..n]).map_err(|e| format!("checkpoint {}: {e}", path.display()))
 }
 
-fn load_policy(path: &Path, shape: &Shape, params: &mut [f32]) -> Result<(), String> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| format!("--resume {}: cannot read: {e}", path.display()))?;
-    model::read_model(&bytes, shape, params)
-        .map_err(|e| format!("--resume {}: {e}", path.display()))
-}
-
 fn stats_ms(w: &WorkStats) -> serde_json::Value {
     json!({
         "count": w.count,
@@ -391,10 +408,29 @@ fn stats_ms(w: &WorkStats) -> serde_json::Value {
 pub fn run(a: Args) -> Result<(), String> {
     let env = Env::parse(&a.env)?;
     let layout = layout(env);
-    let checkpoint = a
-        .checkpoint
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("teach-{}.model", env.name())));
+    let base = PathBuf::from(format!("teach-{}", env.name()));
+    let checkpoint = a.save.clone().unwrap_or_else(|| base.join("policy.model"));
+    if let Some(d) = checkpoint.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d).map_err(|e| format!("--save {}: {e}", checkpoint.display()))?;
+    }
+    let dsess = DeskSession {
+        opts: SessionOptions {
+            checkpoint_dir: Some(
+                a.checkpoint_dir
+                    .clone()
+                    .unwrap_or_else(|| base.join("checkpoints")),
+            ),
+            // Only on S and at the end, as a person decides.
+            checkpoint_every_s: 0.0,
+            log_dir: Some(a.log.clone().unwrap_or_else(|| base.join("log"))),
+            ..SessionOptions::default()
+        },
+        resume: match &a.resume {
+            Some(p) => ResumeMode::From(p.clone()),
+            None => ResumeMode::Fresh,
+        },
+        stop: None,
+    };
     let gamepad = match &a.gamepad {
         Some(p) => Some(
             Gamepad::open(GamepadConfig {
@@ -441,35 +477,13 @@ pub fn run(a: Args) -> Result<(), String> {
         Env::Duckie => (duckie::Policy::PARAMS, duckie::shape()),
     };
     // The frozen encoder: --encoder, else the resume bundle's, else the stand-in.
-    let mut encoder = match (&a.encoder, env) {
+    let encoder = match (&a.encoder, env) {
         (Some(_), Env::CartPole) => {
             return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
         }
         (Some(e), _) => Some(load_encoder(e)?),
         (None, _) => None,
     };
-    // Read before any thread starts, so a bad file loses nothing.
-    let mut resume_params = None;
-    if let Some(p) = &a.resume {
-        let mut params = vec![0.0f32; n_params];
-        let bundle = if env == Env::CartPole {
-            None
-        } else {
-            load_pixel_policy(p, &shape, &mut params).ok()
-        };
-        match bundle {
-            Some(w) => {
-                encoder.get_or_insert(w);
-            }
-            None => load_policy(p, &shape, &mut params)?,
-        }
-        eprintln!(
-            "teach: resuming from {} ({} parameters)",
-            p.display(),
-            n_params
-        );
-        resume_params = Some(params);
-    }
     let file = match encoder {
         Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
         None => PolicyFile::Plain(shape),
@@ -517,6 +531,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let result: Result<ControlResult, String> = std::thread::scope(|scope| {
         let plumbing = &plumbing;
         let checkpoint = &checkpoint;
+        let dsess = &dsess;
         let file_io = file.clone();
         // I/O: episode lines and checkpoints, off the control thread.
         let io = scope.spawn(move || {
@@ -551,7 +566,7 @@ pub fn run(a: Args) -> Result<(), String> {
         let control = std::thread::Builder::new()
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
-            .spawn_scoped(scope, move || {
+            .spawn_scoped(scope, move || -> Result<ControlResult, String> {
                 // Real-time priority where permitted, as on the robot.
                 let rt = dcoach_agent::rt::setup(50);
                 eprintln!("teach: control thread: {}", rt.describe());
@@ -560,9 +575,8 @@ pub fn run(a: Args) -> Result<(), String> {
                         let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
                         let mut learner =
                             Box::new(cartpole::Learner::new(cartpole::config(), seed));
-                        if let Some(p) = &resume_params {
-                            learner.policy.params_mut().copy_from_slice(p);
-                        }
+                        let preset = "cartpole";
+                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
                         let mut sink = TeachSink::new(
                             CartPoleCapture(&world),
                             frames_w,
@@ -578,8 +592,20 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CartPoleMonitor(&world),
                             clock: RealClock,
                         };
-                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        let record = start_record(preset, seed, env, &start);
+                        let (report, session) = session::run_session(
+                            &mut learner,
+                            &mut hal,
+                            &run_cfg,
+                            dsess,
+                            preset,
+                            record,
+                            &start,
+                            &mut sink,
+                        )?;
                         ControlResult {
+                            session,
+                            start: start.json(),
                             report,
                             params: learner.policy.params().to_vec(),
                             corrections_learner: learner.stats.corrections,
@@ -595,9 +621,8 @@ pub fn run(a: Args) -> Result<(), String> {
                         let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
                         let last = RefCell::new(vec![0u8; gray_len]);
                         let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
-                        if let Some(p) = &resume_params {
-                            learner.policy.params_mut().copy_from_slice(p);
-                        }
+                        let preset = "duckie";
+                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
                         let mut sink = TeachSink::new(
                             GrayCapture(&last),
                             frames_w,
@@ -623,8 +648,20 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: DuckieMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        let record = start_record(preset, seed, env, &start);
+                        let (report, session) = session::run_session(
+                            &mut learner,
+                            &mut hal,
+                            &run_cfg,
+                            dsess,
+                            preset,
+                            record,
+                            &start,
+                            &mut sink,
+                        )?;
                         ControlResult {
+                            session,
+                            start: start.json(),
                             report,
                             params: learner.policy.params().to_vec(),
                             corrections_learner: learner.stats.corrections,
@@ -645,9 +682,8 @@ pub fn run(a: Args) -> Result<(), String> {
                         // The paper's learning rate for a human Car Racing teacher.
                         cfg.optimizer.lr = 0.001;
                         let mut learner = Box::new(car_racing::Learner::new(cfg, seed));
-                        if let Some(p) = &resume_params {
-                            learner.policy.params_mut().copy_from_slice(p);
-                        }
+                        let preset = "car_racing";
+                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
                         let mut sink = TeachSink::new(
                             CarRacingCapture(&world),
                             frames_w,
@@ -666,8 +702,20 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CarRacingMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        let record = start_record(preset, seed, env, &start);
+                        let (report, session) = session::run_session(
+                            &mut learner,
+                            &mut hal,
+                            &run_cfg,
+                            dsess,
+                            preset,
+                            record,
+                            &start,
+                            &mut sink,
+                        )?;
                         ControlResult {
+                            session,
+                            start: start.json(),
                             report,
                             params: learner.policy.params().to_vec(),
                             corrections_learner: learner.stats.corrections,
@@ -688,9 +736,8 @@ pub fn run(a: Args) -> Result<(), String> {
                             car_racing_standin::config(),
                             seed,
                         ));
-                        if let Some(p) = &resume_params {
-                            learner.policy.params_mut().copy_from_slice(p);
-                        }
+                        let preset = "car_racing_standin";
+                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
                         let mut sink = TeachSink::new(
                             CarRacingCapture(&world),
                             frames_w,
@@ -708,8 +755,20 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CarRacingMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let report = runtime::run(&mut learner, &mut hal, &run_cfg, &mut sink);
+                        let record = start_record(preset, seed, env, &start);
+                        let (report, session) = session::run_session(
+                            &mut learner,
+                            &mut hal,
+                            &run_cfg,
+                            dsess,
+                            preset,
+                            record,
+                            &start,
+                            &mut sink,
+                        )?;
                         ControlResult {
+                            session,
+                            start: start.json(),
                             report,
                             params: learner.policy.params().to_vec(),
                             corrections_learner: learner.stats.corrections,
@@ -722,7 +781,7 @@ pub fn run(a: Args) -> Result<(), String> {
                         }
                     }
                 };
-                r
+                Ok(r)
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
 
@@ -784,7 +843,8 @@ pub fn run(a: Args) -> Result<(), String> {
         }
         let r = control
             .join()
-            .map_err(|_| "the control thread panicked (the world was stopped)".to_string());
+            .map_err(|_| "the control thread panicked (the world was stopped)".to_string())
+            .and_then(|r| r);
         plumbing.done.store(true, Ordering::Release);
         save_errors = io.join().unwrap_or_default();
         r
@@ -867,7 +927,17 @@ pub fn run(a: Args) -> Result<(), String> {
             "corrections": r.corrections_ticks,
             "learner": {"corrections": r.corrections_learner, "single_updates": r.single_updates,
                         "batch_updates": r.batch_updates},
-            "checkpoint": checkpoint.display().to_string(),
+            "policy_file": checkpoint.display().to_string(),
+            "session": {
+                "start": r.start,
+                "checkpoints_written": r.session.checkpoints_written,
+                "last_checkpoint": r.session.last_checkpoint.as_ref().map(|p| p.display().to_string()),
+                "checkpoint_dir": dsess.opts.checkpoint_dir.as_ref().map(|p| p.display().to_string()),
+                "log_dir": dsess.opts.log_dir.as_ref().map(|p| p.display().to_string()),
+                "log_records": r.session.log_records,
+                "log_dropped": r.session.log_dropped,
+                "errors": r.session.errors,
+            },
             "checkpoint_requests": r.saves,
             "checkpoint_errors": save_errors,
             "tick_interval_ms": stats_ms(&r.tick_interval),
