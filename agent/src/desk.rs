@@ -26,6 +26,8 @@ pub enum SimKind {
     CartPole,
     /// Car Racing from pixels (needs an encoder).
     CarRacing,
+    /// Duckie Racing: the lane simulator's camera (encoder shipped).
+    Duckie,
 }
 
 impl SimKind {
@@ -34,8 +36,9 @@ impl SimKind {
         match s {
             "cartpole" | "cart-pole" => Ok(SimKind::CartPole),
             "car-racing" | "car_racing" | "carracing" => Ok(SimKind::CarRacing),
+            "duckie" => Ok(SimKind::Duckie),
             other => Err(format!(
-                "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing"
+                "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing, duckie"
             )),
         }
     }
@@ -44,6 +47,7 @@ impl SimKind {
         match self {
             SimKind::CartPole => "cartpole",
             SimKind::CarRacing => "car-racing",
+            SimKind::Duckie => "duckie",
         }
     }
 }
@@ -86,6 +90,10 @@ pub struct DeskOptions {
     pub no_progress_steps: Option<u32>,
     /// Threads for the final teacher-free evaluation.
     pub eval_threads: usize,
+    /// Duckie: which task (free driving or the right lane).
+    pub task: dcoach_sims::duckie::DuckieTask,
+    /// Duckie: one layout index for every episode (`None`: drawn per episode).
+    pub track: Option<usize>,
     /// Checkpoints, session log, resume and the stop flag.
     pub session: crate::session::DeskSession,
 }
@@ -110,6 +118,8 @@ impl Default for DeskOptions {
             adam: false,
             no_progress_steps: None,
             eval_threads: 1,
+            task: dcoach_sims::duckie::DuckieTask::RightLane,
+            track: None,
             session: Default::default(),
         }
     }
@@ -172,6 +182,18 @@ impl TickSink for EpisodeQueue<'_> {
 }
 
 fn print_episode(ep: &EpisodeRecord) {
+    if ep.progress >= 0.0 {
+        println!(
+            "episode {:4}  minute {:6.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",
+            ep.index,
+            ep.end_minute,
+            100.0 * ep.progress,
+            ep.steps,
+            ep.corrections,
+            end_name(ep.end)
+        );
+        return;
+    }
     println!(
         "episode {:4}  minute {:6.2}  return {:8.2}  steps {:4}  corrections {:4}  end {}",
         ep.index,
@@ -234,6 +256,7 @@ pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
     match opts.sim {
         SimKind::CartPole => run_cartpole(opts),
         SimKind::CarRacing => crate::pixel_desk::run_car_racing(opts),
+        SimKind::Duckie => crate::duckie_desk::run_duckie(opts),
     }
 }
 

@@ -105,7 +105,7 @@ pub fn preprocess_gray(
         return Err(FrameSizeError { width, height });
     }
     let (bx, by) = (w / SIDE, h / SIDE);
-    let scale = 1.0 / (255.0 * (bx * by) as f32);
+    let denom = 255.0 * (bx * by) as f32;
     for oy in 0..SIDE {
         for ox in 0..SIDE {
             let mut sum = 0u32;
@@ -115,7 +115,7 @@ pub fn preprocess_gray(
                     sum += *v as u32;
                 }
             }
-            out[oy * SIDE + ox] = sum as f32 * scale;
+            out[oy * SIDE + ox] = sum as f32 / denom;
         }
     }
     Ok(())

@@ -27,6 +27,8 @@ pub mod alloc_count;
 pub mod clock;
 #[cfg(feature = "desk")]
 pub mod desk;
+#[cfg(feature = "desk")]
+pub mod duckie_desk;
 #[cfg(feature = "std")]
 pub mod duckie_features;
 #[cfg(feature = "desk")]
@@ -35,6 +37,10 @@ pub mod experiment;
 pub mod pixel_desk;
 #[cfg(feature = "std")]
 pub mod pixels;
+#[cfg(feature = "std")]
+pub mod frames;
+#[cfg(feature = "std")]
+pub mod robot;
 #[cfg(feature = "std")]
 pub mod rt;
 #[cfg(feature = "std")]

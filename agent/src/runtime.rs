@@ -18,7 +18,7 @@ use crate::learner::{LearnReport, Learner};
 use crate::mapping::{FeedbackMapping, MAX_DIMS};
 use dcoach_hw::{
     Actuator, Clock, ControlEvents, CorrectionInput, EpisodeEnd, EpisodeMonitor, Error, ErrorKind,
-    Instant, Stamp, StateSensor, TeacherSignals,
+    Instant, Stamp, StateSensor, StepOutcome, TeacherSignals,
 };
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -66,7 +66,8 @@ pub struct TickRecord<'a> {
     pub end: Option<EpisodeEnd>,
     /// Sensing failed; the motors were stopped.
     pub sense_failed: bool,
-    /// The emergency stop held the motors this tick (no action computed).
+    /// The motors were held stopped this tick (emergency stop, or a robot
+    /// waiting for START): no action computed, nothing learned.
     pub estopped: bool,
     /// Learning was enabled this tick (the learner ran unless sensing
     /// failed or the emergency stop was held).
@@ -453,6 +454,9 @@ where
     let mut signals = TeacherSignals::NONE;
     let mut learning = ctl.learning.unwrap_or(cfg.learning);
     let mut estopped = false;
+    // A robot's monitor holds the motors until the teacher's START, at the
+    // start and after every episode; ticks spent waiting belong to no episode.
+    let mut waiting = hal.monitor.waits_for_start();
     let mut ep_return = 0.0f64;
     let mut ep_steps = 0u32;
     let mut ep_corrections = 0u32;
@@ -485,7 +489,11 @@ where
             Err(_) => (Stamp::default(), true),
         };
         // 2. act
-        if sense_failed || estopped {
+        // Held stopped this tick (emergency stop, or waiting for START): no
+        // action computed, nothing learned, whatever the teacher does now.
+        let held = estopped || waiting;
+        let waited = waiting;
+        if sense_failed || held {
             if sense_failed {
                 report.sense_failures += 1;
             }
@@ -510,17 +518,21 @@ where
         }
         if ev.contains(ControlEvents::START) {
             estopped = false;
+            waiting = false;
         }
         if ev.contains(ControlEvents::TOGGLE_PAUSE) {
             learning = !learning;
         }
-        let corrected =
-            listened && !sense_failed && !estopped && cfg.mapping.correction(signals.held, &mut h);
+        let held_stopped = held || estopped;
+        let corrected = listened
+            && !sense_failed
+            && !held_stopped
+            && cfg.mapping.correction(signals.held, &mut h);
         if !corrected {
             h = [0.0; A];
         }
         // 4. learn
-        let rep = if learning && !sense_failed && !estopped {
+        let rep = if learning && !sense_failed && !held_stopped {
             learner.learn(t, &s, &a, &h)
         } else {
             LearnReport::default()
@@ -528,14 +540,21 @@ where
         if rep.corrected {
             ep_corrections += 1;
         }
-        // 6a. episode bookkeeping (before the record so it carries the end)
-        let mut out = hal.monitor.outcome();
-        if out.end.is_none() && ev.contains(ControlEvents::END_EPISODE) {
-            out.end = Some(EpisodeEnd::Teacher);
+        // 6a. episode bookkeeping (before the record so it carries the end);
+        // a tick spent waiting for START belongs to no episode.
+        let mut out = if waited {
+            StepOutcome::default()
+        } else {
+            hal.monitor.outcome()
+        };
+        if !waited {
+            if out.end.is_none() && ev.contains(ControlEvents::END_EPISODE) {
+                out.end = Some(EpisodeEnd::Teacher);
+            }
+            ep_return += out.reward;
+            ep_steps += 1;
+            ep_progress = out.progress;
         }
-        ep_return += out.reward;
-        ep_steps += 1;
-        ep_progress = out.progress;
         // 5. record
         sink.record(&TickRecord {
             t,
@@ -550,7 +569,7 @@ where
             reward: out.reward,
             end: out.end,
             sense_failed,
-            estopped: estopped && !sense_failed,
+            estopped: held_stopped && !sense_failed,
             learning,
             prev_work_ns: prev_work,
             policy: learner.policy.params(),
@@ -576,6 +595,10 @@ where
             ep_steps = 0;
             ep_corrections = 0;
             if hal.monitor.reset().is_err() {
+                let _ = hal.actuator.stop();
+            }
+            if hal.monitor.waits_for_start() {
+                waiting = true;
                 let _ = hal.actuator.stop();
             }
         }

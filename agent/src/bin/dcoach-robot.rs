@@ -37,12 +37,31 @@ const USAGE: &str = "\
 dcoach-robot: teach a D-COACH policy from corrective feedback.
 
 USAGE:
-    dcoach-robot [--sim cartpole] [--teacher simulated] [OPTIONS]
+    dcoach-robot [--sim duckie] [--teacher simulated] [OPTIONS]   a desk run
+    dcoach-robot --config robot.toml [OPTIONS]                  the real robot
+    dcoach-robot --record-frames FILE.npy [--config robot.toml] [--frames N]
+
+With no arguments: Duckie Racing on the lane simulator (right lane, the
+shipped encoder), the simulated teacher, 10 simulated minutes; the policy is
+saved to runs/duckie-policy.dcm and the summary to runs/duckie-summary.json.
 
 OPTIONS:
-    --sim WORLD        simulated world: cartpole (default), car-racing (pixels)
+    --sim WORLD        simulated world: duckie (default), cartpole, car-racing (pixels)
+    --task TASK        duckie: right-lane (default) or free (anywhere on the road)
+    --track NAME       duckie: all (default: a layout drawn per episode), ring, rect, ell
+    --config FILE      run the real robot from robot.toml (V4L2 camera, motor
+                       HAT or serial controller, gamepad); needs a build with
+                       --features robot-drivers. The robot waits for START (A);
+                       B emergency stop, X pause/resume learning, RB end the
+                       episode (also after 30 s), Back quit; SIGINT/SIGTERM stop
+    --record-frames FILE
+                       record encoder training frames (.npy, (N, 64, 64)) from
+                       the robot's camera (with --config) or the Duckie
+                       simulator's exploring driver; then `dcoach train-encoder`
+    --frames N         frames to record (default 12000)
     --encoder MODEL    frozen encoder for worlds seen through a camera
-                       (car-racing; `dcoach train-encoder` writes one)
+                       (car-racing; duckie: default the shipped one, `pooled`
+                       for the fixed stand-in; `dcoach train-encoder` writes one)
     --teacher KIND     simulated (default): the world's privileged controller
                        wrapped in the paper's feedback model
     --minutes M        teaching time, minutes (default 10)
@@ -92,13 +111,31 @@ fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T, St
 }
 
 fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
-    let mut o = DeskOptions::default();
+    let mut o = DeskOptions {
+        sim: SimKind::Duckie,
+        ..DeskOptions::default()
+    };
     let mut i = 0;
     while i < args.len() {
         let a = args[i].as_str();
         match a {
             "-h" | "--help" => return Ok(None),
             "--sim" => o.sim = SimKind::parse(value(args, &mut i, a)?)?,
+            "--task" => o.task = dcoach_sims::duckie::DuckieTask::parse(value(args, &mut i, a)?)?,
+            "--track" => {
+                let v = value(args, &mut i, a)?;
+                let names: Vec<&str> = dcoach_sims::duckie::LAYOUTS.iter().map(|l| l.0).collect();
+                o.track = if v == "all" {
+                    None
+                } else {
+                    Some(names.iter().position(|n| *n == v).ok_or_else(|| {
+                        format!(
+                            "--track: unknown layout \"{v}\"; expected all, {}",
+                            names.join(", ")
+                        )
+                    })?)
+                };
+            }
             "--teacher" => {
                 let v = value(args, &mut i, a)?;
                 if v != "simulated" {
@@ -175,9 +212,132 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     Ok(Some(o))
 }
 
+/// The robot-only flags, taken out before the desk flags are parsed.
+#[derive(Default)]
+struct RobotArgs {
+    config: Option<PathBuf>,
+    record: Option<PathBuf>,
+    frames: usize,
+    minutes_given: bool,
+}
+
+fn split_robot_args(args: &[String]) -> Result<(RobotArgs, Vec<String>), String> {
+    let mut r = RobotArgs {
+        frames: 12_000,
+        ..RobotArgs::default()
+    };
+    let mut rest = Vec::with_capacity(args.len());
+    let mut i = 0;
+    while i < args.len() {
+        let a = args[i].as_str();
+        match a {
+            "--config" => r.config = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--record-frames" => r.record = Some(PathBuf::from(value(args, &mut i, a)?)),
+            "--frames" => {
+                r.frames = number(value(args, &mut i, a)?, a, "a whole number")?;
+                if r.frames == 0 {
+                    return Err("--frames must be positive".into());
+                }
+            }
+            _ => {
+                r.minutes_given |= a == "--minutes";
+                rest.push(args[i].clone());
+            }
+        }
+        i += 1;
+    }
+    Ok((r, rest))
+}
+
+/// `--config` and `--record-frames`: the robot's own modes.
+fn robot_main(r: RobotArgs, opts: &DeskOptions) -> ExitCode {
+    let result = if let Some(out) = &r.record {
+        match &r.config {
+            Some(cfg) => record_robot_frames(cfg, out, r.frames),
+            None => {
+                eprintln!("dcoach-robot: recording {} frames of the Duckie simulator's exploring driver to {}", r.frames, out.display());
+                dcoach_agent::frames::record_sim(r.frames, opts.seed, out)
+            }
+        }
+        .map(|()| eprintln!("dcoach-robot: {} frames written to {}; train with `dcoach train-encoder --data {}`", r.frames, out.display(), out.display()))
+    } else {
+        run_robot(
+            r.config.as_deref().unwrap_or(std::path::Path::new("")),
+            opts,
+            r.minutes_given,
+        )
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(all(feature = "robot-config", feature = "camera-v4l", feature = "gamepad"))]
+fn run_robot(cfg: &std::path::Path, opts: &DeskOptions, minutes_given: bool) -> Result<(), String> {
+    let ro = dcoach_agent::robot::RobotOptions {
+        seed: opts.seed,
+        minutes: minutes_given.then_some(opts.minutes),
+        save: opts.save.clone(),
+        stop: Some(install_signals()),
+        ..Default::default()
+    };
+    dcoach_agent::robot::run_robot(cfg, &ro)
+}
+
+#[cfg(not(all(feature = "robot-config", feature = "camera-v4l", feature = "gamepad")))]
+fn run_robot(
+    _cfg: &std::path::Path,
+    _opts: &DeskOptions,
+    _minutes_given: bool,
+) -> Result<(), String> {
+    Err("--config: this dcoach-robot was built without the robot drivers; build it with `cargo build --release -p dcoach-agent --bin dcoach-robot --features robot-drivers` (README: On the robot)".into())
+}
+
+#[cfg(all(feature = "robot-config", feature = "camera-v4l"))]
+fn record_robot_frames(
+    cfg: &std::path::Path,
+    out: &std::path::Path,
+    frames: usize,
+) -> Result<(), String> {
+    let c = dcoach_hw::config::load(cfg).map_err(|e| e.to_string())?;
+    let cam = c.camera.ok_or_else(|| {
+        format!(
+            "{}: --record-frames needs a [camera] section",
+            cfg.display()
+        )
+    })?;
+    let camera = dcoach_hw::camera::V4lCamera::open(&cam).map_err(|e| e.to_string())?;
+    eprintln!("dcoach-robot: recording {frames} frames (every second one) from {}; drive the robot around the track meanwhile", cam.device);
+    let errors = dcoach_agent::frames::record_camera(camera, frames, 2, out, true)?;
+    if errors > 0 {
+        eprintln!("dcoach-robot: {errors} captures failed and were skipped");
+    }
+    Ok(())
+}
+
+#[cfg(not(all(feature = "robot-config", feature = "camera-v4l")))]
+fn record_robot_frames(
+    _cfg: &std::path::Path,
+    _out: &std::path::Path,
+    _frames: usize,
+) -> Result<(), String> {
+    Err("--record-frames --config: this dcoach-robot was built without the camera driver; build it with --features robot-drivers".into())
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let opts = match parse(&args) {
+    let (robot_args, args) = match split_robot_args(&args) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut opts = match parse(&args) {
         Ok(Some(o)) => o,
         Ok(None) => {
             print!("{USAGE}");
@@ -188,6 +348,23 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if robot_args.config.is_some() || robot_args.record.is_some() {
+        return robot_main(robot_args, &opts);
+    }
+    if opts.sim == SimKind::Duckie {
+        // The main job keeps what it learned.
+        if opts.save.is_none() {
+            opts.save = Some(PathBuf::from("runs/duckie-policy.dcm"));
+        }
+        if opts.summary.is_none() {
+            opts.summary = Some(PathBuf::from("runs/duckie-summary.json"));
+        }
+        for p in [&opts.save, &opts.summary].into_iter().flatten() {
+            if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                let _ = std::fs::create_dir_all(d);
+            }
+        }
+    }
     eprintln!(
         "dcoach-robot: {} with the simulated teacher, {} minutes, seed {}, p_err {}, buffer {}, {} clock",
         opts.sim.name(),
@@ -197,7 +374,6 @@ fn main() -> ExitCode {
         if opts.use_buffer { "on" } else { "off" },
         if opts.realtime { "real" } else { "simulated" }
     );
-    let mut opts = opts;
     opts.session.stop = Some(install_signals());
     match desk::run(&opts) {
         Ok(r) => {
