@@ -13,7 +13,7 @@ use crate::nn::Activations;
 use crate::optim::OptimizerKind;
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
-use crate::runtime::{self, Hal, RunConfig};
+use crate::runtime::{Hal, RunConfig};
 use bytemuck::Zeroable;
 use dcoach_hw::Clock;
 use dcoach_sims::car_racing::{
@@ -150,14 +150,38 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         episode_capacity: ticks as usize + 1,
     };
     // The learner (~3.7 MB) is built and run on a control thread with a large stack.
-    let (learner, report, given, wrong) = std::thread::scope(|scope| {
+    let (learner, (report, session_stats), given, wrong, start) = std::thread::scope(|scope| {
         let handle = std::thread::Builder::new()
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
             .spawn_scoped(scope, move || {
                 let mut learner = Box::new(car_racing::Learner::new(lcfg, opts.seed));
-                let world = RefCell::new(CarRacing::with_run_seed(wcfg, opts.seed));
-                let teacher = CarRacingTeacher::new(&world, settings, opts.seed);
+                // Checkpoints and the session log; simulated time waits for the I/O thread.
+                let mut dsess = opts.session.clone();
+                dsess.opts.wait_when_full = !opts.realtime;
+                let start = crate::session::prepare(&dsess, "car-racing", &mut learner, opts.seed)?;
+                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                let mut run_cfg = run_cfg;
+                run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
+                let record = json!({
+                    "preset": "car-racing",
+                    "shape": [car_racing::S, car_racing::H1, car_racing::H2, car_racing::A, car_racing::K],
+                    "seed": opts.seed,
+                    "world_seed": world_seed,
+                    "env": opts.sim.name(),
+                    "rate_hz": rate,
+                    "realtime": opts.realtime,
+                    "learner_config": serde_json::to_value(learner.config()).map_err(|e| e.to_string())?,
+                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err},
+                    "encoder": enc_path.display().to_string(),
+                    "encoder_sha256": desk::params_sha256(weights.params()),
+                    "target_ticks": ticks,
+                    "arch": std::env::consts::ARCH,
+                    "version": env!("CARGO_PKG_VERSION"),
+                });
+                let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
+                let mut teacher = CarRacingTeacher::new(&world, settings, world_seed);
+                teacher.t = start.tick;
                 let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
                 let (report, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
                     if opts.realtime {
@@ -168,8 +192,17 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                             monitor: CarRacingMonitor::new(&world),
                             clock: crate::clock::RealClock,
                         };
-                        let r = runtime::run(&mut learner, &mut hal, &run_cfg, sink);
-                        (r, hal.input.model.given, hal.input.model.wrong)
+                        let r = crate::session::run_session(
+                            &mut *learner,
+                            &mut hal,
+                            &run_cfg,
+                            &dsess,
+                            "car-racing",
+                            record.clone(),
+                            &start,
+                            sink,
+                        );
+                        r.map(|r| (r, hal.input.model.given, hal.input.model.wrong))
                     } else {
                         let mut hal = Hal {
                             observer,
@@ -179,11 +212,20 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                             clock: SimClock::new(),
                         };
                         let _ = hal.clock.now();
-                        let r = runtime::run(&mut learner, &mut hal, &run_cfg, sink);
-                        (r, hal.input.model.given, hal.input.model.wrong)
+                        let r = crate::session::run_session(
+                            &mut *learner,
+                            &mut hal,
+                            &run_cfg,
+                            &dsess,
+                            "car-racing",
+                            record.clone(),
+                            &start,
+                            sink,
+                        );
+                        r.map(|r| (r, hal.input.model.given, hal.input.model.wrong))
                     }
-                });
-                Ok::<_, String>((learner, report, given, wrong))
+                })?;
+                Ok::<_, String>((learner, report, given, wrong, start))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
         handle
@@ -261,6 +303,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         "final_policy_returns": final_returns,
         "final_policy_mean": final_mean,
         "weights_sha256": sha,
+        "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
     });
     if let Some(path) = &opts.summary {
         let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;

@@ -56,6 +56,33 @@ pub fn replay<const S: usize, const H1: usize, const H2: usize, const A: usize, 
     from: Option<&[u8]>,
     check: Option<&[u8]>,
 ) -> Result<ReplayOutcome, String> {
+    // Large learners are built on the stack first: give them room, as the
+    // runtime's control thread does.
+    std::thread::scope(|scope| {
+        std::thread::Builder::new()
+            .name("dcoach-replay".into())
+            .stack_size(64 << 20)
+            .spawn_scoped(scope, || {
+                replay_on_this_thread::<S, H1, H2, A, K>(log, preset, from, check)
+            })
+            .map_err(|e| format!("cannot start the replay thread: {e}"))?
+            .join()
+            .map_err(|_| "the replay thread panicked".to_string())?
+    })
+}
+
+fn replay_on_this_thread<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+>(
+    log: &SessionLog,
+    preset: &str,
+    from: Option<&[u8]>,
+    check: Option<&[u8]>,
+) -> Result<ReplayOutcome, String> {
     let first = log.segments.first().ok_or("the log holds no segments")?;
     if first.index != 0 {
         return Err(format!(

@@ -142,3 +142,52 @@ fn log_rotation_bounds_the_disk_and_keeps_every_segment_readable() {
     assert!(err.contains("rotated away"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn car_racing_run_from_pixels_replays_bit_for_bit() {
+    use dcoach_agent::encoder::EncoderWeights;
+    use dcoach_agent::preset::car_racing as r;
+    let d = tmp("car");
+    // A fixed pseudo-random encoder (the replay does not depend on its quality).
+    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
+    for (i, p) in w.params_mut().iter_mut().enumerate() {
+        *p = ((i * 7919 % 1000) as f32 / 1000.0 - 0.45) * 0.3;
+    }
+    let shape = EncoderWeights::shape();
+    let mut buf = vec![0u8; shape.file_len(EncoderWeights::PARAMS)];
+    let n = dcoach_agent::model::write_model(&shape, w.params(), &mut buf).unwrap();
+    let enc = d.join("enc.dcm");
+    std::fs::write(&enc, &buf[..n]).unwrap();
+    let mut o = opts(&d, 1.0, 3);
+    o.sim = desk::SimKind::CarRacing;
+    o.encoder = Some(enc);
+    o.session.opts.checkpoint_every_s = 20.0;
+    let res = desk::run(&o).unwrap();
+    assert!(res.summary["corrections"].as_u64().unwrap() > 100);
+    let ck = list_checkpoints(&d.join("ck")).unwrap();
+    let last = std::fs::read(&ck[0].1).unwrap();
+    let info = checkpoint::inspect(&last).unwrap();
+    assert_eq!(info.meta.tick, 1230);
+    assert_eq!(
+        info.buffer_len,
+        res.summary["corrections"].as_u64().unwrap().min(1000) as usize
+    );
+    let log = SessionLog::open(&d.join("log")).unwrap();
+    let out = replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }>(
+        &log,
+        "car-racing",
+        None,
+        Some(&last),
+    )
+    .unwrap();
+    assert_eq!(out.ticks, 1230);
+    assert!(out.exact(), "{out:?}");
+    assert_eq!(out.weights_sha256, res.weights_sha256);
+    assert_eq!(out.checkpoint, Some((1230, true)));
+    let snap = &res.summary["session"]["snapshot_us"];
+    println!(
+        "car-racing checkpoint: {} bytes, snapshot on the control thread max {} us, mean {} us",
+        info.file_len, snap["max"], snap["mean"]
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -35,12 +35,20 @@ pub fn replay_any(
     let start = log.start().ok_or("the log has no start record")?;
     let preset = start["preset"].as_str().unwrap_or("");
     use cartpole as c;
+    use dcoach_agent::duckie as d;
+    use dcoach_agent::preset::car_racing as r;
     match preset {
         "cartpole" => {
             replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(log, preset, from, check)
         }
+        "car-racing" => {
+            replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }>(log, preset, from, check)
+        }
+        "duckie" => {
+            replay::<{ d::S }, { d::H1 }, { d::H2 }, { d::A }, { d::K }>(log, preset, from, check)
+        }
         other => Err(format!(
-            "the log is of preset \"{other}\", which this build cannot replay (known: cartpole)"
+            "the log is of preset \"{other}\", which this build cannot replay (known: cartpole, car-racing, duckie)"
         )),
     }
 }
