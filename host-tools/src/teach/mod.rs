@@ -968,3 +968,72 @@ pub fn run(a: Args) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dcoach_hw::joystick::JsEvent;
+    use dcoach_hw::{CorrectionInput, TeacherSignals};
+    use std::io::Write;
+
+    /// A gamepad on a FIFO (as the robot reads /dev/input/jsN): Cart-Pole's
+    /// right stick right holds signal 0 (h = +1), left signal 1; Car Racing
+    /// keeps the robot's default (left stick up = signal 0, forward).
+    #[test]
+    fn gamepad_reaches_the_input_through_the_per_world_mapping() {
+        let dir = std::env::temp_dir().join(format!("dcoach-teach-pad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (env, events, want) in [
+            (
+                Env::CartPole,
+                [JsEvent::axis(defaults::STEER_AXIS, 30000)],
+                1u32 << 0,
+            ),
+            (
+                Env::CartPole,
+                [JsEvent::axis(defaults::STEER_AXIS, -30000)],
+                1 << 1,
+            ),
+            (
+                Env::CarRacing,
+                [JsEvent::axis(defaults::SPEED_AXIS, -30000)],
+                1 << 0,
+            ),
+            (
+                Env::CarRacing,
+                [JsEvent::axis(defaults::STEER_AXIS, 30000)],
+                1 << 3,
+            ),
+        ] {
+            let fifo = dir.join("js");
+            let _ = std::fs::remove_file(&fifo);
+            let ok = std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .unwrap()
+                .success();
+            assert!(ok, "mkfifo");
+            let pad = Gamepad::open(GamepadConfig {
+                device: fifo.to_string_lossy().into_owned(),
+                mapping: gamepad_mapping(env),
+                ..GamepadConfig::default()
+            })
+            .unwrap();
+            let mut writer = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
+            let keys = Arc::new(KeyState::default());
+            let mut input = KeyboardInput::new(keys.clone(), Some(pad));
+            for e in events {
+                writer.write_all(&e.to_bytes()).unwrap();
+            }
+            writer.flush().unwrap();
+            let mut s = TeacherSignals::NONE;
+            input.poll(&[0.0], &mut s).unwrap();
+            assert_eq!(s.held, want, "{env:?}");
+            // Keyboard and pad add up.
+            keys.set_held(1 << 2);
+            input.poll(&[0.0], &mut s).unwrap();
+            assert_eq!(s.held, want | 1 << 2);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
