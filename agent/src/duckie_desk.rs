@@ -7,7 +7,7 @@
 use crate::desk::{self, DeskOptions, DeskResult};
 use crate::duckie as preset;
 pub use crate::duckie_features::{policy_bytes, Features, GrayObserver};
-use crate::encoder::LATENT;
+use crate::encoder::{EncoderWeights, LATENT};
 use crate::mapping::FeedbackMapping;
 use crate::optim::OptimizerKind;
 use crate::runtime::{Hal, Observer, RunConfig, RunReport, TickSink};
@@ -19,7 +19,6 @@ use dcoach_sims::duckie::{
 use dcoach_sims::{FeedbackSettings, SimClock};
 use serde_json::{json, Value};
 use std::cell::RefCell;
-use std::path::{Path, PathBuf};
 
 /// The encoder the repository ships, trained on Duckie simulator frames
 /// (`dcoach explore --sim duckie` + `dcoach train-encoder`).
@@ -47,24 +46,37 @@ pub fn world_config(opts: &DeskOptions) -> DuckieConfig {
     }
 }
 
+/// The shipped encoder's bytes, built into the binary (6.5 KB; trained on
+/// 6000 Duckie simulator frames of the exploring driver, seed 0: see
+/// `models/README.md`).
+pub const SHIPPED_ENCODER_BYTES: &[u8] = include_bytes!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../models/encoder-duckie.dcm"
+));
+
+/// The shipped encoder's weights.
+pub fn shipped_encoder() -> Result<EncoderWeights, String> {
+    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
+    crate::model::read_model(
+        SHIPPED_ENCODER_BYTES,
+        &EncoderWeights::shape(),
+        w.params_mut(),
+    )
+    .map_err(|e| format!("the built-in {SHIPPED_ENCODER}: {e}"))?;
+    Ok(w)
+}
+
 /// The features a run uses and their name for the summary: `--encoder FILE`
-/// (or `pooled`), else the shipped encoder (looked up relative to the working
-/// directory, then to the repository this binary was built from), else the
-/// fixed stand-in, said on stderr.
+/// (or `pooled`, the fixed stand-in), else the shipped encoder.
 pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
     if let Some(p) = &opts.encoder {
         return Ok((Features::load(p)?, p.display().to_string()));
     }
-    let built = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(SHIPPED_ENCODER);
-    for p in [PathBuf::from(SHIPPED_ENCODER), built] {
-        if p.exists() {
-            return Ok((Features::load(&p)?, p.display().to_string()));
-        }
-    }
-    eprintln!("dcoach-robot: note: {SHIPPED_ENCODER} not found; using the fixed 16x16 stand-in features (pass --encoder FILE from `dcoach train-encoder`)");
-    Ok((Features::Pooled, "pooled".into()))
+    let w = shipped_encoder()?;
+    Ok((
+        Features::Encoder(Box::new(crate::encoder::Encoder::new(w))),
+        format!("{SHIPPED_ENCODER} (built in)"),
+    ))
 }
 
 /// The session parts a Duckie run hands to [`crate::session::run_session`].
