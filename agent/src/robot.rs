@@ -163,6 +163,7 @@ mod drivers {
         let weights = features.weights().copied();
         let kin = cfg.kinematics;
         let gp_cfg = cfg.gamepad.clone();
+        let policy = cfg.paths.policy.clone();
         let (learner, report) = std::thread::scope(|scope| {
             std::thread::Builder::new()
                 .name("dcoach-tick".into())
@@ -178,6 +179,10 @@ mod drivers {
                         }
                     };
                     let mut learner = Box::new(preset::Learner::new(preset::config(), opts.seed));
+                    if let Some(p) = &policy {
+                        crate::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
+                        eprintln!("dcoach-robot: starting from the policy {}", p.display());
+                    }
                     let rt = crate::rt::setup(opts.priority);
                     eprintln!("dcoach-robot: control thread at {rate} Hz: {}", rt.describe());
                     eprintln!("dcoach-robot: press START (A) to drive; B emergency stop, X pause learning, RB end episode, Back quit");
