@@ -20,7 +20,7 @@ python3 - "$summary" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 l, w = s["wake_lateness_us"], s["tick_work_us"]
-print(f"ticks {s['steps']} in {s['sim_minutes']:.2f} min at {s['rate_hz']} Hz")
+print(f"ticks {s['steps']} in {s['sim_minutes']:.2f} min at {s['rate_hz']} Hz; control thread: {s.get('realtime_setup')}")
 print(f"wake-up lateness us: p50 {l['p50']:.1f}  p99 {l['p99']:.1f}  max {l['max']:.1f}  mean {l['mean']:.1f}")
 print(f"tick work us:        p50 {w['p50']:.1f}  p99 {w['p99']:.1f}  max {w['max']:.1f}  mean {w['mean']:.1f}")
 print(f"deadline overruns {s['deadline_overruns']}  sense failures {s['sense_failures']}")

@@ -182,7 +182,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
     dsess.opts.wait_when_full = !opts.realtime;
-    let (learner, start, record, report, session_stats, given, wrong) = std::thread::scope(
+    let (learner, start, record, report, session_stats, given, wrong, rt) = std::thread::scope(
         |scope| {
             let features = features.clone();
             let dsess = &dsess;
@@ -217,12 +217,13 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
                 teacher.t = start.tick;
                 let session = (dsess, &start, &record);
+                // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
+                let rt = opts.realtime.then(|| crate::rt::setup(50));
+                if let Some(rt) = &rt {
+                    eprintln!("dcoach-robot: control thread: {}", rt.describe());
+                }
                 let (report, st, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
                     if opts.realtime {
-                        let rt = crate::rt::setup(50);
-                        if opts.print_episodes {
-                            eprintln!("control thread: {}", rt.describe());
-                        }
                         duckie_session(&mut learner, &world, features, kin, teacher, crate::clock::RealClock, &run_cfg, sink, session)
                     } else {
                         let mut clock = SimClock::new();
@@ -230,7 +231,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                         duckie_session(&mut learner, &world, features, kin, teacher, clock, &run_cfg, sink, session)
                     }
                 })?;
-                Ok::<_, String>((learner, start, record, report, st, given, wrong))
+                Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
             handle
@@ -326,6 +327,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         "final_policy_mean": mean(&final_returns),
         "final_track_fraction": final_fracs,
         "final_track_fraction_mean": mean(&final_fracs),
+        "realtime_setup": rt.map(|r| r.describe()),
         "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
         "weights_sha256": sha,
     });
