@@ -48,4 +48,73 @@ fn main() {
     );
     println!("cartpole inference (4-64-64-1 forward + clip): {infer:.3} us");
     println!("cartpole train step (mini-batch of 50, SGD): {batch:.1} us");
+    // The learner is ~3.7 MB: build it on a thread with a large stack.
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(car_racing)
+        .unwrap()
+        .join()
+        .unwrap();
+}
+
+/// Car Racing from pixels: one tick's preprocess + encode + head inference,
+/// and one mini-batch (N = 100) step of the 256-300-300-3 head.
+fn car_racing() {
+    use dcoach_agent::encoder::{EncoderWeights, LATENT};
+    use dcoach_agent::pixels::PixelPipeline;
+    use dcoach_agent::preset::car_racing as cr;
+    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
+    for (i, p) in w.params_mut().iter_mut().enumerate() {
+        *p = ((i * 7919 % 200) as f32 - 100.0) * 0.003;
+    }
+    let mut pipe = PixelPipeline::boxed(w);
+    for (i, b) in pipe.frame.iter_mut().enumerate() {
+        *b = (i * 31 % 251) as u8;
+    }
+    let mut l = Box::new(cr::Learner::new(cr::config(), 0));
+    let mut z = [0.0f32; LATENT];
+    let mut a = [0.0f32; 3];
+    for i in 0..cr::K {
+        let mut s = [0.0f32; LATENT];
+        for (j, v) in s.iter_mut().enumerate() {
+            *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
+        }
+        l.learn(1, &s, &[0.0, 0.5, 0.0], &[1.0, 0.0, -1.0]);
+    }
+    let pre = median_us(
+        || {
+            pipe.encode_frame(&mut z);
+            black_box(&z);
+        },
+        300,
+        9,
+    );
+    let tick = median_us(
+        || {
+            pipe.encode_frame(&mut z);
+            l.act(black_box(&z), &mut a);
+            black_box(a);
+        },
+        300,
+        9,
+    );
+    let head = median_us(
+        || {
+            l.act(black_box(&z), &mut a);
+            black_box(a);
+        },
+        2_000,
+        9,
+    );
+    let batch = median_us(
+        || {
+            black_box(l.learn(10, black_box(&z), &a, &[0.0; 3]));
+        },
+        20,
+        9,
+    );
+    println!("car-racing preprocess (96x96x3 -> 64x64 gray) + encode (256 latent): {pre:.1} us");
+    println!("car-racing head inference (256-300-300-3 forward + clip): {head:.1} us");
+    println!("car-racing tick inference (preprocess + encode + head): {tick:.1} us");
+    println!("car-racing train step (mini-batch of 100, SGD): {batch:.1} us");
 }

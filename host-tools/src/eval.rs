@@ -32,12 +32,19 @@ pub struct Args {
     /// Print one line per episode.
     #[arg(long)]
     pub verbose: bool,
+    /// Score this learned pixel policy (written by `dcoach-robot --save`)
+    /// instead of a built-in driver, without a teacher.
+    #[arg(long)]
+    pub policy: Option<std::path::PathBuf>,
 }
 
 /// Runs `dcoach eval`.
 pub fn run(a: Args) -> Result<(), String> {
     match a.env {
         Env::CarRacing => {}
+    }
+    if let Some(p) = &a.policy {
+        return crate::policy_eval::run(p, a.seed_start, a.tracks, a.json.as_deref(), a.verbose);
     }
     let cfg = CarRacingConfig {
         render: a.render,

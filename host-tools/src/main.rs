@@ -5,21 +5,26 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod deploy;
 mod envs;
 mod eval;
-mod deploy;
 mod experiment;
+mod explore;
 mod inspect;
 mod log_cmd;
+mod npy;
 mod plot;
-mod replay;
 mod png_io;
+mod policy_eval;
 mod render;
+mod replay;
 mod teach;
 mod track;
+mod train_encoder;
 
 #[global_allocator]
-static ALLOC: dcoach_agent::alloc_count::CountingAllocator = dcoach_agent::alloc_count::CountingAllocator;
+static ALLOC: dcoach_agent::alloc_count::CountingAllocator =
+    dcoach_agent::alloc_count::CountingAllocator;
 
 #[derive(Parser)]
 #[command(name = "dcoach", version, about = "D-COACH workstation tools")]
@@ -42,6 +47,10 @@ enum Command {
     Plot(plot::Args),
     /// Print what a model, checkpoint or session log holds.
     Inspect(inspect::Args),
+    /// Record encoder training frames while a noisy teacher drives (.npy).
+    Explore(explore::Args),
+    /// Train the authors' autoencoder on explored frames; export its encoder.
+    TrainEncoder(train_encoder::Args),
     /// Score a driver over many tracks (mean, s.d., min, max, count >= 900).
     Eval(eval::Args),
     /// Print one seed's track (centreline, kerbs, tiles, start pose).
@@ -62,6 +71,8 @@ fn main() -> ExitCode {
         Command::Plot(a) => plot::run(a),
         Command::Inspect(a) => inspect::run(a),
         Command::Eval(a) => eval::run(a),
+        Command::Explore(a) => explore::run(a),
+        Command::TrainEncoder(a) => train_encoder::run(a),
         Command::Track(a) => track::run(a),
         Command::Render(a) => render::run(a),
         Command::Teach(a) => teach::run(a),

@@ -1,0 +1,72 @@
+//! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
+//! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
+
+use dcoach_agent::pixel_desk::{mean_std, score_tracks};
+use dcoach_agent::pixels::load_pixel_policy;
+use dcoach_agent::preset::car_racing;
+use serde_json::json;
+use std::path::Path;
+
+/// Scores the policy in `path` on seeds `seed_start..seed_start + tracks`
+/// on all cores; prints the table (and per-track lines with `verbose`).
+pub fn run(
+    path: &Path,
+    seed_start: u64,
+    tracks: u64,
+    json_out: Option<&Path>,
+    verbose: bool,
+) -> Result<(), String> {
+    let path = path.to_path_buf();
+    let seeds: Vec<u64> = (seed_start..seed_start + tracks).collect();
+    if seeds.is_empty() {
+        return Err("--tracks must be positive".into());
+    }
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let t0 = std::time::Instant::now();
+    let seeds2 = seeds.clone();
+    // The head is 672 KB: load and run it on a thread with a large stack.
+    let scores = std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(move || -> Result<_, String> {
+            let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+            let enc = load_pixel_policy(&path, &car_racing::shape(), policy.params_mut())?;
+            Ok(score_tracks(&enc, &policy, &seeds2, threads))
+        })
+        .map_err(|e| e.to_string())?
+        .join()
+        .map_err(|_| "evaluation thread panicked".to_string())??;
+    let v: Vec<f64> = scores.iter().map(|s| s.score).collect();
+    if verbose {
+        for s in &scores {
+            println!(
+                "seed {:>6}: score {:8.2}  steps {:4}  tiles {:.1} %",
+                s.seed,
+                s.score,
+                s.steps,
+                100.0 * s.progress
+            );
+        }
+    }
+    let (mean, std) = mean_std(&v);
+    let min = v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let ge = v.iter().filter(|&&x| x >= 900.0).count();
+    println!(
+        "car-racing, learned policy (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        seed_start,
+        seed_start + tracks - 1,
+        tracks,
+        t0.elapsed().as_secs_f64()
+    );
+    println!("| mean | s.d. | min | max | >= 900 |");
+    println!("|---|---|---|---|---|");
+    println!(
+        "| {mean:.2} | {std:.2} | {min:.2} | {max:.2} | {ge} / {} |",
+        v.len()
+    );
+    if let Some(p) = json_out {
+        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge});
+        std::fs::write(p, j.to_string()).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,125 @@
+//! Car Racing from pixels, end to end through the runtime: camera → the
+//! shipped frozen encoder (models/encoder-car-racing.dcm) → the 256-300-300-3
+//! head, taught by the simulated path-follower teacher on fixed seeds; and no
+//! allocation during ticks with the encoder in the loop.
+
+use dcoach_agent::alloc_count::CountingAllocator;
+use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use dcoach_agent::pixel_desk::{mean_std, score_tracks, EVAL_SEED_BASE};
+use dcoach_agent::pixels::load_encoder;
+use dcoach_agent::preset::car_racing;
+use std::path::PathBuf;
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+fn encoder_path() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/encoder-car-racing.dcm"
+    ))
+}
+
+fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
+    DeskOptions {
+        sim: SimKind::CarRacing,
+        minutes,
+        seed,
+        encoder: Some(encoder_path()),
+        print_episodes: false,
+        eval_episodes: eval,
+        eval_threads: 2,
+        ..DeskOptions::default()
+    }
+}
+
+/// Teaching from pixels for a few simulated minutes beats an untrained head
+/// on tracks never taught on (by less than asked: see docs/results.md).
+#[test]
+fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
+    const MINUTES: f64 = 4.0;
+    const EVAL: u32 = 4;
+    let weights = load_encoder(&encoder_path()).unwrap();
+    let mut untrained = Vec::new();
+    let mut taught = Vec::new();
+    for seed in [1u64, 2] {
+        // The untrained head of the same seed, same tracks.
+        let fresh = std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn(move || {
+                let l = Box::new(car_racing::Learner::new(car_racing::config(), seed));
+                score_tracks(&weights, &l.policy, &seeds_of(EVAL), 2)
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+        untrained.extend(fresh.iter().map(|s| s.score));
+        let r = desk::run(&opts(seed, MINUTES, EVAL)).unwrap();
+        assert!(
+            r.summary["corrections"].as_u64().unwrap() > 1000,
+            "the teacher must speak"
+        );
+        taught.extend(r.final_returns.iter().copied());
+    }
+    let (mu, _) = mean_std(&untrained);
+    let (mt, _) = mean_std(&taught);
+    println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
+    // Measured (seeds 1, 2; 4 minutes; 4 tracks each): untrained -62.9, taught 15.5
+    // (two tracks above 200). Deterministic, so the margin guards regressions.
+    assert!(mt > mu + 50.0, "taught {mt:.1} vs untrained {mu:.1}");
+    assert!(
+        taught.iter().filter(|s| **s > 200.0).count() >= 2,
+        "taught {taught:?}"
+    );
+}
+
+fn seeds_of(n: u32) -> Vec<u64> {
+    (0..n as u64).map(|k| EVAL_SEED_BASE + k).collect()
+}
+
+#[test]
+fn a_pixel_learning_run_allocates_nothing_during_ticks() {
+    let r = desk::run(&opts(7, 1.0, 0)).unwrap();
+    assert!(
+        r.report.allocation_counting,
+        "the counting allocator must be installed"
+    );
+    assert!(r.report.ticks >= 1200);
+    assert!(
+        r.report.episodes.len() >= 2,
+        "an episode reset must happen inside the ticks"
+    );
+    assert!(
+        r.summary["updates"]["batch"].as_u64().unwrap() > 500,
+        "the run must learn, not idle"
+    );
+    assert_eq!(r.report.allocations_during_ticks, 0);
+    assert_eq!(r.report.frees_during_ticks, 0);
+}
+
+#[test]
+fn same_seed_same_weights_from_pixels() {
+    let a = desk::run(&opts(3, 0.3, 0)).unwrap();
+    let b = desk::run(&opts(3, 0.3, 0)).unwrap();
+    assert_eq!(a.weights_sha256, b.weights_sha256);
+    assert!(a.summary["corrections"].as_u64().unwrap() > 100);
+}
+
+#[test]
+fn a_missing_or_damaged_encoder_is_refused_with_a_clear_error() {
+    let mut o = opts(1, 0.1, 0);
+    o.encoder = None;
+    let e = desk::run(&o).unwrap_err();
+    assert!(e.contains("--encoder"), "{e}");
+    let dir = std::env::temp_dir().join(format!("dcoach-enc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("bad.dcm");
+    let mut bytes = std::fs::read(encoder_path()).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x40;
+    std::fs::write(&p, &bytes).unwrap();
+    o.encoder = Some(p);
+    let e = desk::run(&o).unwrap_err();
+    assert!(e.contains("damaged"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
