@@ -27,3 +27,40 @@ hwcheck_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/hw-c
 file "$hwcheck_bin"
 file "$hwcheck_bin" | grep -q "statically linked" || { echo "hw-check is not statically linked" >&2; exit 1; }
 qemu-aarch64-static "$hwcheck_bin" --help >/dev/null
+
+echo "== cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu"
+# (debug builds: the workspace tests built them; the numeric crates are optimised in dev too)
+cargo build -p dcoach-agent --bin dcoach-robot -p dcoach-host --bin dcoach
+native_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach-robot"
+dcoach_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach"
+xdir=$(mktemp -d)
+desk_args=(--sim cartpole --minutes 2 --seed 7 --quiet --eval-episodes 3 --checkpoint-every 20)
+"$native_bin" "${desk_args[@]}" --summary "$xdir/x86_64.json" --checkpoint-dir "$xdir/x86_64-ck" --log "$xdir/x86_64-log"
+qemu-aarch64-static "$robot_bin" "${desk_args[@]}" --summary "$xdir/aarch64.json" --checkpoint-dir "$xdir/aarch64-ck" --log "$xdir/aarch64-log"
+field() { grep -o "\"$2\": *[^,}]*" "$1" | head -1 | sed 's/^[^:]*: *//; s/"//g'; }
+for arch in x86_64 aarch64; do
+  s="$xdir/$arch.json"
+  echo "$arch: corrections $(field "$s" corrections), final policy mean $(field "$s" final_policy_mean), allocations during ticks $(field "$s" allocations_during_ticks), weights_sha256 $(field "$s" weights_sha256)"
+  grep -q '"steps": 2700,' "$s" || { echo "$arch desk run: expected 2700 steps" >&2; exit 1; }
+  [[ "$(field "$s" allocations_during_ticks)" == 0 ]] || { echo "$arch desk run allocated during ticks" >&2; exit 1; }
+  (( $(field "$s" corrections) > 100 )) || { echo "$arch desk run: too few corrections" >&2; exit 1; }
+done
+[[ "$(field "$xdir/x86_64.json" weights_sha256)" == "$(field "$xdir/aarch64.json" weights_sha256)" ]] \
+  || { echo "weights differ between x86-64 and aarch64" >&2; exit 1; }
+echo "identical weights_sha256 on x86-64 and aarch64 (qemu)"
+echo "== replay of the aarch64 run's session log on this x86-64 workstation"
+"$dcoach_bin" replay "$xdir/aarch64-log" --checkpoint "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
+"$dcoach_bin" inspect "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
+if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; then
+  echo "== the same desk run as the armv7 build under qemu (DB18/DB19)"
+  cargo build --release -p dcoach-agent --bin dcoach-robot --features robot-drivers --target armv7-unknown-linux-musleabihf
+  arm_bin="${CARGO_TARGET_DIR:-target}/armv7-unknown-linux-musleabihf/release/dcoach-robot"
+  file "$arm_bin" | grep -q "statically linked" || { echo "armv7 dcoach-robot is not statically linked" >&2; exit 1; }
+  qemu-arm-static "$arm_bin" "${desk_args[@]}" --summary "$xdir/armv7.json"
+  [[ "$(field "$xdir/armv7.json" weights_sha256)" == "$(field "$xdir/x86_64.json" weights_sha256)" ]] \
+    || { echo "weights differ between x86-64 and armv7" >&2; exit 1; }
+  echo "identical weights_sha256 on armv7 (qemu)"
+else
+  echo "(armv7-unknown-linux-musleabihf not installed: armv7 run skipped)"
+fi
+rm -rf "$xdir"
