@@ -1,0 +1,63 @@
+//! Duckie Racing learns from the simulated teacher through the shipped
+//! encoder: after half a simulated minute the episodes keep the right lane;
+//! without feedback the same network does not. Same seed, same weights.
+
+use dcoach_agent::alloc_count::CountingAllocator;
+use dcoach_agent::desk::{self, DeskOptions, SimKind};
+
+#[global_allocator]
+static ALLOC: CountingAllocator = CountingAllocator;
+
+fn opts(seed: u64, alpha: f64) -> DeskOptions {
+    DeskOptions {
+        sim: SimKind::Duckie,
+        minutes: 1.0,
+        seed,
+        alpha: Some(alpha),
+        eval_episodes: 0,
+        print_episodes: false,
+        ..DeskOptions::default()
+    }
+}
+
+/// Mean track fraction of the episodes that ended after `after` minutes.
+fn mean_fraction(r: &desk::DeskResult, after: f64) -> f64 {
+    let done: Vec<f64> = r
+        .report
+        .episodes
+        .iter()
+        .filter(|e| e.end.is_some() && e.end_minute > after)
+        .map(|e| e.progress)
+        .collect();
+    assert!(!done.is_empty());
+    done.iter().sum::<f64>() / done.len() as f64
+}
+
+#[test]
+fn one_minute_of_corrections_keeps_the_right_lane() {
+    let taught = desk::run(&opts(5, 0.6)).unwrap();
+    // The first episodes start from random weights; after half a minute
+    // every episode must keep the lane for (nearly) a whole lap.
+    let late: Vec<f64> = taught
+        .report
+        .episodes
+        .iter()
+        .filter(|e| e.end.is_some() && e.end_minute > 0.5)
+        .map(|e| e.progress)
+        .collect();
+    assert!(
+        !late.is_empty() && late.iter().all(|f| *f >= 0.9),
+        "taught: track fractions after 0.5 min {late:?}"
+    );
+    assert_eq!(taught.report.allocations_during_ticks, 0);
+    assert!(taught.summary["corrections"].as_u64().unwrap() > 500);
+    let untaught = desk::run(&opts(5, 0.0)).unwrap();
+    let g = mean_fraction(&untaught, 0.0);
+    assert!(g < 0.5, "without feedback: mean track fraction {g}");
+    assert_eq!(untaught.summary["corrections"], 0);
+    let again = desk::run(&opts(5, 0.6)).unwrap();
+    assert_eq!(
+        again.weights_sha256, taught.weights_sha256,
+        "same seed, same weights"
+    );
+}
