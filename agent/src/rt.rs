@@ -46,7 +46,10 @@ pub fn setup(priority: i32) -> RtStatus {
     let fifo = {
         let max = unsafe { libc::sched_get_priority_max(libc::SCHED_FIFO) };
         let p = priority.clamp(1, max.max(1));
-        let param = libc::sched_param { sched_priority: p };
+        // Zeroed, then the priority: musl's struct has more fields than glibc's.
+        // SAFETY: sched_param is plain integers; all-zero is valid.
+        let mut param: libc::sched_param = unsafe { core::mem::zeroed() };
+        param.sched_priority = p;
         // SAFETY: valid parameter struct; pid 0 = the calling thread.
         let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
         if r == 0 {
