@@ -571,7 +571,11 @@ pub fn with_session<
     if ck_dir.is_some() {
         let cap = checkpoint::capacity::<S, H1, H2, A, K>();
         for _ in 0..2 {
-            let _ = empty_p.enqueue(vec![0u8; cap]);
+            // Touch every page now, so the first snapshot does not page-fault
+            // megabytes inside a tick.
+            let mut b = vec![0u8; cap];
+            b.fill(0xA5);
+            let _ = empty_p.enqueue(b);
         }
     }
     let keep = opts.keep.max(1) as u64;
