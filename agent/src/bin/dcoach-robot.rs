@@ -397,6 +397,12 @@ fn main() -> ExitCode {
                 if r.report.allocation_counting { "" } else { " (counting allocator not installed)" }
             );
             println!("weights sha256 {}", r.weights_sha256);
+            if let Some(p) = &opts.save {
+                println!("policy saved to {}", p.display());
+            }
+            if let Some(p) = &opts.summary {
+                println!("summary written to {}", p.display());
+            }
             let ss = &s["session"];
             if ss["stop"] == "Stopped" {
                 println!("stopped by a signal; motors stopped");
