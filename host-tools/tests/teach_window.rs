@@ -440,7 +440,16 @@ fn duckie_in_a_window() {
     let sum = quit(&x, &mut s);
     let corr = sum["learner"]["corrections"].as_u64().unwrap();
     assert!((5..=80).contains(&corr), "learner corrections {corr}");
-    load(&dir.join("policy.model"), &[256, 300, 300, 2]);
+    // The robot's Duckie pixel policy: its built-in encoder + the head.
+    let mut p = vec![0.0f32; dcoach_agent::duckie::Policy::PARAMS];
+    let enc = load_pixel_policy(
+        &dir.join("policy.model"),
+        &dcoach_agent::duckie::shape(),
+        &mut p,
+    )
+    .expect("a Duckie pixel policy");
+    let shipped = dcoach_agent::duckie_desk::shipped_encoder().unwrap();
+    assert_eq!(enc.params(), shipped.params());
 
     assert_eq!((img.0, img.1), (WIN_W, WIN_H));
     let (ax, ay) = ARROWS;

@@ -92,9 +92,11 @@ pub struct Args {
     /// Start with learning paused (P toggles).
     #[arg(long)]
     paused: bool,
-    /// Car Racing: the frozen encoder (`dcoach train-encoder`); the policy
-    /// is then the robot's pixel preset and checkpoints are pixel-policy
-    /// bundles. Without it a 16×16 gray stand-in observation is used.
+    /// Car Racing / Duckie: the frozen encoder (`dcoach train-encoder`;
+    /// Duckie defaults to the robot's built-in one, Car Racing to
+    /// models/encoder-car-racing.dcm when it exists); the policy file is then
+    /// the robot's encoder + head bundle. Without one Car Racing sees a 16×16
+    /// gray stand-in observation.
     #[arg(long, value_name = "MODEL")]
     encoder: Option<PathBuf>,
 }
@@ -482,7 +484,19 @@ pub fn run(a: Args) -> Result<(), String> {
             return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
         }
         (Some(e), _) => Some(load_encoder(e)?),
-        (None, _) => None,
+        (None, Env::CartPole) => None,
+        // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
+        (None, Env::Duckie) => Some(dcoach_agent::duckie_desk::shipped_encoder()?),
+        // A trained Car Racing encoder in the repository (run from its root).
+        (None, Env::CarRacing) => {
+            let shipped = PathBuf::from("models/encoder-car-racing.dcm");
+            if shipped.exists() {
+                eprintln!("teach: using the encoder {}", shipped.display());
+                Some(load_encoder(&shipped)?)
+            } else {
+                None
+            }
+        }
     };
     let file = match encoder {
         Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
