@@ -259,7 +259,8 @@ type Blob = (
     LearnerConfig,
     OptimizerState,
     LearnerStats,
-    Pcg64Mcg,
+    // The mini-batch sampler's state (`Pcg64Mcg::state`, always odd).
+    u128,
 );
 
 struct Writer<'a> {
@@ -356,7 +357,7 @@ pub fn snapshot<
         learner.cfg,
         learner.opt_state,
         learner.stats,
-        learner.rng.clone(),
+        learner.rng.state(),
     );
     let blob_at = w.at + 4;
     let n = postcard::to_slice(&blob, &mut w.out[blob_at..blob_at + BLOB_MAX])
@@ -555,7 +556,7 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
     learner.cfg = info.config;
     learner.opt_state = info.optimizer;
     learner.stats = info.stats;
-    learner.rng = rng;
+    learner.rng = Pcg64Mcg::new(rng);
     struct Pairs<'r, 'b, const S: usize, const A: usize> {
         r: &'r mut Reader<'b>,
         left: usize,
