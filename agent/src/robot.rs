@@ -67,7 +67,7 @@ mod drivers {
     use crate::duckie as preset;
     use crate::duckie_features::{Features, GrayObserver};
     use crate::mapping::FeedbackMapping;
-    use crate::runtime::{self, Hal, RunConfig, RunControl};
+    use crate::runtime::{Hal, RunConfig};
     use dcoach_hw::config::{self, MotorsConfig, Preset};
     use dcoach_hw::{DuckieDrive, WheelMotors};
     use std::path::{Path, PathBuf};
@@ -88,6 +88,9 @@ mod drivers {
         pub priority: i32,
         /// Set by the SIGINT/SIGTERM handler: the run stops the motors and returns.
         pub stop: Option<&'static std::sync::atomic::AtomicBool>,
+        /// Checkpoints, session log and resume (`--checkpoint-dir`, `--log`,
+        /// ...); checkpoints default to robot.toml's `paths.checkpoint_dir`.
+        pub session: crate::session::DeskSession,
     }
 
     impl Default for RobotOptions {
@@ -99,6 +102,7 @@ mod drivers {
                 save: None,
                 priority: 50,
                 stop: None,
+                session: Default::default(),
             }
         }
     }
@@ -193,13 +197,41 @@ mod drivers {
                         monitor: RobotMonitor::new(rate, opts.episode_seconds),
                         clock: crate::clock::RealClock,
                     };
-                    let ctl = RunControl {
-                        stop: opts.stop,
-                        ..RunControl::default()
-                    };
-                    let report = crate::desk::with_printer(true, |sink| {
-                        runtime::run_with(&mut learner, &mut hal, &run_cfg, &ctl, sink, &mut ())
+                    // Crash-safe session: resume from the newest valid checkpoint
+                    // (it takes precedence over paths.policy), checkpoints at the
+                    // interval, on the pad's save button and on SIGTERM; the log.
+                    let mut sess = opts.session.clone();
+                    if sess.opts.checkpoint_dir.is_none() {
+                        sess.opts.checkpoint_dir = Some(cfg.paths.checkpoint_dir.clone());
+                    }
+                    sess.stop = sess.stop.or(opts.stop);
+                    sess.opts.wait_when_full = false;
+                    let start = crate::session::prepare(&sess, "duckie", &mut learner, opts.seed)?;
+                    let record = serde_json::json!({
+                        "preset": "duckie",
+                        "shape": [preset::S, preset::H1, preset::H2, preset::A, preset::K],
+                        "seed": opts.seed,
+                        "env": "robot",
+                        "rate_hz": rate,
+                        "realtime": true,
+                        "learner_config": serde_json::to_value(learner.config()).map_err(|e| e.to_string())?,
+                        "policy_file": policy.as_ref().map(|p| p.display().to_string()),
+                        "arch": std::env::consts::ARCH,
+                        "version": env!("CARGO_PKG_VERSION"),
                     });
+                    let report = crate::desk::with_printer(true, |sink| {
+                        crate::session::run_session(
+                            &mut *learner,
+                            &mut hal,
+                            &run_cfg,
+                            &sess,
+                            "duckie",
+                            record,
+                            &start,
+                            sink,
+                        )
+                        .map(|(r, _)| r)
+                    })?;
                     Ok::<_, String>((learner, report))
                 })
                 .map_err(|e| format!("cannot start the control thread: {e}"))?

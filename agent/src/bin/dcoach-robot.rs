@@ -283,6 +283,7 @@ fn run_robot(cfg: &std::path::Path, opts: &DeskOptions, minutes_given: bool) -> 
         minutes: minutes_given.then_some(opts.minutes),
         save: opts.save.clone(),
         stop: Some(install_signals()),
+        session: opts.session.clone(),
         ..Default::default()
     };
     dcoach_agent::robot::run_robot(cfg, &ro)
