@@ -73,9 +73,8 @@ impl<const CI: usize, const CO: usize> Conv<CI, CO> {
                     }
                 }
                 for v in o.iter_mut() {
-                    if !(*v > 0.0) {
-                        *v = 0.0;
-                    }
+                    // ReLU; NaN and -0 become +0.
+                    *v = if *v > 0.0 { *v } else { 0.0 };
                 }
             }
         }

@@ -215,7 +215,7 @@ pub fn train(
         },
     )
     .map_err(ce)?;
-    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x5EED_0F_BA7C_0000);
+    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x005E_ED0F_BA7C_0000);
     let mut order: Vec<usize> = (0..n).collect();
     let bar = if progress {
         let b = indicatif::ProgressBar::new((epochs * per_epoch) as u64);
