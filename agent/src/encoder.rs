@@ -177,7 +177,11 @@ mod tests {
             for kx in 0..3 {
                 for ci in 0..CI {
                     let (iy, ix) = (2 * oy + ky, 2 * ox + kx);
-                    let v = if iy < h && ix < w { x[(iy * w + ix) * CI + ci] } else { 0.0 };
+                    let v = if iy < h && ix < w {
+                        x[(iy * w + ix) * CI + ci]
+                    } else {
+                        0.0
+                    };
                     s += v as f64 * c.w[ky][kx][ci][co] as f64;
                 }
             }
@@ -204,7 +208,10 @@ mod tests {
                 for co in 0..3 {
                     let want = reference(&c, h, w, &x, oy, ox, co);
                     let got = out[(oy * 2 + ox) * 3 + co];
-                    assert!((want - got).abs() < 1e-5, "({oy},{ox},{co}): {got} vs {want}");
+                    assert!(
+                        (want - got).abs() < 1e-5,
+                        "({oy},{ox},{co}): {got} vs {want}"
+                    );
                     positive += (got > 0.0) as usize;
                 }
             }

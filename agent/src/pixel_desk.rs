@@ -65,9 +65,19 @@ pub struct TrackScore {
 }
 
 /// `a = clip(pi(s))` to the Car Racing bounds.
-fn act(policy: &car_racing::Policy, act: &mut Activations<LATENT, 300, 300, 3>, s: &[f32; LATENT]) -> [f32; 3] {
+fn act(
+    policy: &car_racing::Policy,
+    act: &mut Activations<LATENT, 300, 300, 3>,
+    s: &[f32; LATENT],
+) -> [f32; 3] {
     policy.forward(s, act);
-    core::array::from_fn(|d| clamp(act.y[d], car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d]))
+    core::array::from_fn(|d| {
+        clamp(
+            act.y[d],
+            car_racing::ACTION_LOW[d],
+            car_racing::ACTION_HIGH[d],
+        )
+    })
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
@@ -124,7 +134,10 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
     }
     let n = v.len() as f64;
     let m = v.iter().sum::<f64>() / n;
-    (m, (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+    (
+        m,
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt(),
+    )
 }
 
 /// Runs one Car Racing desk session from pixels (`opts.encoder` required).
@@ -243,10 +256,21 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     if let Some(path) = &opts.save {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape();
-        let mut buf = vec![0u8; es.file_len(EncoderWeights::PARAMS) + ps.file_len(car_racing::Policy::PARAMS)];
-        let n = model::write_bundle(&es, weights.params(), &ps, learner.policy.params(), &mut buf)
-            .map_err(|e| e.to_string())?;
-        desk::write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
+        let mut buf = vec![
+            0u8;
+            es.file_len(EncoderWeights::PARAMS)
+                + ps.file_len(car_racing::Policy::PARAMS)
+        ];
+        let n = model::write_bundle(
+            &es,
+            weights.params(),
+            &ps,
+            learner.policy.params(),
+            &mut buf,
+        )
+        .map_err(|e| e.to_string())?;
+        desk::write_atomic(path, &buf[..n])
+            .map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
     let final_mean = if final_returns.is_empty() {
         0.0
