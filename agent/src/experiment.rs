@@ -17,7 +17,10 @@ pub fn minute_means(episodes: &[EpisodeRecord], minutes: usize) -> Vec<Option<f6
         sum[m - 1] += e.ret;
         n[m - 1] += 1;
     }
-    sum.iter().zip(&n).map(|(s, c)| if *c > 0 { Some(s / *c as f64) } else { None }).collect()
+    sum.iter()
+        .zip(&n)
+        .map(|(s, c)| if *c > 0 { Some(s / *c as f64) } else { None })
+        .collect()
 }
 
 /// The minute after which every finished episode returned at least
@@ -29,13 +32,23 @@ pub fn settle_minute(episodes: &[EpisodeRecord], threshold: f64) -> Option<f64> 
     if last.ret < threshold {
         return None;
     }
-    Some(done.iter().filter(|e| e.ret < threshold).map(|e| e.end_minute).fold(0.0, f64::max))
+    Some(
+        done.iter()
+            .filter(|e| e.ret < threshold)
+            .map(|e| e.end_minute)
+            .fold(0.0, f64::max),
+    )
 }
 
 /// Runs `base` once per seed on `threads` worker threads; results in seed order.
-pub fn run_seeds(base: &DeskOptions, seeds: &[u64], threads: usize) -> Result<Vec<DeskResult>, String> {
+pub fn run_seeds(
+    base: &DeskOptions,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<Vec<DeskResult>, String> {
     let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<Option<Result<DeskResult, String>>>> = Mutex::new((0..seeds.len()).map(|_| None).collect());
+    let out: Mutex<Vec<Option<Result<DeskResult, String>>>> =
+        Mutex::new((0..seeds.len()).map(|_| None).collect());
     std::thread::scope(|s| {
         for _ in 0..threads.max(1) {
             s.spawn(|| loop {
@@ -62,7 +75,10 @@ pub fn run_seeds(base: &DeskOptions, seeds: &[u64], threads: usize) -> Result<Ve
 
 /// Mean over runs of the per-minute means (minutes without data skipped per run).
 pub fn curve(results: &[DeskResult], minutes: usize) -> Vec<f64> {
-    let per: Vec<Vec<Option<f64>>> = results.iter().map(|r| minute_means(&r.report.episodes, minutes)).collect();
+    let per: Vec<Vec<Option<f64>>> = results
+        .iter()
+        .map(|r| minute_means(&r.report.episodes, minutes))
+        .collect();
     (0..minutes)
         .map(|m| {
             let v: Vec<f64> = per.iter().filter_map(|p| p[m]).collect();
@@ -118,7 +134,10 @@ pub fn minute_track_fraction(episodes: &[EpisodeRecord], minutes: usize) -> Vec<
 
 /// The first minute whose value is at least `threshold` (1-based), if any.
 pub fn first_minute_reaching(curve: &[Option<f64>], threshold: f64) -> Option<usize> {
-    curve.iter().position(|v| v.is_some_and(|v| v >= threshold)).map(|i| i + 1)
+    curve
+        .iter()
+        .position(|v| v.is_some_and(|v| v >= threshold))
+        .map(|i| i + 1)
 }
 
 /// Per minute, the median over runs of each run's per-minute value (runs
@@ -138,14 +157,29 @@ mod tests {
     use dcoach_hw::EpisodeEnd;
 
     fn ep(ret: f64, m: f64, end: Option<EpisodeEnd>) -> EpisodeRecord {
-        EpisodeRecord { index: 0, ret, steps: 0, corrections: 0, end_minute: m, end, progress: -1.0 }
+        EpisodeRecord {
+            index: 0,
+            ret,
+            steps: 0,
+            corrections: 0,
+            end_minute: m,
+            end,
+            progress: -1.0,
+        }
     }
 
     #[test]
     fn minute_bins_and_settling() {
         let f = Some(EpisodeEnd::Failed);
         let t = Some(EpisodeEnd::TimeLimit);
-        let e = [ep(10.0, 0.5, f), ep(30.0, 0.9, f), ep(500.0, 1.5, t), ep(100.0, 1.7, f), ep(500.0, 2.0, t), ep(7.0, 2.1, None)];
+        let e = [
+            ep(10.0, 0.5, f),
+            ep(30.0, 0.9, f),
+            ep(500.0, 1.5, t),
+            ep(100.0, 1.7, f),
+            ep(500.0, 2.0, t),
+            ep(7.0, 2.1, None),
+        ];
         let m = minute_means(&e, 3);
         assert_eq!(m, vec![Some(20.0), Some(1100.0 / 3.0), None]);
         assert_eq!(settle_minute(&e, 475.0), Some(1.7));
@@ -157,7 +191,12 @@ mod tests {
     fn track_fraction_curves() {
         let f = Some(EpisodeEnd::Failed);
         let c = Some(EpisodeEnd::Completed);
-        let mut e = [ep(0.0, 0.5, f), ep(0.0, 0.8, f), ep(0.0, 1.5, c), ep(0.0, 2.5, c)];
+        let mut e = [
+            ep(0.0, 0.5, f),
+            ep(0.0, 0.8, f),
+            ep(0.0, 1.5, c),
+            ep(0.0, 2.5, c),
+        ];
         for (x, p) in e.iter_mut().zip([0.2, 0.4, 1.0, 0.9]) {
             x.progress = p;
         }
@@ -167,6 +206,11 @@ mod tests {
         assert_eq!(first_minute_reaching(&m, 0.9), Some(2));
         assert_eq!(first_minute_reaching(&m, 1.1), None);
         let med = median_curve(&[m.clone(), vec![Some(0.5), None, Some(0.7), None]], 4);
-        assert!((med[0] - 0.4).abs() < 1e-12 && med[1] == 1.0 && (med[2] - 0.8).abs() < 1e-12 && med[3].is_nan());
+        assert!(
+            (med[0] - 0.4).abs() < 1e-12
+                && med[1] == 1.0
+                && (med[2] - 0.8).abs() < 1e-12
+                && med[3].is_nan()
+        );
     }
 }

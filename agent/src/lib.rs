@@ -18,8 +18,8 @@ pub mod math;
 pub mod model;
 pub mod nn;
 pub mod optim;
-pub mod preset;
 pub mod preprocess;
+pub mod preset;
 
 #[cfg(feature = "std")]
 pub mod alloc_count;
@@ -33,20 +33,20 @@ pub mod duckie_desk;
 pub mod duckie_features;
 #[cfg(feature = "desk")]
 pub mod experiment;
+#[cfg(feature = "std")]
+pub mod frames;
 #[cfg(feature = "desk")]
 pub mod pixel_desk;
 #[cfg(feature = "std")]
 pub mod pixels;
-#[cfg(feature = "std")]
-pub mod frames;
+#[cfg(feature = "desk")]
+pub mod replay;
 #[cfg(feature = "std")]
 pub mod robot;
 #[cfg(feature = "std")]
 pub mod rt;
 #[cfg(feature = "std")]
 pub mod runtime;
-#[cfg(feature = "desk")]
-pub mod replay;
 #[cfg(feature = "desk")]
 pub mod session;
 #[cfg(feature = "std")]

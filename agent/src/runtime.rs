@@ -584,12 +584,7 @@ where
                 end: Some(end),
                 progress: ep_progress,
             };
-            sink.episode(&rec);
-            if report.episodes.len() < report.episodes.capacity() {
-                report.episodes.push(rec);
-            } else {
-                report.episodes_dropped += 1;
-            }
+            keep_episode(&mut report, sink, rec);
             ep_index += 1;
             ep_return = 0.0;
             ep_steps = 0;
@@ -642,15 +637,21 @@ where
             end: None,
             progress: ep_progress,
         };
-        sink.episode(&rec);
-        if report.episodes.len() < report.episodes.capacity() {
-            report.episodes.push(rec);
-        } else {
-            report.episodes_dropped += 1;
-        }
+        keep_episode(&mut report, sink, rec);
     }
     report.run_seconds = deadline.since(start) as f64 * 1e-9;
     report.allocations_during_ticks = alloc_count::allocations() - allocs0;
     report.frees_during_ticks = alloc_count::frees() - frees0;
     report
+}
+
+/// Hands a finished episode to the sink and keeps it in the report if there
+/// is room (the list never grows past its start-up capacity).
+fn keep_episode(report: &mut RunReport, sink: &mut dyn TickSink, rec: EpisodeRecord) {
+    sink.episode(&rec);
+    if report.episodes.len() < report.episodes.capacity() {
+        report.episodes.push(rec);
+    } else {
+        report.episodes_dropped += 1;
+    }
 }

@@ -43,12 +43,18 @@ fn flipped_byte_is_refused_as_damaged() {
         let mut bad = buf.clone();
         bad[at] ^= 0x10;
         let err = read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err();
-        assert!(matches!(err, ModelError::Checksum { .. }), "byte {at}: {err:?}");
+        assert!(
+            matches!(err, ModelError::Checksum { .. }),
+            "byte {at}: {err:?}"
+        );
         assert!(err.to_string().contains("damaged"), "{err}");
     }
     let mut bad = buf.clone();
     bad[0] = b'X';
-    assert_eq!(read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err(), ModelError::BadMagic);
+    assert_eq!(
+        read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err(),
+        ModelError::BadMagic
+    );
     let mut bad = buf;
     bad[8] = 9;
     assert!(matches!(
@@ -68,5 +74,8 @@ fn file_of_another_shape_is_refused_naming_both_shapes() {
     let err = read_model(&buf, &cartpole::shape(), q.params_mut()).unwrap_err();
     assert!(matches!(err, ModelError::ShapeMismatch { .. }), "{err:?}");
     let msg = err.to_string();
-    assert!(msg.contains("policy 4-32-32-1") && msg.contains("policy 4-64-64-1"), "{msg}");
+    assert!(
+        msg.contains("policy 4-32-32-1") && msg.contains("policy 4-64-64-1"),
+        "{msg}"
+    );
 }

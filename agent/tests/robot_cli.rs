@@ -13,16 +13,34 @@ fn desk_run_writes_the_summary_with_every_field() {
     let summary = dir.join("summary.json");
     let policy = dir.join("policy.dcm");
     let out = robot()
-        .args(["--sim", "cartpole", "--teacher", "simulated", "--minutes", "2", "--seed", "4", "--p-err", "0.1"])
+        .args([
+            "--sim",
+            "cartpole",
+            "--teacher",
+            "simulated",
+            "--minutes",
+            "2",
+            "--seed",
+            "4",
+            "--p-err",
+            "0.1",
+        ])
         .arg("--summary")
         .arg(&summary)
         .arg("--save")
         .arg(&policy)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.lines().filter(|l| l.starts_with("episode")).count() >= 3, "{stdout}");
+    assert!(
+        stdout.lines().filter(|l| l.starts_with("episode")).count() >= 3,
+        "{stdout}"
+    );
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
     assert_eq!(s["env"], "cartpole");
     assert_eq!(s["seed"], 4);

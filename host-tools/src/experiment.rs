@@ -64,7 +64,11 @@ pub fn run(a: Args) -> Result<(), String> {
         eval_episodes: a.eval_episodes,
         ..DeskOptions::default()
     };
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     eprintln!(
         "experiment: {} seeds {}..{}, {} min, p_err {}, buffer {}, {} threads",
         sim.name(),
@@ -79,13 +83,19 @@ pub fn run(a: Args) -> Result<(), String> {
     let results = run_seeds(&base, &seeds, threads)?;
     let wall = t0.elapsed().as_secs_f64();
     let mean_curve = curve(&results, minutes);
-    let settle: Vec<Option<f64>> = results.iter().map(|r| settle_minute(&r.report.episodes, a.solved)).collect();
+    let settle: Vec<Option<f64>> = results
+        .iter()
+        .map(|r| settle_minute(&r.report.episodes, a.solved))
+        .collect();
     let finals: Vec<f64> = results
         .iter()
         .map(|r| r.final_returns.iter().sum::<f64>() / r.final_returns.len().max(1) as f64)
         .collect();
     let final_mean = finals.iter().sum::<f64>() / finals.len().max(1) as f64;
-    let allocs: u64 = results.iter().map(|r| r.report.allocations_during_ticks).sum();
+    let allocs: u64 = results
+        .iter()
+        .map(|r| r.report.allocations_during_ticks)
+        .sum();
     println!("minute  mean return");
     for (m, v) in mean_curve.iter().enumerate() {
         println!("{:6}  {:8.1}", m + 1, v);
@@ -100,9 +110,21 @@ pub fn run(a: Args) -> Result<(), String> {
         never,
         settle.len()
     );
-    println!("final policy without teacher: mean {:.1} over {} runs x {} episodes", final_mean, finals.len(), a.eval_episodes);
+    println!(
+        "final policy without teacher: mean {:.1} over {} runs x {} episodes",
+        final_mean,
+        finals.len(),
+        a.eval_episodes
+    );
     let counted = results.iter().all(|r| r.report.allocation_counting);
-    println!("allocations during ticks (all runs): {allocs}{}", if counted { "" } else { " (counting allocator not installed)" });
+    println!(
+        "allocations during ticks (all runs): {allocs}{}",
+        if counted {
+            ""
+        } else {
+            " (counting allocator not installed)"
+        }
+    );
     println!("wall time {wall:.1} s");
     if let Some(path) = a.json {
         let per_seed: Vec<_> = results

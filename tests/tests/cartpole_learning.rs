@@ -7,15 +7,22 @@ use dcoach_agent::experiment::{curve, run_seeds};
 const SEEDS: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
 
 fn base() -> DeskOptions {
-    DeskOptions { sim: SimKind::CartPole, minutes: 10.0, print_episodes: false, ..DeskOptions::default() }
+    DeskOptions {
+        sim: SimKind::CartPole,
+        minutes: 10.0,
+        print_episodes: false,
+        ..DeskOptions::default()
+    }
 }
 
 #[test]
 fn learns_cartpole_with_the_papers_settings() {
     let results = run_seeds(&base(), &SEEDS, 2).unwrap();
     let c = curve(&results, 10);
-    let finals: Vec<f64> =
-        results.iter().map(|r| r.final_returns.iter().sum::<f64>() / r.final_returns.len() as f64).collect();
+    let finals: Vec<f64> = results
+        .iter()
+        .map(|r| r.final_returns.iter().sum::<f64>() / r.final_returns.len() as f64)
+        .collect();
     let final_mean = finals.iter().sum::<f64>() / finals.len() as f64;
     eprintln!("curve {c:?} final {final_mean}");
     // Measured on seeds 0..7: 422 / 462 / 478 at minutes 2 / 5 / 10, final 491.
@@ -29,10 +36,22 @@ fn learns_cartpole_with_the_papers_settings() {
 
 #[test]
 fn buffer_with_wrong_feedback_beats_no_buffer_with_perfect_feedback() {
-    let noisy = DeskOptions { p_err: 0.2, eval_episodes: 0, ..base() };
-    let plain = DeskOptions { use_buffer: false, eval_episodes: 0, ..base() };
-    let a: f64 = curve(&run_seeds(&noisy, &SEEDS, 2).unwrap(), 10).iter().sum();
-    let b: f64 = curve(&run_seeds(&plain, &SEEDS, 2).unwrap(), 10).iter().sum();
+    let noisy = DeskOptions {
+        p_err: 0.2,
+        eval_episodes: 0,
+        ..base()
+    };
+    let plain = DeskOptions {
+        use_buffer: false,
+        eval_episodes: 0,
+        ..base()
+    };
+    let a: f64 = curve(&run_seeds(&noisy, &SEEDS, 2).unwrap(), 10)
+        .iter()
+        .sum();
+    let b: f64 = curve(&run_seeds(&plain, &SEEDS, 2).unwrap(), 10)
+        .iter()
+        .sum();
     eprintln!("area with buffer, P_err 0.2: {a}; without buffer, P_err 0: {b}");
     // Measured on seeds 0..7: 4434 vs 3647 (+787).
     assert!(a - b >= 400.0, "buffer advantage {} < 400", a - b);

@@ -257,9 +257,9 @@ fn the_emergency_stop_holds_the_motors_until_start_body() {
     let t = per_tick(&log);
     // Tick 50: acted, then the stop came: stopped within the tick.
     assert!(matches!(t[50][1], Ev::Command(_)) && t[50].contains(&Ev::Stop((0.0, 0.0))));
-    for i in 51..=120 {
+    for (i, tick) in t.iter().enumerate().take(121).skip(51) {
         assert!(
-            t[i].iter().all(|e| !matches!(e, Ev::Command(_))),
+            tick.iter().all(|e| !matches!(e, Ev::Command(_))),
             "tick {i} drove during the emergency stop"
         );
         assert!(ticks.0[i].0, "tick {i} must be marked held");
@@ -268,9 +268,9 @@ fn the_emergency_stop_holds_the_motors_until_start_body() {
             "tick {i} learned during the emergency stop"
         );
     }
-    for i in 121..200 {
+    for (i, tick) in t.iter().enumerate().take(200).skip(121) {
         assert!(
-            matches!(t[i][1], Ev::Command(_)),
+            matches!(tick[1], Ev::Command(_)),
             "tick {i} should drive again after START"
         );
     }

@@ -7,7 +7,9 @@ use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::preset::cartpole;
 use dcoach_agent::runtime::{self, Hal, RunConfig, StateObserver, TickRecord, TickSink};
 use dcoach_hw::{Actuator, ErrorType};
-use dcoach_sims::cartpole::{CartPole, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher};
+use dcoach_sims::cartpole::{
+    CartPole, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher,
+};
 use dcoach_sims::{FeedbackSettings, SimClock};
 use std::cell::RefCell;
 
@@ -15,15 +17,27 @@ use std::cell::RefCell;
 static ALLOC: CountingAllocator = CountingAllocator;
 
 fn short(seed: u64) -> DeskOptions {
-    DeskOptions { minutes: 3.0, seed, print_episodes: false, eval_episodes: 2, ..DeskOptions::default() }
+    DeskOptions {
+        minutes: 3.0,
+        seed,
+        print_episodes: false,
+        eval_episodes: 2,
+        ..DeskOptions::default()
+    }
 }
 
 #[test]
 fn a_whole_learning_run_allocates_nothing_during_ticks() {
     let r = desk::run(&short(3)).unwrap();
-    assert!(r.report.allocation_counting, "the counting allocator must be installed");
+    assert!(
+        r.report.allocation_counting,
+        "the counting allocator must be installed"
+    );
     assert!(r.report.ticks > 4000);
-    assert!(r.summary["corrections"].as_u64().unwrap() > 500, "the run must learn, not idle");
+    assert!(
+        r.summary["corrections"].as_u64().unwrap() > 500,
+        "the run must learn, not idle"
+    );
     assert_eq!(r.report.allocations_during_ticks, 0);
     assert_eq!(r.report.frees_during_ticks, 0);
     assert_eq!(r.summary["allocations_during_ticks"], 0);
@@ -33,7 +47,7 @@ fn a_whole_learning_run_allocates_nothing_during_ticks() {
 struct Leaky(Vec<Vec<u8>>);
 impl TickSink for Leaky {
     fn record(&mut self, rec: &TickRecord<'_>) {
-        if rec.t % 100 == 0 {
+        if rec.t.is_multiple_of(100) {
             self.0.push(vec![0u8; 16]);
         }
     }
@@ -63,7 +77,11 @@ fn cartpole_hal_run(sink: &mut dyn TickSink, ticks: u64) -> runtime::RunReport {
 fn the_counter_sees_an_allocation_inside_a_tick() {
     let mut leaky = Leaky(Vec::with_capacity(1));
     let r = cartpole_hal_run(&mut leaky, 1000);
-    assert!(r.allocations_during_ticks >= 10, "counted {}", r.allocations_during_ticks);
+    assert!(
+        r.allocations_during_ticks >= 10,
+        "counted {}",
+        r.allocations_during_ticks
+    );
     // Outside ticks nothing is counted.
     let before = alloc_count::allocations();
     let v = std::hint::black_box(vec![1u8; 64]);
@@ -120,7 +138,10 @@ fn a_panic_during_a_tick_stops_the_motors_before_unwinding() {
         let mut learner = Box::new(cartpole::Learner::new(cartpole::config(), 5));
         let mut hal = Hal {
             observer: StateObserver(CartPoleSensor(&world)),
-            actuator: Motors { world: &world, stops: &stops },
+            actuator: Motors {
+                world: &world,
+                stops: &stops,
+            },
             input: CartPoleTeacher::new(&world, FeedbackSettings::CART_POLE, 5),
             monitor: CartPoleMonitor(&world),
             clock: SimClock::new(),
@@ -135,5 +156,9 @@ fn a_panic_during_a_tick_stops_the_motors_before_unwinding() {
         runtime::run(&mut learner, &mut hal, &cfg, &mut Panicky)
     }));
     assert!(result.is_err(), "the panic must propagate");
-    assert_eq!(stops.get(), 1, "the motors must be stopped exactly once on the way out");
+    assert_eq!(
+        stops.get(),
+        1,
+        "the motors must be stopped exactly once on the way out"
+    );
 }
