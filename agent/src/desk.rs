@@ -401,72 +401,136 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
             .map_err(|e| e.to_string())?;
         write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
-    let final_mean = if final_returns.is_empty() {
-        0.0
-    } else {
-        final_returns.iter().sum::<f64>() / final_returns.len() as f64
-    };
-    let episodes: Vec<Value> = report
-        .episodes
-        .iter()
-        .map(|e| {
-            json!({
-                "return": e.ret,
-                "steps": e.steps,
-                "corrections": e.corrections,
-                "end_minute": e.end_minute,
-                "end": end_name(e.end),
-            })
-        })
-        .collect();
-    let summary = json!({
-        "env": opts.sim.name(),
-        "seed": opts.seed,
-        "steps": report.ticks,
-        "sim_minutes": report.run_seconds / 60.0,
-        "realtime": opts.realtime,
-        "rate_hz": rate,
-        "config": {
-            "optimizer": format!("{:?}", lcfg.optimizer.kind),
-            "lr": lcfg.optimizer.lr,
-            "buffer_capacity": cartpole::K,
-            "batch_size": lcfg.batch_size,
-            "buffer_update_interval": lcfg.buffer_update_interval,
-            "min_replay": lcfg.min_replay,
-            "error_magnitude": lcfg.error_magnitude,
-            "use_buffer": lcfg.use_buffer,
-            "alpha": settings.alpha,
-            "tau": settings.tau,
-            "p_err": settings.p_err,
-        },
-        "episodes": episodes,
-        "corrections": learner.stats.corrections,
-        "corrections_wrong": wrong,
-        "feedback_given": given,
-        "updates": {"single": learner.stats.single_updates, "batch": learner.stats.batch_updates},
-        "tick_work_us": stats_us(&report.work),
-        "wake_lateness_us": stats_us(&report.lateness),
-        "deadline_overruns": report.deadline_overruns,
-        "sense_failures": report.sense_failures,
-        "allocations_during_ticks": report.allocations_during_ticks,
-        "frees_during_ticks": report.frees_during_ticks,
-        "allocation_counting": report.allocation_counting,
-        "final_policy_returns": final_returns,
-        "final_policy_mean": final_mean,
-        "weights_sha256": sha,
-        "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+    let summary = summary_json(&SummaryParts {
+        opts,
+        rate_hz: rate,
+        learner: &lcfg,
+        buffer_capacity: cartpole::K,
+        stats: &learner.stats,
+        feedback: &settings,
+        given,
+        wrong,
+        report: &report,
+        final_returns: &final_returns,
+        sha: &sha,
+        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        track_fraction: false,
     });
-    if let Some(path) = &opts.summary {
-        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-        write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
-    }
+    write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,
         report,
         final_returns,
         weights_sha256: sha,
     })
+}
+
+/// Mean of `v` (0 when empty).
+pub(crate) fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// What every desk run's summary reports, whatever the world.
+pub(crate) struct SummaryParts<'a> {
+    /// The run's options.
+    pub opts: &'a DeskOptions,
+    /// Control rate, ticks per second.
+    pub rate_hz: f64,
+    /// The learner's settings.
+    pub learner: &'a LearnerConfig,
+    /// Buffer capacity `K` of the preset.
+    pub buffer_capacity: usize,
+    /// The learner's counters at the end.
+    pub stats: &'a crate::learner::LearnerStats,
+    /// The teacher's feedback settings.
+    pub feedback: &'a FeedbackSettings,
+    /// Corrections the teacher gave.
+    pub given: u64,
+    /// Corrections with a wrong dimension.
+    pub wrong: u64,
+    /// The runtime's report.
+    pub report: &'a RunReport,
+    /// Returns of the final policy without teacher.
+    pub final_returns: &'a [f64],
+    /// SHA-256 of the final policy.
+    pub sha: &'a str,
+    /// The session block (checkpoints, log, resume).
+    pub session: Value,
+    /// Add each episode's `track_fraction` (worlds that measure progress).
+    pub track_fraction: bool,
+}
+
+/// The summary JSON every desk run writes; callers add their world's fields.
+pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
+    let (l, f, r) = (p.learner, p.feedback, p.report);
+    let episodes: Vec<Value> = r
+        .episodes
+        .iter()
+        .map(|e| {
+            let mut v = json!({
+                "return": e.ret,
+                "steps": e.steps,
+                "corrections": e.corrections,
+                "end_minute": e.end_minute,
+                "end": end_name(e.end),
+            });
+            if p.track_fraction {
+                v["track_fraction"] = json!(e.progress.max(0.0));
+            }
+            v
+        })
+        .collect();
+    json!({
+        "env": p.opts.sim.name(),
+        "seed": p.opts.seed,
+        "steps": r.ticks,
+        "sim_minutes": r.run_seconds / 60.0,
+        "realtime": p.opts.realtime,
+        "rate_hz": p.rate_hz,
+        "config": {
+            "optimizer": format!("{:?}", l.optimizer.kind),
+            "lr": l.optimizer.lr,
+            "buffer_capacity": p.buffer_capacity,
+            "batch_size": l.batch_size,
+            "buffer_update_interval": l.buffer_update_interval,
+            "min_replay": l.min_replay,
+            "error_magnitude": l.error_magnitude,
+            "use_buffer": l.use_buffer,
+            "alpha": f.alpha,
+            "tau": f.tau,
+            "p_err": f.p_err,
+        },
+        "episodes": episodes,
+        "corrections": p.stats.corrections,
+        "corrections_wrong": p.wrong,
+        "feedback_given": p.given,
+        "updates": {"single": p.stats.single_updates, "batch": p.stats.batch_updates},
+        "tick_work_us": stats_us(&r.work),
+        "wake_lateness_us": stats_us(&r.lateness),
+        "deadline_overruns": r.deadline_overruns,
+        "sense_failures": r.sense_failures,
+        "allocations_during_ticks": r.allocations_during_ticks,
+        "frees_during_ticks": r.frees_during_ticks,
+        "allocation_counting": r.allocation_counting,
+        "final_policy_returns": p.final_returns,
+        "final_policy_mean": mean(p.final_returns),
+        "weights_sha256": p.sha,
+        "session": p.session,
+    })
+}
+
+/// Writes the summary to `--summary` when asked.
+pub(crate) fn write_summary(opts: &DeskOptions, summary: &Value) -> Result<(), String> {
+    if let Some(path) = &opts.summary {
+        let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// Writes `bytes` to `path` atomically: temporary file, fsync, rename, fsync

@@ -267,75 +267,31 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         let bytes = policy_bytes(features.weights(), &learner)?;
         desk::write_atomic(path, &bytes).map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
-    let mean = |v: &[f64]| {
-        if v.is_empty() {
-            0.0
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        }
-    };
-    let episodes: Vec<Value> = report
-        .episodes
-        .iter()
-        .map(|e| {
-            json!({
-                "return": e.ret,
-                "steps": e.steps,
-                "corrections": e.corrections,
-                "end_minute": e.end_minute,
-                "end": desk::end_name(e.end),
-                "track_fraction": e.progress.max(0.0),
-            })
-        })
-        .collect();
-    let summary = json!({
-        "env": opts.sim.name(),
-        "task": opts.task.name(),
-        "track": opts.track.map(|t| LAYOUTS[t % LAYOUTS.len()].0).unwrap_or("all"),
-        "seed": opts.seed,
-        "steps": report.ticks,
-        "sim_minutes": report.run_seconds / 60.0,
-        "realtime": opts.realtime,
-        "rate_hz": rate,
-        "config": {
-            "optimizer": format!("{:?}", lcfg.optimizer.kind),
-            "lr": lcfg.optimizer.lr,
-            "buffer_capacity": preset::K,
-            "batch_size": lcfg.batch_size,
-            "buffer_update_interval": lcfg.buffer_update_interval,
-            "min_replay": lcfg.min_replay,
-            "error_magnitude": lcfg.error_magnitude,
-            "use_buffer": lcfg.use_buffer,
-            "alpha": settings.alpha,
-            "tau": settings.tau,
-            "p_err": settings.p_err,
-            "encoder": enc_name,
-        },
-        "episodes": episodes,
-        "corrections": learner.stats.corrections,
-        "corrections_wrong": wrong,
-        "feedback_given": given,
-        "updates": {"single": learner.stats.single_updates, "batch": learner.stats.batch_updates},
-        "tick_work_us": desk::stats_us(&report.work),
-        "wake_lateness_us": desk::stats_us(&report.lateness),
-        "deadline_overruns": report.deadline_overruns,
-        "sense_failures": report.sense_failures,
-        "allocations_during_ticks": report.allocations_during_ticks,
-        "frees_during_ticks": report.frees_during_ticks,
-        "allocation_counting": report.allocation_counting,
-        "final_policy_returns": final_returns,
-        "final_policy_mean": mean(&final_returns),
-        "final_track_fraction": final_fracs,
-        "final_track_fraction_mean": mean(&final_fracs),
-        "realtime_setup": rt.map(|r| r.describe()),
-        "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
-        "weights_sha256": sha,
+    let mut summary = desk::summary_json(&desk::SummaryParts {
+        opts,
+        rate_hz: rate,
+        learner: &lcfg,
+        buffer_capacity: preset::K,
+        stats: &learner.stats,
+        feedback: &settings,
+        given,
+        wrong,
+        report: &report,
+        final_returns: &final_returns,
+        sha: &sha,
+        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        track_fraction: true,
     });
-    if let Some(path) = &opts.summary {
-        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-        desk::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
-    }
+    summary["task"] = json!(opts.task.name());
+    summary["track"] = json!(opts
+        .track
+        .map(|t| LAYOUTS[t % LAYOUTS.len()].0)
+        .unwrap_or("all"));
+    summary["config"]["encoder"] = json!(enc_name);
+    summary["final_track_fraction"] = json!(final_fracs);
+    summary["final_track_fraction_mean"] = json!(desk::mean(&final_fracs));
+    summary["realtime_setup"] = json!(rt.map(|r| r.describe()));
+    desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,
         report,

@@ -21,7 +21,7 @@ use dcoach_sims::car_racing::{
     CarRacingTeacher,
 };
 use dcoach_sims::{FeedbackSettings, SimClock};
-use serde_json::{json, Value};
+use serde_json::json;
 use std::cell::RefCell;
 
 /// First track seed of the teacher-free evaluation at the end of a desk run
@@ -272,68 +272,24 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         desk::write_atomic(path, &buf[..n])
             .map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
-    let final_mean = if final_returns.is_empty() {
-        0.0
-    } else {
-        final_returns.iter().sum::<f64>() / final_returns.len() as f64
-    };
-    let episodes: Vec<Value> = report
-        .episodes
-        .iter()
-        .map(|e| {
-            json!({
-                "return": e.ret,
-                "steps": e.steps,
-                "corrections": e.corrections,
-                "end_minute": e.end_minute,
-                "end": desk::end_name(e.end),
-            })
-        })
-        .collect();
-    let summary = json!({
-        "env": opts.sim.name(),
-        "seed": opts.seed,
-        "steps": report.ticks,
-        "sim_minutes": report.run_seconds / 60.0,
-        "realtime": opts.realtime,
-        "rate_hz": rate,
-        "config": {
-            "optimizer": format!("{:?}", lcfg.optimizer.kind),
-            "lr": lcfg.optimizer.lr,
-            "buffer_capacity": car_racing::K,
-            "batch_size": lcfg.batch_size,
-            "buffer_update_interval": lcfg.buffer_update_interval,
-            "min_replay": lcfg.min_replay,
-            "error_magnitude": lcfg.error_magnitude,
-            "use_buffer": lcfg.use_buffer,
-            "alpha": settings.alpha,
-            "tau": settings.tau,
-            "p_err": settings.p_err,
-            "encoder": enc_path.display().to_string(),
-            "no_progress_steps": opts.no_progress_steps,
-        },
-        "episodes": episodes,
-        "corrections": learner.stats.corrections,
-        "corrections_wrong": wrong,
-        "feedback_given": given,
-        "updates": {"single": learner.stats.single_updates, "batch": learner.stats.batch_updates},
-        "tick_work_us": desk::stats_us(&report.work),
-        "wake_lateness_us": desk::stats_us(&report.lateness),
-        "deadline_overruns": report.deadline_overruns,
-        "sense_failures": report.sense_failures,
-        "allocations_during_ticks": report.allocations_during_ticks,
-        "frees_during_ticks": report.frees_during_ticks,
-        "allocation_counting": report.allocation_counting,
-        "final_policy_returns": final_returns,
-        "final_policy_mean": final_mean,
-        "weights_sha256": sha,
-        "session": crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+    let mut summary = desk::summary_json(&desk::SummaryParts {
+        opts,
+        rate_hz: rate,
+        learner: &lcfg,
+        buffer_capacity: car_racing::K,
+        stats: &learner.stats,
+        feedback: &settings,
+        given,
+        wrong,
+        report: &report,
+        final_returns: &final_returns,
+        sha: &sha,
+        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        track_fraction: false,
     });
-    if let Some(path) = &opts.summary {
-        let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-        desk::write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
-    }
+    summary["config"]["encoder"] = json!(enc_path.display().to_string());
+    summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
+    desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,
         report,
