@@ -335,6 +335,49 @@ struct ControlResult {
     episodes_dropped: u64,
 }
 
+/// Runs one teaching session through the robot's session layer
+/// (checkpoints, log) and gathers what the window thread reports.
+#[allow(clippy::too_many_arguments)]
+fn teach_session<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    O: Observer<S>,
+    M: dcoach_hw::Actuator,
+    C: dcoach_hw::CorrectionInput,
+    E: dcoach_hw::EpisodeMonitor,
+    W: Capture,
+>(
+    learner: &mut Learner<S, H1, H2, A, K>,
+    hal: &mut Hal<O, M, C, E, RealClock>,
+    run_cfg: &RunConfig,
+    dsess: &DeskSession,
+    preset: &'static str,
+    seed: u64,
+    env: Env,
+    start: &StartPoint,
+    sink: &mut TeachSink<'_, W>,
+) -> Result<ControlResult, String> {
+    let record = start_record(preset, seed, env, start);
+    let (report, session) =
+        session::run_session(learner, hal, run_cfg, dsess, preset, record, start, sink)?;
+    Ok(ControlResult {
+        session,
+        start: start.json(),
+        report,
+        params: learner.policy.params().to_vec(),
+        corrections_learner: learner.stats.corrections,
+        single_updates: learner.stats.single_updates,
+        batch_updates: learner.stats.batch_updates,
+        tick_interval: sink.tick_interval.clone(),
+        corrections_ticks: sink.corrections(),
+        saves: sink.saves(),
+        episodes_dropped: sink.episodes_dropped,
+    })
+}
+
 /// The session log's start record.
 fn start_record(preset: &str, seed: u64, env: Env, start: &StartPoint) -> serde_json::Value {
     json!({
@@ -606,30 +649,17 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CartPoleMonitor(&world),
                             clock: RealClock,
                         };
-                        let record = start_record(preset, seed, env, &start);
-                        let (report, session) = session::run_session(
+                        teach_session(
                             &mut learner,
                             &mut hal,
                             &run_cfg,
                             dsess,
                             preset,
-                            record,
+                            seed,
+                            env,
                             &start,
                             &mut sink,
-                        )?;
-                        ControlResult {
-                            session,
-                            start: start.json(),
-                            report,
-                            params: learner.policy.params().to_vec(),
-                            corrections_learner: learner.stats.corrections,
-                            single_updates: learner.stats.single_updates,
-                            batch_updates: learner.stats.batch_updates,
-                            tick_interval: sink.tick_interval.clone(),
-                            corrections_ticks: sink.corrections(),
-                            saves: sink.saves(),
-                            episodes_dropped: sink.episodes_dropped,
-                        }
+                        )?
                     }
                     Env::Duckie => {
                         let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
@@ -662,30 +692,17 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: DuckieMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let record = start_record(preset, seed, env, &start);
-                        let (report, session) = session::run_session(
+                        teach_session(
                             &mut learner,
                             &mut hal,
                             &run_cfg,
                             dsess,
                             preset,
-                            record,
+                            seed,
+                            env,
                             &start,
                             &mut sink,
-                        )?;
-                        ControlResult {
-                            session,
-                            start: start.json(),
-                            report,
-                            params: learner.policy.params().to_vec(),
-                            corrections_learner: learner.stats.corrections,
-                            single_updates: learner.stats.single_updates,
-                            batch_updates: learner.stats.batch_updates,
-                            tick_interval: sink.tick_interval.clone(),
-                            corrections_ticks: sink.corrections(),
-                            saves: sink.saves(),
-                            episodes_dropped: sink.episodes_dropped,
-                        }
+                        )?
                     }
                     Env::CarRacing if encoder.is_some() => {
                         let world = RefCell::new(CarRacing::with_run_seed(
@@ -716,30 +733,17 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CarRacingMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let record = start_record(preset, seed, env, &start);
-                        let (report, session) = session::run_session(
+                        teach_session(
                             &mut learner,
                             &mut hal,
                             &run_cfg,
                             dsess,
                             preset,
-                            record,
+                            seed,
+                            env,
                             &start,
                             &mut sink,
-                        )?;
-                        ControlResult {
-                            session,
-                            start: start.json(),
-                            report,
-                            params: learner.policy.params().to_vec(),
-                            corrections_learner: learner.stats.corrections,
-                            single_updates: learner.stats.single_updates,
-                            batch_updates: learner.stats.batch_updates,
-                            tick_interval: sink.tick_interval.clone(),
-                            corrections_ticks: sink.corrections(),
-                            saves: sink.saves(),
-                            episodes_dropped: sink.episodes_dropped,
-                        }
+                        )?
                     }
                     Env::CarRacing => {
                         let world = RefCell::new(CarRacing::with_run_seed(
@@ -769,30 +773,17 @@ pub fn run(a: Args) -> Result<(), String> {
                             monitor: CarRacingMonitor::new(&world),
                             clock: RealClock,
                         };
-                        let record = start_record(preset, seed, env, &start);
-                        let (report, session) = session::run_session(
+                        teach_session(
                             &mut learner,
                             &mut hal,
                             &run_cfg,
                             dsess,
                             preset,
-                            record,
+                            seed,
+                            env,
                             &start,
                             &mut sink,
-                        )?;
-                        ControlResult {
-                            session,
-                            start: start.json(),
-                            report,
-                            params: learner.policy.params().to_vec(),
-                            corrections_learner: learner.stats.corrections,
-                            single_updates: learner.stats.single_updates,
-                            batch_updates: learner.stats.batch_updates,
-                            tick_interval: sink.tick_interval.clone(),
-                            corrections_ticks: sink.corrections(),
-                            saves: sink.saves(),
-                            episodes_dropped: sink.episodes_dropped,
-                        }
+                        )?
                     }
                 };
                 Ok(r)
