@@ -5,17 +5,23 @@
 //! [`CameraConfig`] and maps `buffers` driver buffers once. Each
 //! [`Camera::capture`] waits (bounded by `timeout`) for the newest buffer,
 //! converts it to full-resolution luma with [`FrameConverter`] — MJPEG by
-//! `zune-jpeg` (pure Rust, luma only), YUYV/GREY by taking the Y plane — and
-//! area-averages it to `out_width`×`out_height` 8-bit gray. A late frame is
+//! [`MjpegDecoder`] (baseline JPEG, luma only, standard Huffman tables when
+//! the frame has none), YUYV/GREY by taking the Y plane — and area-averages
+//! it to `out_width`×`out_height` 8-bit gray. A late frame is
 //! [`ErrorKind::Timeout`], a vanished device [`ErrorKind::Disconnected`], an
 //! undecodable frame [`ErrorKind::InvalidData`].
 //!
 //! Buffers: the mmap ring, the full-resolution luma plane and the MJPEG
-//! scratch are allocated at open. The JPEG decoder itself allocates its
-//! working memory per frame inside `zune-jpeg` (it has no API to reuse it).
+//! decoder's tables are allocated at open; converting a frame allocates
+//! nothing, and neither does dropping a bad one. The one exception is a JPEG
+//! the fixed decoder reports as [`MjpegError::Unsupported`] (progressive,
+//! arithmetic-coded, 12-bit, CMYK/RGB — no UVC camera sends these as MJPEG):
+//! it falls back to `zune-jpeg`, which allocates its working memory per
+//! frame, and is counted in [`CameraStats::jpeg_fallbacks`].
 
 use crate::device::DeviceError;
 use crate::frame::{grey_to_luma, resize_area, yuyv_to_luma};
+use crate::mjpeg::{MjpegDecoder, MjpegError};
 use crate::{Camera, ErrorKind, ErrorType, FrameFormat, Instant, PixelFormat, Stamp};
 use std::sync::Arc;
 use v4l::io::traits::CaptureStream;
@@ -36,19 +42,20 @@ pub struct FrameConverter {
     out_width: usize,
     out_height: usize,
     luma: Vec<u8>,
-    scratch: Vec<u8>,
+    mjpeg: Option<Box<MjpegDecoder>>,
+    jpeg_fallbacks: u64,
     device: Arc<str>,
 }
 
 /// `FF E0 len=7 "AVI1\0"`: the APP0 segment that marks a JPEG as MJPEG, so
-/// the decoder uses the standard Huffman tables that MJPEG frames omit.
+/// `zune-jpeg` uses the standard Huffman tables that MJPEG frames omit.
 const AVI1_APP0: [u8; 9] = [0xFF, 0xE0, 0x00, 0x07, b'A', b'V', b'I', b'1', 0x00];
 
 impl FrameConverter {
     /// A converter for `format` frames of `width`×`height` with rows of
-    /// `stride` bytes (0 = packed), producing `out_width`×`out_height` gray;
-    /// `max_jpeg` is the largest compressed frame in bytes (0 = 3·w·h).
-    /// `device` names the source in errors.
+    /// `stride` bytes (0 = packed), producing `out_width`×`out_height` gray.
+    /// `_max_jpeg` (the driver's buffer size in bytes) is unused: the MJPEG
+    /// decoder reads the frame in place. `device` names the source in errors.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         format: CaptureFormat,
@@ -57,13 +64,13 @@ impl FrameConverter {
         stride: u32,
         out_width: u16,
         out_height: u16,
-        max_jpeg: usize,
+        _max_jpeg: usize,
         device: &str,
     ) -> Result<Self, DeviceError> {
         let device: Arc<str> = Arc::from(device);
         let (w, h) = (width as usize, height as usize);
         let (ow, oh) = (out_width as usize, out_height as usize);
-        if w == 0 || h == 0 || ow == 0 || oh == 0 || ow > w || oh > h {
+        if w == 0 || h == 0 || ow == 0 || oh == 0 || ow > w || oh > h || w > 65535 || h > 65535 {
             return Err(DeviceError::new(
                 ErrorKind::InvalidInput,
                 &device,
@@ -77,11 +84,8 @@ impl FrameConverter {
             _ => w,
         };
         let stride = if stride == 0 { packed } else { stride as usize };
-        let scratch_len = if format == CaptureFormat::Mjpeg {
-            (if max_jpeg == 0 { 3 * w * h } else { max_jpeg }) + AVI1_APP0.len()
-        } else {
-            0
-        };
+        let mjpeg = (format == CaptureFormat::Mjpeg)
+            .then(|| Box::new(MjpegDecoder::new(w as u16, h as u16)));
         Ok(FrameConverter {
             format,
             width: w,
@@ -90,7 +94,8 @@ impl FrameConverter {
             out_width: ow,
             out_height: oh,
             luma: vec![0; w * h],
-            scratch: vec![0; scratch_len],
+            mjpeg,
+            jpeg_fallbacks: 0,
             device,
         })
     }
@@ -107,6 +112,12 @@ impl FrameConverter {
     /// The full-resolution luma plane of the last converted frame.
     pub fn luma(&self) -> &[u8] {
         &self.luma
+    }
+
+    /// MJPEG frames decoded by the allocating `zune-jpeg` fallback so far
+    /// (those [`MjpegDecoder`] reports as [`MjpegError::Unsupported`]).
+    pub fn jpeg_fallbacks(&self) -> u64 {
+        self.jpeg_fallbacks
     }
 
     fn invalid(&self, what: &'static str) -> DeviceError {
@@ -161,24 +172,47 @@ impl FrameConverter {
     }
 
     fn decode_jpeg(&mut self, data: &[u8]) -> Result<(), DeviceError> {
+        let Some(dec) = self.mjpeg.as_mut() else {
+            return Err(self.invalid("converter was not built for MJPEG"));
+        };
+        let (fw, fh) = match dec.decode_luma(data, &mut self.luma) {
+            Ok((fw, fh)) => (fw as usize, fh as usize),
+            Err(MjpegError::Unsupported(_)) => {
+                self.jpeg_fallbacks += 1;
+                return self.decode_jpeg_zune(data);
+            }
+            Err(MjpegError::TooLarge { width, height }) => (width as usize, height as usize),
+            Err(e) => return Err(self.invalid(e.what())),
+        };
+        self.check_size(fw, fh)
+    }
+
+    fn check_size(&self, fw: usize, fh: usize) -> Result<(), DeviceError> {
+        if (fw, fh) != (self.width, self.height) {
+            return Err(self
+                .invalid("MJPEG frame size differs from the negotiated format")
+                .detail(format!(
+                    "{fw}x{fh}, expected {}x{}",
+                    self.width, self.height
+                )));
+        }
+        Ok(())
+    }
+
+    /// The fallback for JPEGs [`MjpegDecoder`] does not handle: `zune-jpeg`,
+    /// which allocates its working memory (and here a copy of the frame if it
+    /// lacks Huffman tables) on every call.
+    fn decode_jpeg_zune(&mut self, data: &[u8]) -> Result<(), DeviceError> {
         use zune_jpeg::zune_core::bytestream::ZCursor;
         use zune_jpeg::zune_core::colorspace::ColorSpace;
         use zune_jpeg::zune_core::options::DecoderOptions;
-        if data.len() < 4 || data[0] != 0xFF || data[1] != 0xD8 {
-            return Err(self.invalid("MJPEG frame does not start with a JPEG SOI marker"));
-        }
+        let marked: Vec<u8>;
         let src: &[u8] = if has_huffman_tables(data) {
             data
         } else {
             // MJPEG without DHT: mark it as MJPEG so the standard tables apply.
-            let n = data.len() + AVI1_APP0.len();
-            if n > self.scratch.len() {
-                return Err(self.invalid("MJPEG frame larger than the camera's buffer size"));
-            }
-            self.scratch[..2].copy_from_slice(&data[..2]);
-            self.scratch[2..2 + AVI1_APP0.len()].copy_from_slice(&AVI1_APP0);
-            self.scratch[2 + AVI1_APP0.len()..n].copy_from_slice(&data[2..]);
-            &self.scratch[..n]
+            marked = [&data[..2], &AVI1_APP0[..], &data[2..]].concat();
+            &marked
         };
         let opts = DecoderOptions::default()
             .jpeg_set_out_colorspace(ColorSpace::Luma)
@@ -196,14 +230,7 @@ impl FrameConverter {
         };
         dec.decode_headers().map_err(|e| bad(e, &self.device))?;
         let (fw, fh) = dec.dimensions().unwrap_or((0, 0));
-        if (fw, fh) != (self.width, self.height) {
-            return Err(self
-                .invalid("MJPEG frame size differs from the negotiated format")
-                .detail(format!(
-                    "{fw}x{fh}, expected {}x{}",
-                    self.width, self.height
-                )));
-        }
+        self.check_size(fw, fh)?;
         dec.decode_into(&mut self.luma)
             .map_err(|e| bad(e, &self.device))
     }
@@ -239,6 +266,10 @@ pub struct CameraStats {
     pub bad_frames: u64,
     /// Frames the driver skipped (gaps in its sequence numbers).
     pub skipped: u64,
+    /// MJPEG frames [`MjpegDecoder`] could not decode (progressive,
+    /// arithmetic, 12-bit, CMYK/RGB) that `zune-jpeg` decoded instead; each
+    /// of those allocates, so a non-zero count breaks the no-allocation rule.
+    pub jpeg_fallbacks: u64,
 }
 
 /// A V4L2 camera; implements [`Camera`].
@@ -364,7 +395,10 @@ impl V4lCamera {
 
     /// Counters.
     pub fn stats(&self) -> CameraStats {
-        self.stats
+        CameraStats {
+            jpeg_fallbacks: self.conv.jpeg_fallbacks(),
+            ..self.stats
+        }
     }
     /// The negotiated capture width, height (pixels) and format.
     pub fn negotiated(&self) -> (u32, u32, CaptureFormat) {

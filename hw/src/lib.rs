@@ -32,6 +32,7 @@ pub mod device;
 pub mod frame;
 #[cfg(feature = "gamepad")]
 pub mod gamepad;
+pub mod mjpeg;
 #[cfg(feature = "motors-pca9685")]
 pub mod pca9685;
 #[cfg(feature = "motors-serial")]

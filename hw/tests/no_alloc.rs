@@ -109,7 +109,7 @@ fn gamepad_polls_do_not_allocate() {
 }
 
 #[test]
-fn yuyv_and_grey_conversion_do_not_allocate_mjpeg_is_reported() {
+fn yuyv_and_grey_conversion_do_not_allocate() {
     use dcoach_hw::camera::{CaptureFormat, FrameConverter};
     let (w, h) = (640usize, 480usize);
     let yuyv = vec![100u8; w * h * 2];
@@ -125,22 +125,108 @@ fn yuyv_and_grey_conversion_do_not_allocate_mjpeg_is_reported() {
         cg.convert(&grey, &mut out).unwrap();
     }
     assert_eq!(allocs() - before, 0);
-    // MJPEG: zune-jpeg allocates inside each decode; report how much.
-    let ycc: Vec<u8> = (0..w * h * 3).map(|i| (i % 251) as u8).collect();
+}
+
+/// A 640x480 JPEG of a noisy gradient, as a camera sends it.
+fn camera_jpeg(sampling: Option<jpeg_encoder::SamplingFactor>, restart: u16) -> Vec<u8> {
+    let (w, h) = (640usize, 480usize);
+    let ycc: Vec<u8> = (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = (i % w, i / w);
+            let n = ((i as u32).wrapping_mul(2_654_435_761) >> 27) as usize;
+            [
+                (30 + x / 4 + y / 8 + n) as u8,
+                (100 + x % 50) as u8,
+                (140 + y % 40) as u8,
+            ]
+        })
+        .collect();
     let mut jpeg = Vec::new();
     let mut enc = jpeg_encoder::Encoder::new(&mut jpeg, 80);
-    enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_2);
-    enc.encode(&ycc, w as u16, h as u16, jpeg_encoder::ColorType::Ycbcr)
-        .unwrap();
-    let mut cm =
-        FrameConverter::new(CaptureFormat::Mjpeg, w as u32, h as u32, 0, 64, 64, 0, "t").unwrap();
-    cm.convert(&jpeg, &mut out).unwrap();
+    enc.set_restart_interval(restart);
+    match sampling {
+        Some(s) => {
+            enc.set_sampling_factor(s);
+            enc.encode(&ycc, w as u16, h as u16, jpeg_encoder::ColorType::Ycbcr)
+                .unwrap();
+        }
+        None => {
+            let y: Vec<u8> = ycc.chunks_exact(3).map(|p| p[0]).collect();
+            enc.encode(&y, w as u16, h as u16, jpeg_encoder::ColorType::Luma)
+                .unwrap();
+        }
+    }
+    jpeg
+}
+
+/// The same JPEG without its DHT segments (as UVC cameras send MJPEG).
+fn strip_dht(jpeg: &[u8]) -> Vec<u8> {
+    let mut out = jpeg[..2].to_vec();
+    let mut i = 2;
+    while jpeg[i + 1] != 0xDA {
+        let len = u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]) as usize;
+        if jpeg[i + 1] != 0xC4 {
+            out.extend_from_slice(&jpeg[i..i + 2 + len]);
+        }
+        i += 2 + len;
+    }
+    out.extend_from_slice(&jpeg[i..]);
+    out
+}
+
+#[test]
+fn mjpeg_conversion_does_not_allocate() {
+    use dcoach_hw::camera::{CaptureFormat, FrameConverter};
+    use jpeg_encoder::SamplingFactor as S;
+    let with_dht = [
+        camera_jpeg(Some(S::R_4_2_2), 0),
+        camera_jpeg(Some(S::R_4_2_0), 0),
+        camera_jpeg(Some(S::R_4_4_4), 0),
+        camera_jpeg(None, 0),
+        camera_jpeg(Some(S::R_4_2_2), 8),
+    ];
+    let frames: Vec<Vec<u8>> = with_dht
+        .iter()
+        .flat_map(|j| [j.clone(), strip_dht(j)])
+        .collect();
+    let truncated = frames[1][..frames[1].len() / 2].to_vec();
+    let mut out = vec![0u8; 64 * 64];
+    let mut cm = FrameConverter::new(CaptureFormat::Mjpeg, 640, 480, 0, 64, 64, 0, "t").unwrap();
+    cm.convert(&frames[0], &mut out).unwrap();
     let before = allocs();
-    cm.convert(&jpeg, &mut out).unwrap();
+    let mut sum = 0u64;
+    for i in 0..100 {
+        cm.convert(&frames[i % frames.len()], &mut out).unwrap();
+        sum += out.iter().map(|&p| p as u64).sum::<u64>();
+        // A corrupt frame is dropped without allocating too.
+        if i % 10 == 0 {
+            assert!(cm.convert(&truncated, &mut out).is_err());
+        }
+    }
+    let n = allocs() - before;
     println!(
-        "MJPEG 4:2:2 decode (zune-jpeg): {} allocations per 640x480 frame",
-        allocs() - before
+        "MJPEG (4:2:2, 4:2:0, 4:4:4, gray, restart; with and without DHT) + truncated: \
+         {n} allocations in 110 640x480 frames"
     );
+    assert_eq!(n, 0, "MJPEG conversion allocated {n} times in 110 frames");
+    assert!(sum > 100 * 64 * 64 * 20, "frames decoded to something");
+    assert_eq!(cm.jpeg_fallbacks(), 0);
+    // The counter sees allocations: a progressive frame takes the zune-jpeg
+    // fallback, which allocates (and is counted).
+    let ycc = vec![128u8; 64 * 48 * 3];
+    let mut prog = Vec::new();
+    let mut enc = jpeg_encoder::Encoder::new(&mut prog, 80);
+    enc.set_progressive(true);
+    enc.encode(&ycc, 64, 48, jpeg_encoder::ColorType::Ycbcr)
+        .unwrap();
+    let mut cp = FrameConverter::new(CaptureFormat::Mjpeg, 64, 48, 0, 8, 8, 0, "t").unwrap();
+    let mut small = [0u8; 64];
+    let before = allocs();
+    cp.convert(&prog, &mut small).unwrap();
+    let n = allocs() - before;
+    println!("progressive frame via the zune-jpeg fallback: {n} allocations");
+    assert!(n > 0);
+    assert_eq!(cp.jpeg_fallbacks(), 1);
 }
 
 /// A fixed-memory I²C bus that counts the bytes written.
