@@ -27,6 +27,19 @@ const FAST_BITS: u32 = 9;
 /// Zig-zag order → natural (row-major) index of an 8×8 block (T.81 Figure A.6).
 const ZIGZAG: [u8; 64] = zigzag();
 
+/// Zig-zag order → transposed index (`u * 8 + v` for natural `v * 8 + u`),
+/// the layout [`idct_put`] takes.
+const ZIGZAG_T: [u8; 64] = {
+    let mut t = [0u8; 64];
+    let mut k = 0;
+    while k < 64 {
+        let z = ZIGZAG[k];
+        t[k] = (z % 8) * 8 + z / 8;
+        k += 1;
+    }
+    t
+};
+
 const fn zigzag() -> [u8; 64] {
     let mut t = [0u8; 64];
     let (mut x, mut y, mut k) = (0i32, 0i32, 0usize);
@@ -220,6 +233,10 @@ impl std::error::Error for MjpegError {}
 struct Huffman {
     /// `(length << 8) | symbol` for every 9-bit prefix whose code is ≤ 9 bits; 0 = longer.
     fast: [u16; 1 << FAST_BITS],
+    /// For AC tables: `(value << 16) | (run << 8) | bits` for every 9-bit
+    /// prefix that holds a whole non-zero coefficient (code and magnitude,
+    /// `bits` long in all); 0 = decode the slow way.
+    fast_ac: [i32; 1 << FAST_BITS],
     /// Largest code of each length (index = length), −1 if none.
     maxcode: [i32; 17],
     /// Index into `vals` of a code of each length, minus that length's first code.
@@ -231,6 +248,7 @@ struct Huffman {
 impl Huffman {
     const EMPTY: Huffman = Huffman {
         fast: [0; 1 << FAST_BITS],
+        fast_ac: [0; 1 << FAST_BITS],
         maxcode: [-1; 17],
         valoff: [0; 17],
         vals: [0; 256],
@@ -271,6 +289,23 @@ impl Huffman {
             }
             code <<= 1;
         }
+        // Whole coefficients (run/size symbol plus magnitude) within 9 bits.
+        for (i, f) in self.fast_ac.iter_mut().enumerate() {
+            *f = 0;
+            let e = self.fast[i];
+            let (len, rs) = ((e >> 8) as u32, (e & 0xFF) as u32);
+            let (run, size) = (rs >> 4, rs & 15);
+            if e == 0 || size == 0 || len + size > FAST_BITS {
+                continue;
+            }
+            let m = ((i as u32) >> (FAST_BITS - len - size)) & ((1 << size) - 1);
+            let v = if m < 1 << (size - 1) {
+                m as i32 - (1 << size) + 1
+            } else {
+                m as i32
+            };
+            *f = (v << 16) | ((run as i32) << 8) | (len + size) as i32;
+        }
         Ok(())
     }
 }
@@ -303,6 +338,20 @@ impl<'a> Bits<'a> {
     /// Tops the accumulator up to at least 57 bits.
     #[inline]
     fn refill(&mut self) {
+        // Fast path: the next 8 bytes hold no 0xFF (no stuffing, no marker).
+        if let Some(b) = self.data.get(self.pos..self.pos + 8) {
+            let w = u64::from_be_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
+            let inv = !w; // a zero byte here is an 0xFF byte in w
+            if inv.wrapping_sub(0x0101_0101_0101_0101) & w & 0x8080_8080_8080_8080 == 0
+                && !self.stopped
+            {
+                let take = (64 - self.n) / 8; // ≥ 1 byte: callers refill below 57 bits
+                self.acc |= (w >> (64 - 8 * take)) << (64 - 8 * take - self.n);
+                self.n += 8 * take;
+                self.pos += take as usize;
+                return;
+            }
+        }
         while self.n <= 56 {
             let mut b = 0u8;
             if !self.stopped {
@@ -443,41 +492,52 @@ impl fmt::Debug for MjpegDecoder {
     }
 }
 
-/// Where the block at (`bx`, `by`) (in blocks) lands: the IDCT of `block`,
-/// clipped to the `w`×`h` plane `out`.
+/// Where the block at (`bx`, `by`) (in blocks) lands: the IDCT of `block`
+/// (coefficients stored transposed, `[u * 8 + v]`), clipped to the `w`×`h`
+/// plane `out`.
+///
+/// Two column passes, each 8 independent lanes (the compiler vectorises
+/// them): the first transforms along u and stores transposed, `[v * 8 + x]`;
+/// the second transforms along v, leaving pixels `[y * 8 + x]`.
 fn idct_put(block: &[f32; 64], out: &mut [u8], w: usize, h: usize, bx: usize, by: usize) {
     let (x0, y0) = (bx * 8, by * 8);
     let cols = (w - x0).min(8);
     let rows = (h - y0).min(8);
     let mut ws = [0f32; 64];
-    for c in 0..8 {
-        let col = [
-            block[c],
-            block[8 + c],
-            block[16 + c],
-            block[24 + c],
-            block[32 + c],
-            block[40 + c],
-            block[48 + c],
-            block[56 + c],
-        ];
-        let o = if col[1..].iter().all(|&v| v == 0.0) {
-            [col[0]; 8]
-        } else {
-            idct8(col)
-        };
-        for r in 0..8 {
-            ws[r * 8 + c] = o[r];
-        }
-    }
+    idct_columns::<true>(block, &mut ws);
+    let mut px = [0f32; 64];
+    idct_columns::<false>(&ws, &mut px);
     for r in 0..rows {
-        let mut row = [0f32; 8];
-        row.copy_from_slice(&ws[r * 8..r * 8 + 8]);
-        let o = idct8(row);
-        let dst = &mut out[(y0 + r) * w + x0..(y0 + r) * w + x0 + cols];
-        for (d, &v) in dst.iter_mut().zip(o.iter()) {
-            // Saturating float → u8 cast: rounds half up, clamps to 0..=255.
-            *d = (v + 128.5) as u8;
+        let mut row = [0u8; 8];
+        for (d, &v) in row.iter_mut().zip(&px[r * 8..r * 8 + 8]) {
+            // Round half up and clamp to 0..=255 (NaN → 0).
+            *d = (v + 128.5).clamp(0.0, 255.0) as u8;
+        }
+        out[(y0 + r) * w + x0..(y0 + r) * w + x0 + cols].copy_from_slice(&row[..cols]);
+    }
+}
+
+/// The 1-D IDCT of each of the 8 columns of `m` into the columns of `o`
+/// (into its rows if `TRANSPOSE`).
+#[inline(always)]
+fn idct_columns<const TRANSPOSE: bool>(m: &[f32; 64], o: &mut [f32; 64]) {
+    for l in 0..8 {
+        let r = idct8([
+            m[l],
+            m[8 + l],
+            m[16 + l],
+            m[24 + l],
+            m[32 + l],
+            m[40 + l],
+            m[48 + l],
+            m[56 + l],
+        ]);
+        if TRANSPOSE {
+            o[l * 8..l * 8 + 8].copy_from_slice(&r);
+        } else {
+            for (k, v) in r.into_iter().enumerate() {
+                o[k * 8 + l] = v;
+            }
         }
     }
 }
@@ -529,8 +589,8 @@ fn idct8(x: [f32; 8]) -> [f32; 8] {
     ]
 }
 
-/// Decodes one block's coefficients, dequantised into `block` (natural
-/// order). Returns false if only the DC coefficient is non-zero.
+/// Decodes one block's coefficients, dequantised into `block` (transposed,
+/// see [`ZIGZAG_T`]). Returns false if only the DC coefficient is non-zero.
 #[inline]
 fn decode_block(
     bits: &mut Bits,
@@ -548,6 +608,18 @@ fn decode_block(
         if bits.n < 32 {
             bits.refill();
         }
+        let f = ac.fast_ac[(bits.acc >> (64 - FAST_BITS)) as usize];
+        if f != 0 {
+            k += ((f >> 8) & 15) as usize;
+            bits.consume((f & 0xFF) as u32);
+            if k > 63 {
+                return Err(MjpegError::BadCoefficient);
+            }
+            block[ZIGZAG_T[k] as usize] = (f >> 16) as f32 * q[k];
+            any_ac = true;
+            k += 1;
+            continue;
+        }
         let rs = bits.decode(ac)?;
         let (r, s) = ((rs >> 4) as usize, (rs & 15) as u32);
         if s == 0 {
@@ -562,7 +634,7 @@ fn decode_block(
             return Err(MjpegError::BadCoefficient);
         }
         let v = bits.extend(s);
-        block[ZIGZAG[k] as usize] = v as f32 * q[k];
+        block[ZIGZAG_T[k] as usize] = v as f32 * q[k];
         any_ac = true;
         k += 1;
     }
@@ -577,6 +649,16 @@ fn skip_block(bits: &mut Bits, dc: &Huffman, ac: &Huffman) -> Result<i32, MjpegE
     while k < 64 {
         if bits.n < 32 {
             bits.refill();
+        }
+        let f = ac.fast_ac[(bits.acc >> (64 - FAST_BITS)) as usize];
+        if f != 0 {
+            k += ((f >> 8) & 15) as usize;
+            bits.consume((f & 0xFF) as u32);
+            if k > 63 {
+                return Err(MjpegError::BadCoefficient);
+            }
+            k += 1;
+            continue;
         }
         let rs = bits.decode(ac)?;
         let (r, s) = ((rs >> 4) as usize, (rs & 15) as u32);
@@ -1073,7 +1155,8 @@ mod tests {
             let mut block = [0f32; 64];
             for &z in &ZIGZAG {
                 let z = z as usize;
-                block[z] = coef[z] as f32 * AAN[z / 8] * AAN[z % 8] * 0.125;
+                let t = (z % 8) * 8 + z / 8;
+                block[t] = coef[z] as f32 * AAN[z / 8] * AAN[z % 8] * 0.125;
             }
             let mut out = [0u8; 64];
             idct_put(&block, &mut out, 8, 8, 0, 0);
