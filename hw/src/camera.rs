@@ -13,11 +13,12 @@
 //!
 //! Buffers: the mmap ring, the full-resolution luma plane and the MJPEG
 //! decoder's tables are allocated at open; converting a frame allocates
-//! nothing, and neither does dropping a bad one. The one exception is a JPEG
-//! the fixed decoder reports as [`MjpegError::Unsupported`] (progressive,
-//! arithmetic-coded, 12-bit, CMYK/RGB — no UVC camera sends these as MJPEG):
-//! it falls back to `zune-jpeg`, which allocates its working memory per
-//! frame, and is counted in [`CameraStats::jpeg_fallbacks`].
+//! nothing, and neither does dropping a corrupt one (a frame of the wrong
+//! size does: its error carries the formatted sizes). The exception is a
+//! JPEG the fixed decoder reports as [`MjpegError::Unsupported`]
+//! (progressive, arithmetic-coded, 12-bit, CMYK/RGB; cameras send baseline
+//! MJPEG): it falls back to `zune-jpeg`, which allocates its working memory
+//! per frame, and is counted in [`CameraStats::jpeg_fallbacks`].
 
 use crate::device::DeviceError;
 use crate::frame::{grey_to_luma, resize_area, yuyv_to_luma};
