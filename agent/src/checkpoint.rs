@@ -7,7 +7,7 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 1)
+//! 8      2     format version (currently 2; 2 added the buffer capacity to the config)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 64;
 /// Bytes reserved for the postcard-encoded small state.
@@ -554,6 +554,9 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
     let len = r.u32()? as usize;
     let appended = r.u64()?;
     learner.cfg = info.config;
+    learner
+        .buffer
+        .set_capacity(learner.cfg.buffer_capacity as usize);
     learner.opt_state = info.optimizer;
     learner.stats = info.stats;
     learner.rng = Pcg64Mcg::new(rng);

@@ -85,6 +85,16 @@ pub struct DeskOptions {
     pub encoder: Option<PathBuf>,
     /// Use Adam instead of the preset's plain SGD.
     pub adam: bool,
+    /// Error magnitude `e` (None: the preset's).
+    pub error_magnitude: Option<f32>,
+    /// Correction buffer capacity in pairs (None: the preset's).
+    pub buffer_capacity: Option<u32>,
+    /// Simulated teacher: silent while `|a_teacher - a|` is at most this,
+    /// per dimension, action units (None: the preset's; the paper's is 0).
+    pub dead_zone: Option<f64>,
+    /// Car Racing: this project's refined settings instead of the paper's
+    /// (see `preset::car_racing::refined`).
+    pub refined: bool,
     /// Car Racing: end an episode after this many steps without a new tile
     /// (the authors' experiment option; `None`: Gymnasium's rules).
     pub no_progress_steps: Option<u32>,
@@ -116,6 +126,10 @@ impl Default for DeskOptions {
             save: None,
             encoder: None,
             adam: false,
+            error_magnitude: None,
+            buffer_capacity: None,
+            dead_zone: None,
+            refined: false,
             no_progress_steps: None,
             eval_threads: 1,
             task: dcoach_sims::duckie::DuckieTask::RightLane,
@@ -241,13 +255,38 @@ pub(crate) fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> 
     })
 }
 
-/// The Cart-Pole learner settings for these options.
-pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
-    let mut cfg = cartpole::config();
+/// Applies the learner flags every world shares (`--no-buffer`, `--adam`,
+/// `--lr`, `--error-magnitude`, `--buffer-capacity`) to a preset's settings.
+pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     cfg.use_buffer = opts.use_buffer;
+    if opts.adam {
+        cfg.optimizer.kind = crate::optim::OptimizerKind::Adam;
+    }
     if let Some(lr) = opts.lr {
         cfg.optimizer.lr = lr;
     }
+    if let Some(e) = opts.error_magnitude {
+        cfg.error_magnitude = e;
+    }
+    if let Some(k) = opts.buffer_capacity {
+        cfg.buffer_capacity = k;
+    }
+}
+
+/// Refuses a `--buffer-capacity` larger than the preset's buffer type holds.
+pub fn check_buffer_capacity(opts: &DeskOptions, max: usize, world: &str) -> Result<(), String> {
+    match opts.buffer_capacity {
+        Some(k) if k as usize > max || k == 0 => Err(format!(
+            "--buffer-capacity {k}: the {world} preset holds 1 to {max} pairs; pick a value in that range"
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The Cart-Pole learner settings for these options.
+pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
+    let mut cfg = cartpole::config();
+    apply_learner_flags(&mut cfg, opts);
     cfg
 }
 
@@ -297,6 +336,7 @@ fn cartpole_session<CK: Clock>(
 }
 
 fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
+    check_buffer_capacity(opts, cartpole::K, "cartpole")?;
     let rate = cartpole::RATE_HZ;
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
     let params = CartPoleParams::default();
@@ -304,6 +344,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         alpha: opts.alpha.unwrap_or(FeedbackSettings::CART_POLE.alpha),
         tau: opts.tau.unwrap_or(FeedbackSettings::CART_POLE.tau),
         p_err: opts.p_err,
+        dead_zone: opts.dead_zone.unwrap_or(0.0),
     };
     let lcfg = cartpole_learner_config(opts);
     let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.seed));
@@ -322,7 +363,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         "rate_hz": rate,
         "realtime": opts.realtime,
         "learner_config": serde_json::to_value(lcfg).map_err(|e| e.to_string())?,
-        "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err},
+        "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
         "target_ticks": ticks,
         "arch": std::env::consts::ARCH,
         "version": env!("CARGO_PKG_VERSION"),
@@ -405,7 +446,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         opts,
         rate_hz: rate,
         learner: &lcfg,
-        buffer_capacity: cartpole::K,
+        buffer_capacity: learner.buffer.capacity(),
         stats: &learner.stats,
         feedback: &settings,
         given,
@@ -503,6 +544,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,
+            "dead_zone": f.dead_zone,
         },
         "episodes": episodes,
         "corrections": p.stats.corrections,

@@ -9,7 +9,6 @@ use crate::duckie as preset;
 pub use crate::duckie_features::{policy_bytes, Features, GrayObserver};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::mapping::FeedbackMapping;
-use crate::optim::OptimizerKind;
 use crate::runtime::{Hal, Observer, RunConfig, RunReport, TickSink};
 use dcoach_hw::{Clock, Kinematics};
 use dcoach_sims::duckie::{
@@ -27,13 +26,7 @@ pub const SHIPPED_ENCODER: &str = "models/encoder-duckie.dcm";
 /// The Duckie learner settings for these options (lr 0.001 unless `--lr`).
 pub fn learner_config(opts: &DeskOptions) -> crate::learner::LearnerConfig {
     let mut cfg = preset::config();
-    cfg.use_buffer = opts.use_buffer;
-    if opts.adam {
-        cfg.optimizer.kind = OptimizerKind::Adam;
-    }
-    if let Some(lr) = opts.lr {
-        cfg.optimizer.lr = lr;
-    }
+    crate::desk::apply_learner_flags(&mut cfg, opts);
     cfg
 }
 
@@ -160,6 +153,7 @@ pub fn evaluate(
 
 /// Runs one Duckie desk session (`--sim duckie`).
 pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
+    crate::desk::check_buffer_capacity(opts, preset::K, "duckie")?;
     let (features, enc_name) = features_for(opts)?;
     let enc_name = &enc_name;
     let rate = preset::RATE_HZ;
@@ -168,6 +162,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         alpha: opts.alpha.unwrap_or(FeedbackSettings::DUCKIE.alpha),
         tau: opts.tau.unwrap_or(FeedbackSettings::DUCKIE.tau),
         p_err: opts.p_err,
+        dead_zone: opts.dead_zone.unwrap_or(0.0),
     };
     let lcfg = learner_config(opts);
     let wcfg = world_config(opts);
@@ -203,7 +198,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     "rate_hz": rate,
                     "realtime": opts.realtime,
                     "learner_config": serde_json::to_value(*learner.config()).map_err(|e| e.to_string())?,
-                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err},
+                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
                     "encoder": enc_name,
                     "target_ticks": ticks,
                     "arch": std::env::consts::ARCH,
@@ -271,7 +266,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         opts,
         rate_hz: rate,
         learner: &lcfg,
-        buffer_capacity: preset::K,
+        buffer_capacity: learner.buffer.capacity(),
         stats: &learner.stats,
         feedback: &settings,
         given,

@@ -24,6 +24,9 @@ pub struct LearnerConfig {
     pub buffer_update_interval: u32,
     /// The buffer must hold at least this many pairs before any replay.
     pub min_replay: u16,
+    /// Buffer capacity in use, pairs (the paper's `K`; 0 or more than the
+    /// type's `K` = the type's `K`).
+    pub buffer_capacity: u32,
     /// `false` gives the paper's "without buffer" ablation: only the
     /// single-pair update remains.
     pub use_buffer: bool,
@@ -107,6 +110,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         self.adam_v.zero();
         self.opt_state = OptimizerState::default();
         self.buffer.clear();
+        self.buffer.set_capacity(self.cfg.buffer_capacity as usize);
         self.rng = Pcg64Mcg::seed_from_u64(seed ^ 0xB0FF_E85A_3917_0C4D);
         self.stats = LearnerStats::default();
     }
@@ -117,9 +121,10 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     }
 
     /// Changes the configuration (e.g. the learning rate) without touching
-    /// weights or the buffer.
+    /// weights; a smaller buffer capacity keeps the newest pairs.
     pub fn set_config(&mut self, cfg: LearnerConfig) {
         self.cfg = cfg;
+        self.buffer.set_capacity(cfg.buffer_capacity as usize);
     }
 
     /// `a = clip(pi(s))` per dimension to the action bounds.

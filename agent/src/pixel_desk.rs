@@ -10,7 +10,6 @@ use crate::mapping::FeedbackMapping;
 use crate::math::clamp;
 use crate::model;
 use crate::nn::Activations;
-use crate::optim::OptimizerKind;
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
 use crate::runtime::{Hal, RunConfig};
@@ -28,17 +27,31 @@ use std::cell::RefCell;
 /// (tracks `EVAL_SEED_BASE + k`; `dcoach eval` scores seeds 0.. by default).
 pub const EVAL_SEED_BASE: u64 = 1_000_000;
 
-/// The Car Racing learner settings for these options.
+/// The Car Racing learner settings for these options: the paper's, or with
+/// `--settings refined` this project's ([`car_racing::refined`]).
 pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
-    let mut cfg = car_racing::config();
-    cfg.use_buffer = opts.use_buffer;
-    if opts.adam {
-        cfg.optimizer.kind = OptimizerKind::Adam;
-    }
-    if let Some(lr) = opts.lr {
-        cfg.optimizer.lr = lr;
-    }
+    let mut cfg = if opts.refined {
+        car_racing::refined()
+    } else {
+        car_racing::config()
+    };
+    desk::apply_learner_flags(&mut cfg, opts);
     cfg
+}
+
+/// The simulated teacher's feedback settings for these options.
+pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
+    let preset_zone = if opts.refined {
+        car_racing::REFINED_DEAD_ZONE
+    } else {
+        0.0
+    };
+    FeedbackSettings {
+        alpha: opts.alpha.unwrap_or(FeedbackSettings::CAR_RACING.alpha),
+        tau: opts.tau.unwrap_or(FeedbackSettings::CAR_RACING.tau),
+        p_err: opts.p_err,
+        dead_zone: opts.dead_zone.unwrap_or(preset_zone),
+    }
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -148,11 +161,8 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let weights = crate::pixels::load_encoder(enc_path)?;
     let rate = car_racing::RATE_HZ;
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
-    let settings = FeedbackSettings {
-        alpha: opts.alpha.unwrap_or(FeedbackSettings::CAR_RACING.alpha),
-        tau: opts.tau.unwrap_or(FeedbackSettings::CAR_RACING.tau),
-        p_err: opts.p_err,
-    };
+    desk::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
+    let settings = car_racing_feedback(opts);
     let lcfg = car_racing_learner_config(opts);
     let wcfg = world_config(opts.no_progress_steps);
     let run_cfg = RunConfig {
@@ -185,7 +195,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                     "rate_hz": rate,
                     "realtime": opts.realtime,
                     "learner_config": serde_json::to_value(learner.config()).map_err(|e| e.to_string())?,
-                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err},
+                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
                     "encoder": enc_path.display().to_string(),
                     "encoder_sha256": desk::params_sha256(weights.params()),
                     "target_ticks": ticks,
@@ -276,7 +286,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         opts,
         rate_hz: rate,
         learner: &lcfg,
-        buffer_capacity: car_racing::K,
+        buffer_capacity: learner.buffer.capacity(),
         stats: &learner.stats,
         feedback: &settings,
         given,
@@ -289,6 +299,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
     summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
+    summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,

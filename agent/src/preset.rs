@@ -41,6 +41,7 @@ pub mod cartpole {
             batch_size: 50,
             buffer_update_interval: 10,
             min_replay: 5,
+            buffer_capacity: 0,
             use_buffer: true,
             action_low: low,
             action_high: high,
@@ -68,8 +69,11 @@ pub mod car_racing {
     pub const H2: usize = 300;
     /// Action dimension (steer, gas, brake).
     pub const A: usize = 3;
-    /// Buffer capacity `K`.
-    pub const K: usize = 1000;
+    /// Largest buffer capacity of the preset's types (the paper's 1000 and
+    /// the refined 4000 are set at run time, `LearnerConfig::buffer_capacity`).
+    pub const K: usize = 8000;
+    /// The paper's buffer capacity.
+    pub const PAPER_K: u32 = 1000;
     /// Control rate of the paper's simulated-teacher runs, ticks per second.
     pub const RATE_HZ: f64 = 20.5;
     /// Lower action bounds.
@@ -82,7 +86,7 @@ pub mod car_racing {
     /// The policy head type of this preset.
     pub type Policy = Mlp<S, H1, H2, A>;
 
-    /// The authors' final code: SGD lr 0.003, N 100, b 10, replay from 20, e 1.
+    /// The authors' final code: SGD lr 0.003, N 100, b 10, replay from 20, e 1, K 1000.
     pub const fn config() -> LearnerConfig {
         let mut low = [0.0; MAX_DIMS];
         let mut high = [0.0; MAX_DIMS];
@@ -98,10 +102,30 @@ pub mod car_racing {
             batch_size: 100,
             buffer_update_interval: 10,
             min_replay: 20,
+            buffer_capacity: PAPER_K,
             use_buffer: true,
             action_low: low,
             action_high: high,
         }
+    }
+
+    /// Error magnitude of the refined settings.
+    pub const REFINED_E: f32 = 0.2;
+    /// Buffer capacity of the refined settings, pairs.
+    pub const REFINED_K: u32 = 4000;
+    /// The simulated teacher's dead zone of the refined settings, action units.
+    pub const REFINED_DEAD_ZONE: f64 = 0.1;
+
+    /// This project's refined settings (docs/results.md has the measurements):
+    /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
+    /// not at the bounds) and K 4000 instead of 1000 (about eight tracks of
+    /// corrections instead of two); used with a simulated teacher that leaves
+    /// differences of at most [`REFINED_DEAD_ZONE`] alone.
+    pub const fn refined() -> LearnerConfig {
+        let mut c = config();
+        c.error_magnitude = REFINED_E;
+        c.buffer_capacity = REFINED_K;
+        c
     }
 
     /// The policy head's shape descriptor.

@@ -78,3 +78,56 @@ fn bad_flags_are_refused_with_a_clear_message() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--p-err"));
 }
+
+#[test]
+fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
+    let dir = std::env::temp_dir().join(format!("dcoach-cli-flags-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("summary.json");
+    let out = robot()
+        .args(["--sim", "cartpole", "--minutes", "0.5", "--quiet"])
+        .args(["--error-magnitude", "0.5", "--buffer-capacity", "60"])
+        .args(["--dead-zone", "0.05", "--eval-episodes", "0"])
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert_eq!(s["config"]["error_magnitude"], 0.5);
+    assert_eq!(s["config"]["buffer_capacity"], 60);
+    assert_eq!(s["config"]["dead_zone"], 0.05);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
+    for (args, want) in [
+        (
+            &["--sim", "cartpole", "--buffer-capacity", "999999"][..],
+            "1 to 200",
+        ),
+        (
+            &["--sim", "cartpole", "--error-magnitude", "0"][..],
+            "(0, 2]",
+        ),
+        (&["--sim", "cartpole", "--dead-zone", "-1"][..], "[0, 2)"),
+        (
+            &["--sim", "cartpole", "--settings", "refined"][..],
+            "car-racing only",
+        ),
+        (
+            &["--sim", "car-racing", "--settings", "fast"][..],
+            "paper (default) or refined",
+        ),
+    ] {
+        let out = robot().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} must be refused");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+}

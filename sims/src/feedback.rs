@@ -2,7 +2,8 @@
 //!
 //! A privileged controller proposes `a_teacher`; the model turns the gap to
 //! the agent's executed action into a decoupled correction
-//! `h_d = sign(a_teacher_d - a_agent_d)`, gives it with probability
+//! `h_d = sign(a_teacher_d - a_agent_d)` (optionally silent inside a dead
+//! zone around the teacher's action), gives it with probability
 //! `P_h = alpha * exp(-tau * t)` (t = control steps since teaching began), and
 //! with probability `P_err` makes it wrong, as the authors coded it: every
 //! dimension flips independently with `p = 1 - (1 - P_err)^(1/A)`, so that at
@@ -21,6 +22,10 @@ pub struct FeedbackSettings {
     pub tau: f64,
     /// Probability that a given correction has at least one wrong dimension, in [0, 1).
     pub p_err: f64,
+    /// The teacher leaves a dimension alone while `|a_teacher - a_agent|` is at
+    /// most this (action units); 0 = the paper's teacher, who corrects every
+    /// difference.
+    pub dead_zone: f64,
 }
 
 impl FeedbackSettings {
@@ -29,12 +34,14 @@ impl FeedbackSettings {
         alpha: 0.6,
         tau: 3e-4,
         p_err: 0.0,
+        dead_zone: 0.0,
     };
     /// The paper's Car Racing schedule: alpha 0.6, tau 1.5e-5, no errors.
     pub const CAR_RACING: FeedbackSettings = FeedbackSettings {
         alpha: 0.6,
         tau: 1.5e-5,
         p_err: 0.0,
+        dead_zone: 0.0,
     };
 
     /// Duckie Racing (the paper gives none; Car Racing's): alpha 0.6, tau 1.5e-5, no errors.
@@ -101,7 +108,9 @@ impl FeedbackModel {
                 continue;
             }
             let diff = teacher[d] - agent[d];
-            let mut h: i8 = if diff > 0.0 {
+            let mut h: i8 = if (diff.abs() as f64) <= self.settings.dead_zone {
+                0
+            } else if diff > 0.0 {
                 1
             } else if diff < 0.0 {
                 -1
@@ -147,6 +156,7 @@ mod tests {
             alpha: 0.6,
             tau: 0.0,
             p_err: 0.2,
+            dead_zone: 0.0,
         };
         let mut m = FeedbackModel::new(s, 3, 7);
         let mut sig = TeacherSignals::NONE;
@@ -167,6 +177,7 @@ mod tests {
                 alpha: 1.0,
                 tau: 0.0,
                 p_err: 0.0,
+                dead_zone: 0.0,
             },
             2,
             1,
@@ -175,5 +186,26 @@ mod tests {
         m.correct(0, &[0.5, -0.5], &[0.0, 0.0], &mut sig);
         assert!(sig.is_held(0) && !sig.is_held(1));
         assert!(sig.is_held(3) && !sig.is_held(2));
+    }
+
+    #[test]
+    fn the_dead_zone_silences_small_differences_only() {
+        let mut m = FeedbackModel::new(
+            FeedbackSettings {
+                alpha: 1.0,
+                tau: 0.0,
+                p_err: 0.0,
+                dead_zone: 0.1,
+            },
+            3,
+            1,
+        );
+        let mut sig = TeacherSignals::NONE;
+        m.correct(0, &[0.05, -0.3, 0.58], &[0.0, 0.0, 0.5], &mut sig);
+        // 0.05 and 0.08 are inside the zone; -0.3 is outside (dimension 1 "smaller").
+        assert_eq!(sig.held, 1u32 << TeacherSignals::decoupled(1, -1));
+        assert_eq!(m.given, 1);
+        m.correct(1, &[0.05, 0.0, 0.5], &[0.0, 0.0, 0.5], &mut sig);
+        assert_eq!((sig.held, m.given), (0, 1));
     }
 }

@@ -72,6 +72,15 @@ OPTIONS:
     --lr LR            learning rate (default: the preset's, 0.003)
     --no-buffer        the paper's ablation: no correction buffer
     --adam             Adam instead of the preset's plain SGD
+    --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
+                       a teacher who corrects every difference) or refined
+                       (e 0.2, K 4000, teacher dead zone 0.1; docs/results.md)
+    --error-magnitude E
+                       e in label = action + e*h (default: the preset's, 1)
+    --buffer-capacity K
+                       correction buffer size, pairs (default: the preset's)
+    --dead-zone D      simulated teacher: no correction on a dimension while
+                       |a_teacher - a| <= D (default 0, the paper's teacher)
     --no-progress-steps N
                        car-racing: end an episode after N steps without a
                        new tile (the authors' experiment option; default off)
@@ -158,6 +167,32 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--no-buffer" => o.use_buffer = false,
             "--encoder" => o.encoder = Some(PathBuf::from(value(args, &mut i, a)?)),
             "--adam" => o.adam = true,
+            "--error-magnitude" => {
+                let e: f32 = number(value(args, &mut i, a)?, a, "a number")?;
+                if !(e > 0.0 && e <= 2.0) {
+                    return Err(format!("--error-magnitude: {e} is outside (0, 2]"));
+                }
+                o.error_magnitude = Some(e);
+            }
+            "--buffer-capacity" => {
+                o.buffer_capacity = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
+            }
+            "--dead-zone" => {
+                let d: f64 = number(value(args, &mut i, a)?, a, "a number")?;
+                if !(0.0..2.0).contains(&d) {
+                    return Err(format!("--dead-zone: {d} is outside [0, 2)"));
+                }
+                o.dead_zone = Some(d);
+            }
+            "--settings" => match value(args, &mut i, a)? {
+                "paper" => o.refined = false,
+                "refined" => o.refined = true,
+                v => {
+                    return Err(format!(
+                        "--settings: \"{v}\" is not a settings name; expected: paper (default) or refined"
+                    ))
+                }
+            },
             "--no-progress-steps" => {
                 o.no_progress_steps = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
@@ -208,6 +243,12 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     o.eval_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     if o.minutes.is_nan() || o.minutes <= 0.0 {
         return Err("--minutes must be positive".into());
+    }
+    if o.refined && o.sim != SimKind::CarRacing {
+        return Err(format!(
+            "--settings refined is defined for --sim car-racing only (this run is {}); drop the flag or set --error-magnitude/--buffer-capacity/--dead-zone yourself",
+            o.sim.name()
+        ));
     }
     Ok(Some(o))
 }

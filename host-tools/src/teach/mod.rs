@@ -161,6 +161,7 @@ pub mod car_racing_standin {
             batch_size: 100,
             buffer_update_interval: 10,
             min_replay: 20,
+            buffer_capacity: 0,
             use_buffer: true,
             action_low: low,
             action_high: high,

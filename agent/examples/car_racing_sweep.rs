@@ -1,0 +1,228 @@
+//! Car Racing from pixels without the runtime, for sweeping the learner's
+//! settings quickly: the same encoder, head, path-following teacher and
+//! feedback model as `dcoach-robot --sim car-racing`, with knobs the preset
+//! fixes. Prints the mean return per simulated minute and teacher-free
+//! scores of snapshots on unseen tracks.
+//! `cargo run --release -p dcoach-agent --example car_racing_sweep -- KEY=VALUE...`
+//! Keys: encoder (models/encoder-car-racing.dcm), seed (1), minutes (20),
+//! lr (0.003), adam (0|1), k (buffer capacity, ≤ 20000: 1000), e (steer,gas,brake: 1,1,1),
+//! dz (dead zone per dimension of |a_teacher - a|: 0,0,0), alpha (0.6),
+//! tau (1.5e-5), b (10), n (100), eval (minutes to score at: 10,20),
+//! tracks (20), threads (1).
+
+use dcoach_agent::encoder::LATENT;
+use dcoach_agent::learner::{Learner, LearnerConfig};
+use dcoach_agent::mapping::FeedbackMapping;
+use dcoach_agent::optim::OptimizerKind;
+use dcoach_agent::pixel_desk::{mean_std, score_tracks, world_config, EVAL_SEED_BASE};
+use dcoach_agent::pixels::{load_encoder, PixelPipeline};
+use dcoach_agent::preset::car_racing;
+use dcoach_hw::TeacherSignals;
+use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
+use dcoach_sims::car_racing::CarRacing;
+use dcoach_sims::{FeedbackModel, FeedbackSettings};
+use std::collections::HashMap;
+
+fn list(s: &str) -> Vec<f64> {
+    s.split(',').map(|v| v.parse().expect("a number")).collect()
+}
+
+struct Args(HashMap<String, String>);
+
+impl Args {
+    fn get(&self, k: &str, d: &str) -> String {
+        self.0.get(k).cloned().unwrap_or_else(|| d.to_string())
+    }
+    fn num(&self, k: &str, d: f64) -> f64 {
+        self.0
+            .get(k)
+            .map(|v| v.parse().expect("a number"))
+            .unwrap_or(d)
+    }
+}
+
+fn run<const K: usize>(a: &Args) {
+    let weights = load_encoder(a.get("encoder", "models/encoder-car-racing.dcm").as_ref())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let seed = a.num("seed", 1.0) as u64;
+    let minutes = a.num("minutes", 20.0);
+    let mut cfg: LearnerConfig = car_racing::config();
+    cfg.optimizer.lr = a.num("lr", 0.003) as f32;
+    if a.num("adam", 0.0) != 0.0 {
+        cfg.optimizer.kind = OptimizerKind::Adam;
+    }
+    cfg.buffer_update_interval = a.num("b", 10.0) as u32;
+    cfg.batch_size = a.num("n", 100.0) as u16;
+    cfg.error_magnitude = 1.0;
+    cfg.buffer_capacity = a.num("k", 1000.0) as u32;
+    let e = list(&a.get("e", "1,1,1"));
+    let dz = list(&a.get("dz", "0,0,0"));
+    let settings = FeedbackSettings {
+        alpha: a.num("alpha", 0.6),
+        tau: a.num("tau", 1.5e-5),
+        p_err: 0.0,
+        dead_zone: 0.0,
+    };
+    let evals: Vec<f64> = list(&a.get("eval", "10,20"));
+    let tracks = a.num("tracks", 20.0) as u64;
+    let threads = a.num("threads", 1.0) as usize;
+    let rate = car_racing::RATE_HZ;
+    let ticks = (minutes * 60.0 * rate).round() as u64;
+
+    let mut learner: Box<Learner<LATENT, 300, 300, 3, K>> = Box::new(Learner::new(cfg, seed));
+    let mut pipe = PixelPipeline::boxed(weights);
+    let mut world = CarRacing::with_run_seed(world_config(None), seed);
+    let mut follower = PathFollower::new(PursuitParams::default());
+    let mut model = FeedbackModel::new(settings, 3, seed);
+    let mapping = FeedbackMapping::decoupled(3);
+    let mut z = [0.0f32; LATENT];
+    let mut act = [0.0f32; 3];
+    let mut sig = TeacherSignals::default();
+    let mut per_min: Vec<Vec<f64>> = vec![Vec::new(); minutes.ceil() as usize];
+    let mut corrections = 0u64;
+    let mut next_eval = 0usize;
+    let ema_ticks = a.num("ema", 0.0);
+    let mut ema: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+    ema.params_mut().copy_from_slice(learner.policy.params());
+    let t0 = std::time::Instant::now();
+    for t in 0..ticks {
+        pipe.encode_rgb(world.frame(), &mut z);
+        learner.act(&z, &mut act);
+        let teacher = follower.action(&world.track, &world.car);
+        model.correct(t, &teacher, &act, &mut sig);
+        let mut h = [0.0f32; 3];
+        mapping.correction(sig.held, &mut h);
+        let bc = a.num("bc", 0.0) != 0.0;
+        for d in 0..3 {
+            if bc && sig.held != 0 {
+                h[d] = teacher[d] - act[d];
+                continue;
+            }
+            if ((teacher[d] - act[d]).abs() as f64) <= dz[d] {
+                h[d] = 0.0;
+            }
+            h[d] *= e[d] as f32;
+        }
+        if h.iter().any(|v| *v != 0.0) {
+            corrections += 1;
+        }
+        let st = world.step(act);
+        learner.learn(t, &z, &act, &h);
+        if ema_ticks > 0.0 {
+            let beta = (1.0 / ema_ticks) as f32;
+            for (m, w) in ema.params_mut().iter_mut().zip(learner.policy.params()) {
+                *m += beta * (*w - *m);
+            }
+        }
+        if st.end.is_some() {
+            let m = ((t + 1) as f64 / rate / 60.0).ceil() as usize;
+            let last = per_min.len();
+            per_min[m.clamp(1, last) - 1].push(world.episode_return);
+            world.next_episode();
+            follower.reset();
+        }
+        let minute_now = (t + 1) as f64 / rate / 60.0;
+        if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
+            let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
+            let sc = score_tracks(&weights, &learner.policy, &seeds, threads);
+            let s: Vec<f64> = sc.iter().map(|s| s.score).collect();
+            let prog = sc.iter().map(|s| s.progress).sum::<f64>() / sc.len() as f64;
+            let steps = sc.iter().map(|s| s.steps as f64).sum::<f64>() / sc.len() as f64;
+            let laps = sc.iter().filter(|s| s.steps < 1000).count();
+            println!(
+                "  mean progress {prog:.3}, mean steps {steps:.0}, ended before 1000 steps {laps}"
+            );
+            let (m, sd) = mean_std(&s);
+            let n900 = s.iter().filter(|v| **v >= 900.0).count();
+            println!(
+                "EVAL minute {:.1}: {m:.1} ± {sd:.1} over {} tracks, {n900} ≥ 900 ({:.0} s wall)",
+                evals[next_eval],
+                s.len(),
+                t0.elapsed().as_secs_f64()
+            );
+            if ema_ticks > 0.0 {
+                let s: Vec<f64> = score_tracks(&weights, &ema, &seeds, threads)
+                    .iter()
+                    .map(|s| s.score)
+                    .collect();
+                let (m, sd) = mean_std(&s);
+                let n900 = s.iter().filter(|v| **v >= 900.0).count();
+                println!(
+                    "EMA  minute {:.1}: {m:.1} ± {sd:.1}, {n900} ≥ 900",
+                    evals[next_eval]
+                );
+            }
+            next_eval += 1;
+            if a.num("diag", 0.0) != 0.0 {
+                diagnose(&mut pipe, &learner.policy);
+            }
+        }
+    }
+    let row: Vec<String> = per_min
+        .iter()
+        .map(|v| {
+            if v.is_empty() {
+                "-".into()
+            } else {
+                format!("{:.0}", v.iter().sum::<f64>() / v.len() as f64)
+            }
+        })
+        .collect();
+    println!(
+        "TAUGHT per minute: {} | corrections {corrections} | batches {}",
+        row.join(" "),
+        learner.stats.batch_updates
+    );
+}
+
+/// Mean action and share of braking steps, teacher-free, on three unseen tracks.
+fn diagnose(pipe: &mut PixelPipeline, policy: &car_racing::Policy) {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut world = CarRacing::new(world_config(None), 0);
+    let mut z = [0.0f32; LATENT];
+    for k in 0..3 {
+        world.reset(EVAL_SEED_BASE + k);
+        let (mut sum, mut raw, mut braking, mut n) = ([0.0f64; 3], [0.0f64; 3], 0u32, 0u32);
+        loop {
+            pipe.encode_rgb(world.frame(), &mut z);
+            policy.forward(&z, &mut acts);
+            let a: [f32; 3] = core::array::from_fn(|d| {
+                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
+            });
+            for d in 0..3 {
+                sum[d] += a[d] as f64;
+                raw[d] += acts.y[d] as f64;
+            }
+            braking += (a[2] > 0.1) as u32;
+            n += 1;
+            if world.step(a).end.is_some() {
+                break;
+            }
+        }
+        let n = n as f64;
+        println!(
+            "  track {k}: return {:.1}, steps {n}, mean a ({:.2} {:.2} {:.2}), mean raw ({:.2} {:.2} {:.2}), brake>0.1 {:.0}%",
+            world.episode_return,
+            sum[0] / n, sum[1] / n, sum[2] / n, raw[0] / n, raw[1] / n, raw[2] / n,
+            100.0 * braking as f64 / n
+        );
+    }
+}
+
+fn main() {
+    let map: HashMap<String, String> = std::env::args()
+        .skip(1)
+        .filter_map(|s| {
+            s.split_once('=')
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+        })
+        .collect();
+    let a = Args(map);
+    println!("settings: {:?}", a.0);
+    let h = std::thread::Builder::new()
+        .stack_size(512 << 20)
+        .spawn(move || run::<20000>(&a))
+        .unwrap();
+    h.join().unwrap();
+}
