@@ -42,8 +42,16 @@ impl Args {
 }
 
 fn run<const K: usize>(a: &Args) {
-    let weights = load_encoder(a.get("encoder", "models/encoder-car-racing.dcm").as_ref())
+    let mut weights = load_encoder(a.get("encoder", "models/encoder-car-racing.dcm").as_ref())
         .unwrap_or_else(|e| panic!("{e}"));
+    // Scaling the last conv layer by c > 0 scales the latent by c (ReLU is
+    // positively homogeneous).
+    let zscale = a.num("zscale", 1.0) as f32;
+    let last = dcoach_agent::encoder::Conv::<8, 4>::PARAMS;
+    let n = dcoach_agent::encoder::EncoderWeights::PARAMS;
+    for p in &mut weights.params_mut()[n - last..] {
+        *p *= zscale;
+    }
     let seed = a.num("seed", 1.0) as u64;
     let minutes = a.num("minutes", 20.0);
     let mut cfg: LearnerConfig = car_racing::config();
@@ -87,6 +95,14 @@ fn run<const K: usize>(a: &Args) {
     let t0 = std::time::Instant::now();
     for t in 0..ticks {
         pipe.encode_rgb(world.frame(), &mut z);
+        if t < 2000 && a.num("zstats", 0.0) != 0.0 {
+            let m = z.iter().sum::<f32>() / LATENT as f32;
+            let mx = z.iter().cloned().fold(0.0f32, f32::max);
+            let nz = z.iter().filter(|v| **v > 0.0).count();
+            if t % 200 == 0 {
+                println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz}");
+            }
+        }
         learner.act(&z, &mut act);
         let teacher = follower.action(&world.track, &world.car);
         model.correct(t, &teacher, &act, &mut sig);

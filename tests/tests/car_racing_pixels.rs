@@ -20,6 +20,13 @@ fn encoder_path() -> PathBuf {
     ))
 }
 
+/// Taught mean must beat the untrained mean by this much (Gym score).
+const MARGIN: f64 = 300.0;
+/// A track scoring above this counts as driven well.
+const GOOD_TRACK: f64 = 250.0;
+/// Tracks of the eight that must score above [`GOOD_TRACK`].
+const GOOD_TRACKS: usize = 7;
+
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
         sim: SimKind::CarRacing,
@@ -33,11 +40,12 @@ fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     }
 }
 
-/// Teaching from pixels for a few simulated minutes beats an untrained head
-/// on tracks never taught on (by less than asked: see docs/results.md).
+/// Teaching from pixels for a few simulated minutes with the refined settings
+/// (`--settings refined`) drives far better than an untrained head on tracks
+/// never taught on.
 #[test]
 fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
-    const MINUTES: f64 = 4.0;
+    const MINUTES: f64 = 6.0;
     const EVAL: u32 = 4;
     let weights = load_encoder(&encoder_path()).unwrap();
     let mut untrained = Vec::new();
@@ -47,28 +55,39 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         let fresh = std::thread::Builder::new()
             .stack_size(64 << 20)
             .spawn(move || {
-                let l = Box::new(car_racing::Learner::new(car_racing::config(), seed));
+                let l = Box::new(car_racing::Learner::new(car_racing::refined(), seed));
                 score_tracks(&weights, &l.policy, &seeds_of(EVAL), 2)
             })
             .unwrap()
             .join()
             .unwrap();
         untrained.extend(fresh.iter().map(|s| s.score));
-        let r = desk::run(&opts(seed, MINUTES, EVAL)).unwrap();
+        let mut o = opts(seed, MINUTES, EVAL);
+        o.refined = true;
+        let r = desk::run(&o).unwrap();
         assert!(
             r.summary["corrections"].as_u64().unwrap() > 1000,
             "the teacher must speak"
+        );
+        assert_eq!(
+            r.summary["config"]["buffer_capacity"],
+            car_racing::REFINED_K
+        );
+        assert_eq!(
+            r.summary["config"]["dead_zone"],
+            car_racing::REFINED_DEAD_ZONE
         );
         taught.extend(r.final_returns.iter().copied());
     }
     let (mu, _) = mean_std(&untrained);
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
-    // Measured (seeds 1, 2; 4 minutes; 4 tracks each): untrained -62.9, taught 15.5
-    // (two tracks above 200). Deterministic, so the margin guards regressions.
-    assert!(mt > mu + 50.0, "taught {mt:.1} vs untrained {mu:.1}");
+    // Measured (seeds 1, 2; 6 minutes; 4 tracks each): untrained -62.9, taught
+    // 370.5, every taught track 279..526. Deterministic, so the margins guard
+    // regressions.
+    assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
-        taught.iter().filter(|s| **s > 200.0).count() >= 2,
+        taught.iter().filter(|s| **s > GOOD_TRACK).count() >= GOOD_TRACKS,
         "taught {taught:?}"
     );
 }
