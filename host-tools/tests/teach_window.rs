@@ -10,7 +10,7 @@ use dcoach_agent::pixels::load_pixel_policy;
 use dcoach_agent::preset::car_racing;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 // Window layout (host-tools/src/teach/view.rs).
@@ -111,16 +111,17 @@ fn xdotool(display: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
-/// Waits for the window titled `title`; returns its id.
-fn find_window(display: &str, title: &str, app: &mut Child) -> String {
+/// Waits for the window titled `title`; returns its id, or the exit status
+/// if the program ended first.
+fn wait_window(display: &str, title: &str, app: &mut Child) -> Result<String, ExitStatus> {
     let t0 = Instant::now();
     loop {
         let id = xdotool(display, &["search", "--name", title]);
         if let Some(first) = id.lines().next() {
-            return first.to_string();
+            return Ok(first.to_string());
         }
         if let Some(status) = app.try_wait().unwrap() {
-            panic!("dcoach teach exited before showing its window: {status}");
+            return Err(status);
         }
         assert!(
             t0.elapsed() < Duration::from_secs(60),
@@ -198,9 +199,39 @@ struct Session {
 }
 
 fn start_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Session {
+    // A loaded machine has been seen to refuse the first X connection right
+    // after Xvfb accepted xdotool's; retry the start (only for that error).
+    for attempt in 1..=3 {
+        let mut app = spawn_teach(x, env, dir, extra);
+        match wait_window(&x.display, "dcoach teach", &mut app) {
+            Ok(id) => {
+                xdotool(&x.display, &["windowfocus", "--sync", &id]);
+                return Session {
+                    app,
+                    id,
+                    dir: dir.to_path_buf(),
+                };
+            }
+            Err(status) => {
+                let err = std::fs::read_to_string(dir.join("stderr.txt")).unwrap_or_default();
+                if attempt < 3 && err.contains("XOpenDisplay failed") {
+                    eprintln!("attempt {attempt}: {}", err.trim());
+                    let _ = std::fs::remove_dir_all(dir.join("checkpoints"));
+                    let _ = std::fs::remove_dir_all(dir.join("log"));
+                    std::thread::sleep(Duration::from_millis(500));
+                    continue;
+                }
+                panic!("dcoach teach exited before showing its window: {status}: {err}");
+            }
+        }
+    }
+    unreachable!()
+}
+
+fn spawn_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Child {
     let stdout = std::fs::File::create(dir.join("stdout.txt")).unwrap();
     let stderr = std::fs::File::create(dir.join("stderr.txt")).unwrap();
-    let mut app = Command::new(env!("CARGO_BIN_EXE_dcoach"))
+    Command::new(env!("CARGO_BIN_EXE_dcoach"))
         .args(["teach", "--env", env, "--seed", "3"])
         .arg("--save")
         .arg(dir.join("policy.model"))
@@ -215,14 +246,7 @@ fn start_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Session {
         .stdout(stdout)
         .stderr(stderr)
         .spawn()
-        .expect("start dcoach teach");
-    let id = find_window(&x.display, "dcoach teach", &mut app);
-    xdotool(&x.display, &["windowfocus", "--sync", &id]);
-    Session {
-        app,
-        id,
-        dir: dir.to_path_buf(),
-    }
+        .expect("start dcoach teach")
 }
 
 fn quit(x: &Xvfb, s: &mut Session) -> Value {
