@@ -49,9 +49,13 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
         i.config.optimizer.kind, i.config.optimizer.lr, i.optimizer.steps, i.stats.corrections,
         i.stats.single_updates, i.stats.batch_updates
     );
+    let cap = match i.config.buffer_capacity as usize {
+        0 => i.preset.k as usize,
+        c => c.min(i.preset.k as usize),
+    };
     println!(
-        "  buffer: {} of {} pairs ({} ever appended)",
-        i.buffer_len, i.preset.k, i.buffer_appended
+        "  buffer: {} of {} pairs ({} ever appended; the type holds {})",
+        i.buffer_len, cap, i.buffer_appended, i.preset.k
     );
     println!("  params_sha256 {}", params_sha256(&p));
     Ok(())
