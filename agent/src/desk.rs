@@ -283,6 +283,54 @@ pub fn check_buffer_capacity(opts: &DeskOptions, max: usize, world: &str) -> Res
     }
 }
 
+/// The simulated teacher's feedback settings: the preset's, overridden by
+/// `--alpha`, `--tau`, `--p-err` and `--dead-zone`.
+pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> FeedbackSettings {
+    FeedbackSettings {
+        alpha: opts.alpha.unwrap_or(preset.alpha),
+        tau: opts.tau.unwrap_or(preset.tau),
+        p_err: opts.p_err,
+        dead_zone: opts.dead_zone.unwrap_or(preset.dead_zone),
+    }
+}
+
+/// The session parts a desk world hands to [`crate::session::run_session`]:
+/// checkpoints/log/stop flag, the start point, the log's start record.
+pub type SessionArgs<'s> = (
+    &'s crate::session::DeskSession,
+    &'s crate::session::StartPoint,
+    &'s Value,
+);
+
+/// The session log's start record of a desk run (worlds add their own
+/// fields): what `dcoach replay` needs to run the session again.
+#[allow(clippy::too_many_arguments)]
+pub fn start_record(
+    preset: &str,
+    shape: [usize; 5],
+    opts: &DeskOptions,
+    world_seed: u64,
+    rate_hz: f64,
+    learner: &LearnerConfig,
+    feedback: &FeedbackSettings,
+    target_ticks: u64,
+) -> Result<Value, String> {
+    Ok(json!({
+        "preset": preset,
+        "shape": shape,
+        "seed": opts.seed,
+        "world_seed": world_seed,
+        "env": opts.sim.name(),
+        "rate_hz": rate_hz,
+        "realtime": opts.realtime,
+        "learner_config": serde_json::to_value(learner).map_err(|e| e.to_string())?,
+        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": feedback.dead_zone},
+        "target_ticks": target_ticks,
+        "arch": std::env::consts::ARCH,
+        "version": env!("CARGO_PKG_VERSION"),
+    }))
+}
+
 /// The Cart-Pole learner settings for these options.
 pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
     let mut cfg = cartpole::config();
@@ -308,11 +356,7 @@ fn cartpole_session<CK: Clock>(
     clock: CK,
     run_cfg: &RunConfig,
     sink: &mut dyn TickSink,
-    session: (
-        &crate::session::DeskSession,
-        &crate::session::StartPoint,
-        &Value,
-    ),
+    session: SessionArgs<'_>,
 ) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
     let mut hal = Hal {
         observer: StateObserver(CartPoleSensor(world)),
@@ -340,12 +384,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     let rate = cartpole::RATE_HZ;
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
     let params = CartPoleParams::default();
-    let settings = FeedbackSettings {
-        alpha: opts.alpha.unwrap_or(FeedbackSettings::CART_POLE.alpha),
-        tau: opts.tau.unwrap_or(FeedbackSettings::CART_POLE.tau),
-        p_err: opts.p_err,
-        dead_zone: opts.dead_zone.unwrap_or(0.0),
-    };
+    let settings = feedback_settings(opts, FeedbackSettings::CART_POLE);
     let lcfg = cartpole_learner_config(opts);
     let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.seed));
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
@@ -354,20 +393,22 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     let start = crate::session::prepare(&dsess, "cartpole", &mut learner, opts.seed)?;
     let lcfg = *learner.config();
     let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
-    let record = json!({
-        "preset": "cartpole",
-        "shape": [cartpole::S, cartpole::H1, cartpole::H2, cartpole::A, cartpole::K],
-        "seed": opts.seed,
-        "world_seed": world_seed,
-        "env": opts.sim.name(),
-        "rate_hz": rate,
-        "realtime": opts.realtime,
-        "learner_config": serde_json::to_value(lcfg).map_err(|e| e.to_string())?,
-        "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
-        "target_ticks": ticks,
-        "arch": std::env::consts::ARCH,
-        "version": env!("CARGO_PKG_VERSION"),
-    });
+    let record = start_record(
+        "cartpole",
+        [
+            cartpole::S,
+            cartpole::H1,
+            cartpole::H2,
+            cartpole::A,
+            cartpole::K,
+        ],
+        opts,
+        world_seed,
+        rate,
+        &lcfg,
+        &settings,
+        ticks,
+    )?;
     let run_cfg = RunConfig {
         rate_hz: rate,
         max_ticks: Some(ticks.saturating_sub(start.tick)),

@@ -4,7 +4,7 @@
 //! own actuator code (kinematics → wheels), through the same runtime as on
 //! the robot (feature `desk`).
 
-use crate::desk::{self, DeskOptions, DeskResult};
+use crate::desk::{self, DeskOptions, DeskResult, SessionArgs};
 use crate::duckie as preset;
 pub use crate::duckie_features::{policy_bytes, Features, GrayObserver};
 use crate::encoder::{EncoderWeights, LATENT};
@@ -16,7 +16,7 @@ use dcoach_sims::duckie::{
     LAYOUTS,
 };
 use dcoach_sims::{FeedbackSettings, SimClock};
-use serde_json::{json, Value};
+use serde_json::json;
 use std::cell::RefCell;
 
 /// The encoder the repository ships, trained on Duckie simulator frames
@@ -71,13 +71,6 @@ pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
         format!("{SHIPPED_ENCODER} (built in)"),
     ))
 }
-
-/// The session parts a Duckie run hands to [`crate::session::run_session`].
-pub type SessionArgs<'s> = (
-    &'s crate::session::DeskSession,
-    &'s crate::session::StartPoint,
-    &'s Value,
-);
 
 /// One Duckie session through the runtime on `clock` (checkpoints, log and
 /// stop flag from `session`); returns the report, the session's counters and
@@ -158,12 +151,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     let enc_name = &enc_name;
     let rate = preset::RATE_HZ;
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
-    let settings = FeedbackSettings {
-        alpha: opts.alpha.unwrap_or(FeedbackSettings::DUCKIE.alpha),
-        tau: opts.tau.unwrap_or(FeedbackSettings::DUCKIE.tau),
-        p_err: opts.p_err,
-        dead_zone: opts.dead_zone.unwrap_or(0.0),
-    };
+    let settings = desk::feedback_settings(opts, FeedbackSettings::DUCKIE);
     let lcfg = learner_config(opts);
     let wcfg = world_config(opts);
     let kin = Kinematics::DUCKIETOWN_DEFAULT;
@@ -177,63 +165,79 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
     dsess.opts.wait_when_full = !opts.realtime;
-    let (learner, start, record, report, session_stats, given, wrong, rt) = std::thread::scope(
-        |scope| {
+    let (learner, start, record, report, session_stats, given, wrong, rt) =
+        std::thread::scope(|scope| {
             let features = features.clone();
             let dsess = &dsess;
             let handle = std::thread::Builder::new()
-            .name("dcoach-tick".into())
-            .stack_size(64 << 20)
-            .spawn_scoped(scope, move || {
-                let mut learner = Box::new(preset::Learner::new(lcfg, opts.seed));
-                let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.seed)?;
-                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
-                let record = json!({
-                    "preset": "duckie",
-                    "shape": [preset::S, preset::H1, preset::H2, preset::A, preset::K],
-                    "seed": opts.seed,
-                    "world_seed": world_seed,
-                    "env": opts.sim.name(),
-                    "task": opts.task.name(),
-                    "rate_hz": rate,
-                    "realtime": opts.realtime,
-                    "learner_config": serde_json::to_value(*learner.config()).map_err(|e| e.to_string())?,
-                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
-                    "encoder": enc_name,
-                    "target_ticks": ticks,
-                    "arch": std::env::consts::ARCH,
-                    "version": env!("CARGO_PKG_VERSION"),
-                });
-                let run_cfg = RunConfig {
-                    max_ticks: Some(ticks.saturating_sub(start.tick)),
-                    ..run_cfg
-                };
-                let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
-                let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
-                teacher.t = start.tick;
-                let session = (dsess, &start, &record);
-                // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
-                let rt = opts.realtime.then(|| crate::rt::setup(50));
-                if let Some(rt) = &rt {
-                    eprintln!("dcoach-robot: control thread: {}", rt.describe());
-                }
-                let (report, st, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
-                    if opts.realtime {
-                        duckie_session(&mut learner, &world, features, kin, teacher, crate::clock::RealClock, &run_cfg, sink, session)
-                    } else {
-                        let mut clock = SimClock::new();
-                        let _ = clock.now();
-                        duckie_session(&mut learner, &world, features, kin, teacher, clock, &run_cfg, sink, session)
+                .name("dcoach-tick".into())
+                .stack_size(64 << 20)
+                .spawn_scoped(scope, move || {
+                    let mut learner = Box::new(preset::Learner::new(lcfg, opts.seed));
+                    let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.seed)?;
+                    let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                    let mut record = desk::start_record(
+                        "duckie",
+                        [preset::S, preset::H1, preset::H2, preset::A, preset::K],
+                        opts,
+                        world_seed,
+                        rate,
+                        learner.config(),
+                        &settings,
+                        ticks,
+                    )?;
+                    record["task"] = json!(opts.task.name());
+                    record["encoder"] = json!(enc_name);
+                    let run_cfg = RunConfig {
+                        max_ticks: Some(ticks.saturating_sub(start.tick)),
+                        ..run_cfg
+                    };
+                    let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
+                    let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
+                    teacher.t = start.tick;
+                    let session = (dsess, &start, &record);
+                    // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
+                    let rt = opts.realtime.then(|| crate::rt::setup(50));
+                    if let Some(rt) = &rt {
+                        eprintln!("dcoach-robot: control thread: {}", rt.describe());
                     }
-                })?;
-                Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
-            })
-            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+                    let (report, st, given, wrong) =
+                        desk::with_printer(opts.print_episodes, |sink| {
+                            if opts.realtime {
+                                duckie_session(
+                                    &mut learner,
+                                    &world,
+                                    features,
+                                    kin,
+                                    teacher,
+                                    crate::clock::RealClock,
+                                    &run_cfg,
+                                    sink,
+                                    session,
+                                )
+                            } else {
+                                let mut clock = SimClock::new();
+                                let _ = clock.now();
+                                duckie_session(
+                                    &mut learner,
+                                    &world,
+                                    features,
+                                    kin,
+                                    teacher,
+                                    clock,
+                                    &run_cfg,
+                                    sink,
+                                    session,
+                                )
+                            }
+                        })?;
+                    Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
+                })
+                .map_err(|e| format!("cannot start the control thread: {e}"))?;
             handle
                 .join()
                 .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
-        },
-    )?;
+        })?;
     let mut learner = learner;
     let _ = &record;
     let eval_cfg = DuckieConfig {

@@ -3,7 +3,7 @@
 //! with the paper's feedback model, through the same runtime as the robot
 //! (feature `desk`). Also the teacher-free scoring of a learned policy.
 
-use crate::desk::{self, DeskOptions, DeskResult};
+use crate::desk::{self, DeskOptions, DeskResult, SessionArgs};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
@@ -12,7 +12,7 @@ use crate::model;
 use crate::nn::Activations;
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
-use crate::runtime::{Hal, RunConfig};
+use crate::runtime::{Hal, RunConfig, RunReport, TickSink};
 use bytemuck::Zeroable;
 use dcoach_hw::Clock;
 use dcoach_sims::car_racing::{
@@ -39,19 +39,49 @@ pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
     cfg
 }
 
-/// The simulated teacher's feedback settings for these options.
+/// The simulated teacher's feedback settings for these options (the refined
+/// settings' teacher has a dead zone).
 pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
-    let preset_zone = if opts.refined {
-        car_racing::REFINED_DEAD_ZONE
-    } else {
-        0.0
-    };
-    FeedbackSettings {
-        alpha: opts.alpha.unwrap_or(FeedbackSettings::CAR_RACING.alpha),
-        tau: opts.tau.unwrap_or(FeedbackSettings::CAR_RACING.tau),
-        p_err: opts.p_err,
-        dead_zone: opts.dead_zone.unwrap_or(preset_zone),
+    let mut preset = FeedbackSettings::CAR_RACING;
+    if opts.refined {
+        preset.dead_zone = car_racing::REFINED_DEAD_ZONE;
     }
+    desk::feedback_settings(opts, preset)
+}
+
+/// One Car Racing session through the runtime on `clock`; returns the
+/// report, the session's counters and the teacher's counts of corrections
+/// given and wrong.
+#[allow(clippy::too_many_arguments)]
+fn car_racing_session<CK: Clock>(
+    learner: &mut car_racing::Learner,
+    world: &RefCell<CarRacing>,
+    observer: PixelObserver<CarRacingCamera<'_>>,
+    teacher: CarRacingTeacher<'_>,
+    clock: CK,
+    run_cfg: &RunConfig,
+    sink: &mut dyn TickSink,
+    session: SessionArgs<'_>,
+) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
+    let mut hal = Hal {
+        observer,
+        actuator: CarRacingActuator::new(world),
+        input: teacher,
+        monitor: CarRacingMonitor::new(world),
+        clock,
+    };
+    let (sess, start, record) = session;
+    let (r, st) = crate::session::run_session(
+        learner,
+        &mut hal,
+        run_cfg,
+        sess,
+        "car-racing",
+        record.clone(),
+        start,
+        sink,
+    )?;
+    Ok((r, st, hal.input.model.given, hal.input.model.wrong))
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -186,69 +216,58 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
                 let mut run_cfg = run_cfg;
                 run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
-                let record = json!({
-                    "preset": "car-racing",
-                    "shape": [car_racing::S, car_racing::H1, car_racing::H2, car_racing::A, car_racing::K],
-                    "seed": opts.seed,
-                    "world_seed": world_seed,
-                    "env": opts.sim.name(),
-                    "rate_hz": rate,
-                    "realtime": opts.realtime,
-                    "learner_config": serde_json::to_value(learner.config()).map_err(|e| e.to_string())?,
-                    "feedback": {"alpha": settings.alpha, "tau": settings.tau, "p_err": settings.p_err, "dead_zone": settings.dead_zone},
-                    "encoder": enc_path.display().to_string(),
-                    "encoder_sha256": desk::params_sha256(weights.params()),
-                    "target_ticks": ticks,
-                    "arch": std::env::consts::ARCH,
-                    "version": env!("CARGO_PKG_VERSION"),
-                });
+                let mut record = desk::start_record(
+                    "car-racing",
+                    [
+                        car_racing::S,
+                        car_racing::H1,
+                        car_racing::H2,
+                        car_racing::A,
+                        car_racing::K,
+                    ],
+                    opts,
+                    world_seed,
+                    rate,
+                    learner.config(),
+                    &settings,
+                    ticks,
+                )?;
+                record["encoder"] = json!(enc_path.display().to_string());
+                record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher = CarRacingTeacher::new(&world, settings, world_seed);
                 teacher.t = start.tick;
                 let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
-                let (report, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
+                let session = (&dsess, &start, &record);
+                let (report, st, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
                     if opts.realtime {
-                        let mut hal = Hal {
+                        let clock = crate::clock::RealClock;
+                        car_racing_session(
+                            &mut learner,
+                            &world,
                             observer,
-                            actuator: CarRacingActuator::new(&world),
-                            input: teacher,
-                            monitor: CarRacingMonitor::new(&world),
-                            clock: crate::clock::RealClock,
-                        };
-                        let r = crate::session::run_session(
-                            &mut *learner,
-                            &mut hal,
+                            teacher,
+                            clock,
                             &run_cfg,
-                            &dsess,
-                            "car-racing",
-                            record.clone(),
-                            &start,
                             sink,
-                        );
-                        r.map(|r| (r, hal.input.model.given, hal.input.model.wrong))
+                            session,
+                        )
                     } else {
-                        let mut hal = Hal {
+                        let mut clock = SimClock::new();
+                        let _ = clock.now();
+                        car_racing_session(
+                            &mut learner,
+                            &world,
                             observer,
-                            actuator: CarRacingActuator::new(&world),
-                            input: teacher,
-                            monitor: CarRacingMonitor::new(&world),
-                            clock: SimClock::new(),
-                        };
-                        let _ = hal.clock.now();
-                        let r = crate::session::run_session(
-                            &mut *learner,
-                            &mut hal,
+                            teacher,
+                            clock,
                             &run_cfg,
-                            &dsess,
-                            "car-racing",
-                            record.clone(),
-                            &start,
                             sink,
-                        );
-                        r.map(|r| (r, hal.input.model.given, hal.input.model.wrong))
+                            session,
+                        )
                     }
                 })?;
-                Ok::<_, String>((learner, report, given, wrong, start))
+                Ok::<_, String>((learner, (report, st), given, wrong, start))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
         handle
