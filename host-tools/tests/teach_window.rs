@@ -199,33 +199,21 @@ struct Session {
 }
 
 fn start_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Session {
-    // A loaded machine has been seen to refuse the first X connection right
-    // after Xvfb accepted xdotool's; retry the start (only for that error).
-    for attempt in 1..=3 {
-        let mut app = spawn_teach(x, env, dir, extra);
-        match wait_window(&x.display, "dcoach teach", &mut app) {
-            Ok(id) => {
-                xdotool(&x.display, &["windowfocus", "--sync", &id]);
-                return Session {
-                    app,
-                    id,
-                    dir: dir.to_path_buf(),
-                };
-            }
-            Err(status) => {
-                let err = std::fs::read_to_string(dir.join("stderr.txt")).unwrap_or_default();
-                if attempt < 3 && err.contains("XOpenDisplay failed") {
-                    eprintln!("attempt {attempt}: {}", err.trim());
-                    let _ = std::fs::remove_dir_all(dir.join("checkpoints"));
-                    let _ = std::fs::remove_dir_all(dir.join("log"));
-                    std::thread::sleep(Duration::from_millis(500));
-                    continue;
-                }
-                panic!("dcoach teach exited before showing its window: {status}: {err}");
+    let mut app = spawn_teach(x, env, dir, extra);
+    match wait_window(&x.display, "dcoach teach", &mut app) {
+        Ok(id) => {
+            xdotool(&x.display, &["windowfocus", "--sync", &id]);
+            Session {
+                app,
+                id,
+                dir: dir.to_path_buf(),
             }
         }
+        Err(status) => {
+            let err = std::fs::read_to_string(dir.join("stderr.txt")).unwrap_or_default();
+            panic!("dcoach teach exited before showing its window: {status}: {err}");
+        }
     }
-    unreachable!()
 }
 
 fn spawn_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Child {

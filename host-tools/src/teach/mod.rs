@@ -24,7 +24,6 @@ use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
 use dcoach_agent::model::{self, Shape};
-use dcoach_agent::optim::OptimizerConfig;
 use dcoach_agent::pixels::{load_encoder, PixelObserver};
 use dcoach_agent::preset::{car_racing, cartpole};
 use dcoach_agent::runtime::{
@@ -129,7 +128,7 @@ impl Env {
     }
 }
 
-/// Car Racing for a human teacher, until the pixel encoder preset lands: the
+/// Car Racing for a human teacher when no encoder is given or shipped: the
 /// 96×96 RGB frame averaged to 16×16 gray (256 values in [0, 1], the size of
 /// the encoder's latent) → 300 tanh → 300 tanh → (steer, gas, brake), the
 /// authors' buffer settings (K 1000, N 100, b 10, replay from 20) and their
@@ -147,25 +146,12 @@ pub mod car_racing_standin {
     /// The learner type.
     pub type Learner = super::Learner<S, H, H, A, K>;
 
-    /// Algorithm 1 settings.
+    /// Algorithm 1 settings: the Car Racing preset's (bounds, N, b, replay
+    /// minimum, K 1000) with the human-teacher learning rate 0.001.
     pub const fn config() -> LearnerConfig {
-        let mut low = [0.0; MAX_DIMS];
-        let mut high = [0.0; MAX_DIMS];
-        low[0] = -1.0;
-        high[0] = 1.0;
-        high[1] = 1.0;
-        high[2] = 1.0;
-        LearnerConfig {
-            optimizer: OptimizerConfig::sgd(0.001),
-            error_magnitude: 1.0,
-            batch_size: 100,
-            buffer_update_interval: 10,
-            min_replay: 20,
-            buffer_capacity: 0,
-            use_buffer: true,
-            action_low: low,
-            action_high: high,
-        }
+        let mut c = car_racing::config();
+        c.optimizer.lr = 0.001;
+        c
     }
 }
 
@@ -336,8 +322,17 @@ struct ControlResult {
     episodes_dropped: u64,
 }
 
+/// The control thread's ends of the window's channels: the frame and policy
+/// snapshots and the episode queue.
+struct SinkEnds<'q> {
+    frames: triple::Writer<Snapshot>,
+    policy: triple::Writer<PolicySnap>,
+    episodes: heapless::spsc::Producer<'q, EpisodeRecord>,
+}
+
 /// Runs one teaching session through the robot's session layer
-/// (checkpoints, log) and gathers what the window thread reports.
+/// (prepare or resume, checkpoints, log), with `capture` feeding the window,
+/// and gathers what the window thread reports.
 #[allow(clippy::too_many_arguments)]
 fn teach_session<
     const S: usize,
@@ -358,9 +353,18 @@ fn teach_session<
     preset: &'static str,
     seed: u64,
     env: Env,
-    start: &StartPoint,
-    sink: &mut TeachSink<'_, W>,
+    capture: W,
+    ends: SinkEnds<'_>,
 ) -> Result<ControlResult, String> {
+    let start = &session::prepare(dsess, preset, learner, seed)?;
+    let sink = &mut TeachSink::new(
+        capture,
+        ends.frames,
+        ends.policy,
+        ends.episodes,
+        run_cfg.rate_hz,
+        run_cfg.learning,
+    );
     let record = start_record(preset, seed, env, start);
     let (report, session) =
         session::run_session(learner, hal, run_cfg, dsess, preset, record, start, sink)?;
@@ -489,13 +493,31 @@ pub fn run(a: Args) -> Result<(), String> {
         None => None,
     };
     // The window first: without a display there is nothing to teach with.
-    let mut window = minifb::Window::new(
-        &format!("dcoach teach - {}", env.name()),
-        view::WIN_W,
-        view::WIN_H,
-        minifb::WindowOptions::default(),
-    )
-    .map_err(|e| {
+    // An X server that has just started (Xvfb, a session coming up) can
+    // refuse the first connections: try for about two seconds.
+    let title = format!("dcoach teach - {}", env.name());
+    let open = || {
+        minifb::Window::new(
+            &title,
+            view::WIN_W,
+            view::WIN_H,
+            minifb::WindowOptions::default(),
+        )
+    };
+    let mut attempt = open();
+    for _ in 0..10 {
+        match &attempt {
+            Err(e)
+                if std::env::var_os("DISPLAY").is_some()
+                    && e.to_string().contains("XOpenDisplay") =>
+            {
+                std::thread::sleep(Duration::from_millis(200));
+                attempt = open();
+            }
+            _ => break,
+        }
+    }
+    let mut window = attempt.map_err(|e| {
         format!(
             "cannot open a window ({e}); dcoach teach needs an X11 display: \
              check DISPLAY, or run it under `xvfb-run`"
@@ -560,6 +582,11 @@ pub fn run(a: Args) -> Result<(), String> {
     let mut queue: heapless::spsc::Queue<EpisodeRecord, 1024> = heapless::spsc::Queue::new();
     let (producer, mut consumer) = queue.split();
     let input = KeyboardInput::new(plumbing.keys.clone(), gamepad);
+    let ends = SinkEnds {
+        frames: frames_w,
+        policy: policy_w,
+        episodes: producer,
+    };
     let max_ticks = a
         .minutes
         .map(|m| (m * 60.0 * layout.rate_hz).round() as u64);
@@ -634,15 +661,6 @@ pub fn run(a: Args) -> Result<(), String> {
                         let mut learner =
                             Box::new(cartpole::Learner::new(cartpole::config(), seed));
                         let preset = "cartpole";
-                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
-                        let mut sink = TeachSink::new(
-                            CartPoleCapture(&world),
-                            frames_w,
-                            policy_w,
-                            producer,
-                            run_cfg.rate_hz,
-                            run_cfg.learning,
-                        );
                         let mut hal = Hal {
                             observer: StateObserver(CartPoleSensor(&world)),
                             actuator: CartPoleActuator(&world),
@@ -658,8 +676,8 @@ pub fn run(a: Args) -> Result<(), String> {
                             preset,
                             seed,
                             env,
-                            &start,
-                            &mut sink,
+                            CartPoleCapture(&world),
+                            ends,
                         )?
                     }
                     Env::Duckie => {
@@ -667,15 +685,6 @@ pub fn run(a: Args) -> Result<(), String> {
                         let last = RefCell::new(vec![0u8; gray_len]);
                         let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
                         let preset = "duckie";
-                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
-                        let mut sink = TeachSink::new(
-                            GrayCapture(&last),
-                            frames_w,
-                            policy_w,
-                            producer,
-                            run_cfg.rate_hz,
-                            run_cfg.learning,
-                        );
                         let features = match encoder {
                             Some(w) => Features::Encoder(Box::new(Encoder::new(w))),
                             None => Features::Pooled,
@@ -701,8 +710,8 @@ pub fn run(a: Args) -> Result<(), String> {
                             preset,
                             seed,
                             env,
-                            &start,
-                            &mut sink,
+                            GrayCapture(&last),
+                            ends,
                         )?
                     }
                     Env::CarRacing if encoder.is_some() => {
@@ -715,15 +724,6 @@ pub fn run(a: Args) -> Result<(), String> {
                         cfg.optimizer.lr = 0.001;
                         let mut learner = Box::new(car_racing::Learner::new(cfg, seed));
                         let preset = "car_racing";
-                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
-                        let mut sink = TeachSink::new(
-                            CarRacingCapture(&world),
-                            frames_w,
-                            policy_w,
-                            producer,
-                            run_cfg.rate_hz,
-                            run_cfg.learning,
-                        );
                         let weights = encoder.expect("checked by the match guard");
                         let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)
                             .expect("the Car Racing camera is 96x96 RGB");
@@ -742,8 +742,8 @@ pub fn run(a: Args) -> Result<(), String> {
                             preset,
                             seed,
                             env,
-                            &start,
-                            &mut sink,
+                            CarRacingCapture(&world),
+                            ends,
                         )?
                     }
                     Env::CarRacing => {
@@ -756,15 +756,6 @@ pub fn run(a: Args) -> Result<(), String> {
                             seed,
                         ));
                         let preset = "car_racing_standin";
-                        let start = session::prepare(dsess, preset, &mut learner, seed)?;
-                        let mut sink = TeachSink::new(
-                            CarRacingCapture(&world),
-                            frames_w,
-                            policy_w,
-                            producer,
-                            run_cfg.rate_hz,
-                            run_cfg.learning,
-                        );
                         let camera = CarRacingCamera::new(&world);
                         let frame = vec![0u8; camera.format().len()];
                         let mut hal = Hal {
@@ -782,8 +773,8 @@ pub fn run(a: Args) -> Result<(), String> {
                             preset,
                             seed,
                             env,
-                            &start,
-                            &mut sink,
+                            CarRacingCapture(&world),
+                            ends,
                         )?
                     }
                 };
