@@ -9,73 +9,9 @@
 
 use crate::duckie::preprocess_gray;
 use crate::encoder::INPUT;
+use crate::npy::NpyWriter;
 use dcoach_hw::{Camera, Error};
-use std::io::Write;
-use std::path::{Path, PathBuf};
-
-/// Streams 64x64 float32 frames into an `.npy` file.
-pub struct NpyFrames {
-    file: std::io::BufWriter<std::fs::File>,
-    tmp: PathBuf,
-    path: PathBuf,
-    rows: usize,
-    written: usize,
-}
-
-impl NpyFrames {
-    /// Creates `path` for `rows` frames.
-    pub fn create(path: &Path, rows: usize) -> Result<Self, String> {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
-        let f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        let mut file = std::io::BufWriter::new(f);
-        let mut dict =
-            format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, 64, 64), }}");
-        while (10 + dict.len() + 1) % 64 != 0 {
-            dict.push(' ');
-        }
-        dict.push('\n');
-        let mut h = b"\x93NUMPY\x01\x00".to_vec();
-        h.extend_from_slice(&(dict.len() as u16).to_le_bytes());
-        h.extend_from_slice(dict.as_bytes());
-        file.write_all(&h)
-            .map_err(|e| format!("{}: {e}", tmp.display()))?;
-        Ok(NpyFrames {
-            file,
-            tmp,
-            path: path.to_path_buf(),
-            rows,
-            written: 0,
-        })
-    }
-
-    /// Appends one frame.
-    pub fn push(&mut self, input: &[f32; INPUT]) -> Result<(), String> {
-        for v in input {
-            self.file
-                .write_all(&v.to_le_bytes())
-                .map_err(|e| format!("{}: {e}", self.tmp.display()))?;
-        }
-        self.written += 1;
-        Ok(())
-    }
-
-    /// Flushes, syncs and moves the file into place.
-    pub fn finish(self) -> Result<(), String> {
-        if self.written != self.rows {
-            return Err(format!(
-                "wrote {} frames, the header says {}",
-                self.written, self.rows
-            ));
-        }
-        let f = self.file.into_inner().map_err(|e| e.to_string())?;
-        f.sync_all().map_err(|e| e.to_string())?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| format!("{}: {e}", self.path.display()))
-    }
-}
+use std::path::Path;
 
 /// Records `frames` frames from `camera`, keeping every `keep_every`-th
 /// capture; capture errors are counted and skipped. Returns the errors seen.
@@ -88,7 +24,7 @@ pub fn record_camera<C: Camera>(
 ) -> Result<u64, String> {
     let f = camera.format();
     crate::duckie::check_frame(f.width, f.height).map_err(|e| e.to_string())?;
-    let mut w = NpyFrames::create(out, frames)?;
+    let mut w = NpyWriter::create(out, frames, &[64, 64])?;
     let mut buf = vec![0u8; f.len()];
     let mut input = Box::new([0.0f32; INPUT]);
     let (mut kept, mut n, mut errors) = (0usize, 0u64, 0u64);
@@ -99,7 +35,7 @@ pub fn record_camera<C: Camera>(
                 if n.is_multiple_of(keep_every.max(1) as u64) {
                     preprocess_gray(&buf, f.width, f.height, &mut input)
                         .map_err(|e| e.to_string())?;
-                    w.push(&input)?;
+                    w.push(&input[..])?;
                     kept += 1;
                     if progress && kept % 500 == 0 {
                         eprintln!("recorded {kept}/{frames} frames");
@@ -124,7 +60,7 @@ pub fn record_camera<C: Camera>(
 pub fn record_sim(frames: usize, seed: u64, out: &Path) -> Result<(), String> {
     use dcoach_sims::duckie::explore::{ExploreNoise, Explorer};
     let mut e = Explorer::new(ExploreNoise::default(), seed);
-    let mut w = NpyFrames::create(out, frames)?;
+    let mut w = NpyWriter::create(out, frames, &[64, 64])?;
     let mut buf = vec![0u8; e.world.frame_len()];
     let m = *e.world.renderer().model();
     let mut input = Box::new([0.0f32; INPUT]);
@@ -133,7 +69,7 @@ pub fn record_sim(frames: usize, seed: u64, out: &Path) -> Result<(), String> {
         e.step();
         e.frame(&mut buf);
         preprocess_gray(&buf, m.width, m.height_px, &mut input).map_err(|e| e.to_string())?;
-        w.push(&input)?;
+        w.push(&input[..])?;
     }
     w.finish()
 }

@@ -35,6 +35,8 @@ pub mod duckie_features;
 pub mod experiment;
 #[cfg(feature = "std")]
 pub mod frames;
+#[cfg(feature = "std")]
+pub mod npy;
 #[cfg(feature = "desk")]
 pub mod pixel_desk;
 #[cfg(feature = "std")]

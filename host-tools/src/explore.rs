@@ -11,8 +11,8 @@
 //! NumPy `.npy` of float32 with shape (frames, 64, 64).
 
 use crate::envs::Env;
-use crate::npy::NpyWriter;
 use dcoach_agent::encoder::INPUT;
+use dcoach_agent::npy::NpyWriter;
 use dcoach_agent::preprocess::{preprocess, FRAME_BYTES};
 use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
 use rand::{RngExt, SeedableRng};

@@ -12,7 +12,6 @@ mod experiment;
 mod explore;
 mod inspect;
 mod log_cmd;
-mod npy;
 mod plot;
 mod png_io;
 mod policy_eval;

@@ -330,7 +330,7 @@ pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderW
 
 /// Runs `dcoach train-encoder`.
 pub fn run(a: Args) -> Result<(), String> {
-    let (shape, mut data) = crate::npy::read_f32(&a.data)?;
+    let (shape, mut data) = dcoach_agent::npy::read_f32(&a.data)?;
     if shape.len() != 3 || shape[1] != 64 || shape[2] != 64 {
         return Err(format!(
             "{}: shape {:?}, expected (frames, 64, 64) gray frames from `dcoach explore`",

@@ -1,5 +1,6 @@
 //! NumPy `.npy` files (format version 1.0) of little-endian `float32` in C
-//! order: what `dcoach explore` writes and `dcoach train-encoder` reads.
+//! order: what `dcoach explore` and `dcoach-robot --record-frames` write and
+//! `dcoach train-encoder` reads.
 //! `numpy.load(FILE)` opens them as they are.
 //!
 //! Layout: magic `\x93NUMPY`, version 1.0, a little-endian u16 header length,
@@ -55,7 +56,8 @@ impl NpyWriter {
         let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
         let f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
         let mut file = std::io::BufWriter::new(f);
-        file.write_all(&header(&shape)).map_err(|e| e.to_string())?;
+        file.write_all(&header(&shape))
+            .map_err(|e| format!("{}: {e}", tmp.display()))?;
         Ok(NpyWriter {
             file,
             tmp,
@@ -69,8 +71,12 @@ impl NpyWriter {
     /// Appends one row.
     pub fn push(&mut self, row: &[f32]) -> Result<(), String> {
         assert_eq!(row.len(), self.row, "row length");
-        let bytes: &[u8] = bytemuck_cast(row);
-        self.file.write_all(bytes).map_err(|e| e.to_string())?;
+        #[cfg(not(target_endian = "little"))]
+        compile_error!("the npy writer stores native f32 bytes: little-endian hosts only");
+        let bytes: &[u8] = bytemuck::cast_slice(row);
+        self.file
+            .write_all(bytes)
+            .map_err(|e| format!("{}: {e}", self.tmp.display()))?;
         self.written += 1;
         Ok(())
     }
@@ -87,14 +93,6 @@ impl NpyWriter {
         f.sync_all().map_err(|e| e.to_string())?;
         std::fs::rename(&self.tmp, &self.path).map_err(|e| format!("{}: {e}", self.path.display()))
     }
-}
-
-fn bytemuck_cast(v: &[f32]) -> &[u8] {
-    // f32 -> bytes in native order; the format is little-endian.
-    #[cfg(not(target_endian = "little"))]
-    compile_error!("npy writer assumes a little-endian host");
-    // SAFETY: any f32 slice is a valid byte slice of 4x the length.
-    unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
 }
 
 /// Reads an `.npy` of little-endian `float32` in C order: (shape, values).
