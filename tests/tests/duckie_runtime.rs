@@ -153,6 +153,34 @@ fn big_stack(f: impl FnOnce() + Send) {
     });
 }
 
+/// The Duckie world's camera (failing for captures `fail.0..fail.1`) and
+/// drive, both logging into `log`, with `input` and `monitor`.
+fn logged_hal<'a, C, E>(
+    w: &'a RefCell<DuckieWorld>,
+    log: &'a Log,
+    fail: (u32, u32),
+    input: C,
+    monitor: E,
+) -> Hal<GrayObserver<FlakyCamera<'a>>, LoggedDrive<'a>, C, E, SimClock> {
+    let camera = FlakyCamera {
+        inner: DuckieCamera::new(w),
+        log,
+        fail,
+        n: 0,
+    };
+    Hal {
+        observer: GrayObserver::new(camera, Features::Pooled).unwrap(),
+        actuator: LoggedDrive {
+            inner: duckie::actuator(w, Kinematics::DUCKIETOWN_DEFAULT),
+            world: w,
+            log,
+        },
+        input,
+        monitor,
+        clock: SimClock::new(),
+    }
+}
+
 fn world(seed: u64) -> RefCell<DuckieWorld> {
     RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed))
 }
@@ -167,26 +195,13 @@ fn a_camera_that_stops_delivering_stops_the_motors_in_the_same_tick_body() {
     let log = RefCell::new(Vec::with_capacity(10_000));
     let kin = Kinematics::DUCKIETOWN_DEFAULT;
     let mut learner = Box::new(preset::Learner::new(light(), 1));
-    let mut hal = Hal {
-        observer: GrayObserver::new(
-            FlakyCamera {
-                inner: DuckieCamera::new(&w),
-                log: &log,
-                fail: (101, 131),
-                n: 0,
-            },
-            Features::Pooled,
-        )
-        .unwrap(),
-        actuator: LoggedDrive {
-            inner: duckie::actuator(&w, kin),
-            world: &w,
-            log: &log,
-        },
-        input: DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 1),
-        monitor: DuckieMonitor::new(&w),
-        clock: SimClock::new(),
-    };
+    let mut hal = logged_hal(
+        &w,
+        &log,
+        (101, 131),
+        DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 1),
+        DuckieMonitor::new(&w),
+    );
     let mut ticks = Ticks(Vec::with_capacity(400));
     let r = runtime::run(&mut learner, &mut hal, &cfg(300), &mut ticks);
     assert_eq!(r.sense_failures, 30);
@@ -227,30 +242,17 @@ fn the_emergency_stop_holds_the_motors_until_start_body() {
         (50, ControlEvents::EMERGENCY_STOP),
         (120, ControlEvents::START),
     ];
-    let mut hal = Hal {
-        observer: GrayObserver::new(
-            FlakyCamera {
-                inner: DuckieCamera::new(&w),
-                log: &log,
-                fail: (0, 0),
-                n: 0,
-            },
-            Features::Pooled,
-        )
-        .unwrap(),
-        actuator: LoggedDrive {
-            inner: duckie::actuator(&w, kin),
-            world: &w,
-            log: &log,
-        },
-        input: Scripted {
+    let mut hal = logged_hal(
+        &w,
+        &log,
+        (0, 0),
+        Scripted {
             teacher: DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 2),
             script,
             t: 0,
         },
-        monitor: DuckieMonitor::new(&w),
-        clock: SimClock::new(),
-    };
+        DuckieMonitor::new(&w),
+    );
     let mut ticks = Ticks(Vec::with_capacity(400));
     runtime::run(&mut learner, &mut hal, &cfg(200), &mut ticks);
     let log = log.into_inner();
@@ -305,26 +307,13 @@ fn a_panic_in_the_learner_stops_the_motors_before_unwinding_body() {
     let kin = Kinematics::DUCKIETOWN_DEFAULT;
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut learner = Box::new(preset::Learner::new(light(), 3));
-        let mut hal = Hal {
-            observer: GrayObserver::new(
-                FlakyCamera {
-                    inner: DuckieCamera::new(&w),
-                    log: &log,
-                    fail: (0, 0),
-                    n: 0,
-                },
-                Features::Pooled,
-            )
-            .unwrap(),
-            actuator: LoggedDrive {
-                inner: duckie::actuator(&w, kin),
-                world: &w,
-                log: &log,
-            },
-            input: DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 3),
-            monitor: DuckieMonitor::new(&w),
-            clock: SimClock::new(),
-        };
+        let mut hal = logged_hal(
+            &w,
+            &log,
+            (0, 0),
+            DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 3),
+            DuckieMonitor::new(&w),
+        );
         runtime::run_with(
             &mut learner,
             &mut hal,
@@ -362,30 +351,17 @@ fn on_the_robot_episodes_wait_for_start_and_end_at_the_button_or_the_limit_body(
         (70, ControlEvents::START),
         (75, ControlEvents::TOGGLE_PAUSE),
     ];
-    let mut hal = Hal {
-        observer: GrayObserver::new(
-            FlakyCamera {
-                inner: DuckieCamera::new(&w),
-                log: &log,
-                fail: (0, 0),
-                n: 0,
-            },
-            Features::Pooled,
-        )
-        .unwrap(),
-        actuator: LoggedDrive {
-            inner: duckie::actuator(&w, kin),
-            world: &w,
-            log: &log,
-        },
-        input: Scripted {
+    let mut hal = logged_hal(
+        &w,
+        &log,
+        (0, 0),
+        Scripted {
             teacher: DuckieTeacher::new(&w, kin, FeedbackSettings::DUCKIE, 4),
             script,
             t: 0,
         },
-        monitor: RobotMonitor::new(preset::RATE_HZ, 1.0),
-        clock: SimClock::new(),
-    };
+        RobotMonitor::new(preset::RATE_HZ, 1.0),
+    );
     let mut ticks = Ticks(Vec::with_capacity(400));
     let r = runtime::run(&mut learner, &mut hal, &cfg(130), &mut ticks);
     let log = log.into_inner();
