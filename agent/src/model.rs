@@ -216,9 +216,8 @@ fn u32_at(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// Reads the shape descriptor of a model file after checking magic, version,
-/// length and checksum.
-pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
+/// Checks a model file's first 12 bytes: length, magic, version, kind.
+fn check_prelude(bytes: &[u8]) -> Result<ModelKind, ModelError> {
     if bytes.len() < 12 {
         return Err(ModelError::Truncated {
             expected: 12,
@@ -232,7 +231,13 @@ pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
     if version != FORMAT_VERSION {
         return Err(ModelError::UnsupportedVersion { found: version });
     }
-    let kind = ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)?;
+    ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)
+}
+
+/// Reads the shape descriptor of a model file after checking magic, version,
+/// length and checksum.
+pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
+    let kind = check_prelude(bytes)?;
     let n = bytes[11] as usize;
     if n > MAX_SHAPE {
         return Err(ModelError::BadHeader);
@@ -300,20 +305,7 @@ pub fn read_model(bytes: &[u8], expected: &Shape, params: &mut [f32]) -> Result<
 /// Total length the model file at the start of `bytes` declares (header
 /// checked for magic, version and kind; contents not yet checked).
 pub fn declared_len(bytes: &[u8]) -> Result<usize, ModelError> {
-    if bytes.len() < 12 {
-        return Err(ModelError::Truncated {
-            expected: 12,
-            found: bytes.len(),
-        });
-    }
-    if bytes[..8] != MAGIC {
-        return Err(ModelError::BadMagic);
-    }
-    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if version != FORMAT_VERSION {
-        return Err(ModelError::UnsupportedVersion { found: version });
-    }
-    ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)?;
+    check_prelude(bytes)?;
     let n = bytes[11] as usize;
     if n > MAX_SHAPE {
         return Err(ModelError::BadHeader);
