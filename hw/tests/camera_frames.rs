@@ -5,6 +5,9 @@
 //! intervals, and fed garbage.
 #![cfg(feature = "camera-v4l")]
 
+mod common;
+
+use common::strip_dht;
 use dcoach_hw::camera::{
     has_huffman_tables, CameraConfig, CaptureFormat, FrameConverter, V4lCamera,
 };
@@ -58,21 +61,6 @@ fn encode_jpeg(quality: u8, sampling: jpeg_encoder::SamplingFactor) -> Vec<u8> {
         jpeg_encoder::ColorType::Ycbcr,
     )
     .unwrap();
-    out
-}
-
-/// Removes every DHT segment, as UVC cameras send MJPEG.
-fn strip_dht(jpeg: &[u8]) -> Vec<u8> {
-    let mut out = jpeg[..2].to_vec();
-    let mut i = 2;
-    while jpeg[i + 1] != 0xDA {
-        let len = u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]) as usize;
-        if jpeg[i + 1] != 0xC4 {
-            out.extend_from_slice(&jpeg[i..i + 2 + len]);
-        }
-        i += 2 + len;
-    }
-    out.extend_from_slice(&jpeg[i..]);
     out
 }
 
