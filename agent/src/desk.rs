@@ -8,7 +8,8 @@ use crate::preset::cartpole;
 use crate::runtime::{
     EpisodeRecord, Hal, RunConfig, RunReport, StateObserver, TickSink, WorkStats,
 };
-use dcoach_hw::{Clock, EpisodeEnd};
+use crate::session_log::end_name;
+use dcoach_hw::Clock;
 use dcoach_sims::cartpole::{
     CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher,
 };
@@ -159,16 +160,6 @@ pub fn params_sha256(params: &[f32]) -> String {
         h.update(p.to_le_bytes());
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
-}
-
-pub(crate) fn end_name(e: Option<EpisodeEnd>) -> &'static str {
-    match e {
-        Some(EpisodeEnd::Failed) => "failed",
-        Some(EpisodeEnd::TimeLimit) => "time_limit",
-        Some(EpisodeEnd::Completed) => "completed",
-        Some(EpisodeEnd::Teacher) => "teacher",
-        None => "run_end",
-    }
 }
 
 pub(crate) fn stats_us(w: &WorkStats) -> Value {

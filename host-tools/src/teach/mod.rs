@@ -32,11 +32,10 @@ use dcoach_agent::runtime::{
 use dcoach_agent::session::{
     self, DeskSession, ResumeMode, SessionOptions, SessionStats, StartPoint,
 };
+use dcoach_agent::session_log::end_name;
 use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
 use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
-use dcoach_hw::{
-    Camera, ControlEvents, EpisodeEnd, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp,
-};
+use dcoach_hw::{Camera, ControlEvents, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp};
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor, CAR_RACING_HZ,
 };
@@ -393,16 +392,6 @@ fn start_record(preset: &str, seed: u64, env: Env, start: &StartPoint) -> serde_
         "realtime": true,
         "start": start.json(),
     })
-}
-
-fn end_name(e: Option<EpisodeEnd>) -> &'static str {
-    match e {
-        Some(EpisodeEnd::Failed) => "failed",
-        Some(EpisodeEnd::TimeLimit) => "time_limit",
-        Some(EpisodeEnd::Completed) => "completed",
-        Some(EpisodeEnd::Teacher) => "teacher",
-        None => "run_end",
-    }
 }
 
 /// The episode line `dcoach-robot` prints.
