@@ -31,8 +31,9 @@ impl<const S: usize, const A: usize, const K: usize> Default for CorrectionBuffe
 }
 
 impl<const S: usize, const A: usize, const K: usize> CorrectionBuffer<S, A, K> {
-    /// An empty buffer of capacity `K`.
+    /// An empty buffer of capacity `K` (at least 1).
     pub const fn new() -> Self {
+        const { assert!(K > 0, "a correction buffer holds at least one pair") };
         let zero = Correction {
             state: [0.0; S],
             label: [0.0; A],
@@ -87,9 +88,6 @@ impl<const S: usize, const A: usize, const K: usize> CorrectionBuffer<S, A, K> {
 
     /// Appends a pair, dropping the oldest when full.
     pub fn push(&mut self, c: Correction<S, A>) {
-        if self.limit == 0 {
-            return;
-        }
         self.slots[self.next] = c;
         self.next = (self.next + 1) % self.limit;
         self.len = (self.len + 1).min(self.limit);
@@ -133,14 +131,10 @@ impl<const S: usize, const A: usize, const K: usize> CorrectionBuffer<S, A, K> {
             0
         };
         for (i, p) in pairs.skip(skip).enumerate() {
-            self.slots[(first + i) % self.limit.max(1)] = p;
+            self.slots[(first + i) % self.limit] = p;
         }
         self.len = n;
-        self.next = if self.limit == 0 {
-            0
-        } else {
-            (first + n) % self.limit
-        };
+        self.next = (first + n) % self.limit;
         self.appended = appended;
     }
 

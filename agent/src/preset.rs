@@ -71,7 +71,7 @@ pub mod car_racing {
     pub const A: usize = 3;
     /// Largest buffer capacity of the preset's types (the paper's 1000 and
     /// the refined 4000 are set at run time, `LearnerConfig::buffer_capacity`).
-    pub const K: usize = 8000;
+    pub const K: usize = REFINED_K as usize;
     /// The paper's buffer capacity.
     pub const PAPER_K: u32 = 1000;
     /// Control rate of the paper's simulated-teacher runs, ticks per second.
