@@ -8,7 +8,7 @@
 //! lr (0.003), adam (0|1), k (buffer capacity, ≤ 20000: 1000), e (steer,gas,brake: 1,1,1),
 //! dz (dead zone per dimension of |a_teacher - a|: 0,0,0), alpha (0.6),
 //! tau (1.5e-5), b (10), n (100), eval (minutes to score at: 10,20),
-//! tracks (20), threads (1).
+//! tracks (20), threads (1), single (Algorithm 1's immediate update: 1|0).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -63,6 +63,7 @@ fn run<const K: usize>(a: &Args) {
     cfg.batch_size = a.num("n", 100.0) as u16;
     cfg.error_magnitude = 1.0;
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
+    cfg.single_update = a.num("single", 1.0) != 0.0;
     let e = list(&a.get("e", "1,1,1"));
     let dz = list(&a.get("dz", "0,0,0"));
     let settings = FeedbackSettings {
@@ -93,6 +94,7 @@ fn run<const K: usize>(a: &Args) {
     let mut ema: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     ema.params_mut().copy_from_slice(learner.policy.params());
     let t0 = std::time::Instant::now();
+
     for t in 0..ticks {
         pipe.encode_rgb(world.frame(), &mut z);
         if t < 2000 && a.num("zstats", 0.0) != 0.0 {

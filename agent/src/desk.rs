@@ -90,6 +90,10 @@ pub struct DeskOptions {
     pub error_magnitude: Option<f32>,
     /// Correction buffer capacity in pairs (None: the preset's).
     pub buffer_capacity: Option<u32>,
+    /// Replay a mini-batch every this many control steps (None: the preset's `b`).
+    pub replay_interval: Option<u32>,
+    /// Algorithm 1's immediate update on each new pair (None: the preset's).
+    pub single_update: Option<bool>,
     /// Simulated teacher: silent while `|a_teacher - a|` is at most this,
     /// per dimension, action units (None: the preset's; the paper's is 0).
     pub dead_zone: Option<f64>,
@@ -129,6 +133,8 @@ impl Default for DeskOptions {
             adam: false,
             error_magnitude: None,
             buffer_capacity: None,
+            replay_interval: None,
+            single_update: None,
             dead_zone: None,
             refined: false,
             no_progress_steps: None,
@@ -247,7 +253,8 @@ pub(crate) fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> 
 }
 
 /// Applies the learner flags every world shares (`--no-buffer`, `--adam`,
-/// `--lr`, `--error-magnitude`, `--buffer-capacity`) to a preset's settings.
+/// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
+/// `--single-update`) to a preset's settings.
 pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     cfg.use_buffer = opts.use_buffer;
     if opts.adam {
@@ -261,6 +268,12 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(k) = opts.buffer_capacity {
         cfg.buffer_capacity = k;
+    }
+    if let Some(b) = opts.replay_interval {
+        cfg.buffer_update_interval = b;
+    }
+    if let Some(on) = opts.single_update {
+        cfg.single_update = on;
     }
 }
 
@@ -573,6 +586,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "min_replay": l.min_replay,
             "error_magnitude": l.error_magnitude,
             "use_buffer": l.use_buffer,
+            "single_update": l.single_update,
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,

@@ -56,6 +56,7 @@ pub const fn config() -> LearnerConfig {
         use_buffer: true,
         action_low: low,
         action_high: high,
+        single_update: true,
     }
 }
 

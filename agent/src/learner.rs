@@ -34,6 +34,9 @@ pub struct LearnerConfig {
     pub action_low: [f32; MAX_DIMS],
     /// Upper action bound per dimension.
     pub action_high: [f32; MAX_DIMS],
+    /// Algorithm 1's immediate update on the new pair alone (`false`: the new
+    /// pair is learnt through the buffer's mini-batches only).
+    pub single_update: bool,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -165,8 +168,10 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 state: *s,
                 label: self.label(a, h),
             };
-            self.train_single(&pair);
-            rep.updates += 1;
+            if self.cfg.single_update {
+                self.train_single(&pair);
+                rep.updates += 1;
+            }
             if use_buffer && self.buffer.len() >= min {
                 self.train_batch();
                 rep.updates += 1;

@@ -45,6 +45,7 @@ pub mod cartpole {
             use_buffer: true,
             action_low: low,
             action_high: high,
+            single_update: true,
         }
     }
 
@@ -106,6 +107,7 @@ pub mod car_racing {
             use_buffer: true,
             action_low: low,
             action_high: high,
+            single_update: true,
         }
     }
 

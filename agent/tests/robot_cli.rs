@@ -88,6 +88,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
         .args(["--sim", "cartpole", "--minutes", "0.5", "--quiet"])
         .args(["--error-magnitude", "0.5", "--buffer-capacity", "60"])
         .args(["--dead-zone", "0.05", "--eval-episodes", "0"])
+        .args(["--replay-interval", "3", "--single-update", "off"])
         .arg("--summary")
         .arg(&summary)
         .output()
@@ -101,6 +102,11 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
     assert_eq!(s["config"]["error_magnitude"], 0.5);
     assert_eq!(s["config"]["buffer_capacity"], 60);
     assert_eq!(s["config"]["dead_zone"], 0.05);
+    assert_eq!(s["config"]["buffer_update_interval"], 3);
+    assert_eq!(s["config"]["single_update"], false);
+    // Corrections were learnt through replay only.
+    assert!(s["updates"]["batch"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["updates"]["single"], 0, "{s}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -116,6 +122,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             "(0, 2]",
         ),
         (&["--sim", "cartpole", "--dead-zone", "-1"][..], "[0, 2)"),
+        (
+            &["--sim", "cartpole", "--replay-interval", "0"][..],
+            "give 1 or more",
+        ),
+        (
+            &["--sim", "cartpole", "--single-update", "maybe"][..],
+            "neither on nor off",
+        ),
         (
             &["--sim", "cartpole", "--settings", "refined"][..],
             "car-racing only",

@@ -79,6 +79,11 @@ OPTIONS:
                        e in label = action + e*h (default: the preset's, 1)
     --buffer-capacity K
                        correction buffer size, pairs (default: the preset's)
+    --replay-interval B
+                       replay a mini-batch every B steps (default: the preset's)
+    --single-update on|off
+                       Algorithm 1's immediate update on each new correction
+                       (default: the preset's; off learns it through replay only)
     --dead-zone D      simulated teacher: no correction on a dimension while
                        |a_teacher - a| <= D (default 0, the paper's teacher)
     --no-progress-steps N
@@ -177,6 +182,22 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--buffer-capacity" => {
                 o.buffer_capacity = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
+            "--replay-interval" => {
+                let b: u32 = number(value(args, &mut i, a)?, a, "a whole number")?;
+                if b == 0 {
+                    return Err("--replay-interval: 0 steps; give 1 or more".into());
+                }
+                o.replay_interval = Some(b);
+            }
+            "--single-update" => match value(args, &mut i, a)? {
+                "on" => o.single_update = Some(true),
+                "off" => o.single_update = Some(false),
+                v => {
+                    return Err(format!(
+                        "--single-update: \"{v}\" is neither on nor off"
+                    ))
+                }
+            },
             "--dead-zone" => {
                 let d: f64 = number(value(args, &mut i, a)?, a, "a number")?;
                 if !(0.0..2.0).contains(&d) {

@@ -1,0 +1,85 @@
+//! Why a Car Racing pixel policy scores what it scores: per unseen track
+//! (seeds 1,000,000..), the path-following teacher alone (score, steps, mean
+//! speed, its gas duty and braking share), then the policy alone with the
+//! teacher's action computed on the policy's states (never applied): score,
+//! steps, mean speed, tiles visited, share of steps off the road, mean
+//! |a - a_teacher| per dimension, braking while the teacher would not, gas
+//! held back while the teacher would floor it.
+//! `cargo run --release -p dcoach-agent --example car_racing_diag -- POLICY [TRACKS]`
+//! (POLICY: a file written by `dcoach-robot --sim car-racing --save`).
+use dcoach_agent::encoder::LATENT;
+use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
+use dcoach_agent::pixels::{load_pixel_policy, PixelPipeline};
+use dcoach_agent::preset::car_racing;
+use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
+use dcoach_sims::car_racing::CarRacing;
+
+fn main() {
+    let path = std::env::args().nth(1).unwrap();
+    let tracks: u64 = std::env::args()
+        .nth(2)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(10);
+    let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+    let enc = load_pixel_policy(path.as_ref(), &car_racing::shape(), policy.params_mut()).unwrap();
+    let mut pipe = PixelPipeline::boxed(enc);
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut world = CarRacing::new(world_config(None), 0);
+    let mut z = [0.0f32; LATENT];
+    for k in 0..tracks {
+        // teacher alone
+        world.reset(EVAL_SEED_BASE + k);
+        let mut f = PathFollower::new(PursuitParams::default());
+        let (mut tv, mut gas_on, mut braking) = (0.0, 0u32, 0u32);
+        loop {
+            let a = f.action(&world.track, &world.car);
+            tv += world.car.speed();
+            gas_on += (a[1] > 0.5) as u32;
+            braking += (a[2] > 0.0) as u32;
+            if world.step(a).end.is_some() {
+                break;
+            }
+        }
+        let (tr, ts) = (world.episode_return, world.steps);
+        let tv = tv / ts as f64;
+        let duty = 100.0 * gas_on as f64 / ts as f64;
+        let brake_share = 100.0 * braking as f64 / ts as f64;
+        world.reset(EVAL_SEED_BASE + k);
+        let mut f = PathFollower::new(PursuitParams::default());
+        let (mut n, mut v, mut brk, mut brk_small, mut gas_def, mut dsum) =
+            (0u32, 0.0, 0.0, 0u32, 0u32, [0.0f64; 3]);
+        let mut off = 0u32;
+        loop {
+            pipe.encode_rgb(world.frame(), &mut z);
+            policy.forward(&z, &mut acts);
+            let a: [f32; 3] = core::array::from_fn(|d| {
+                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
+            });
+            let t = f.action(&world.track, &world.car);
+            for d in 0..3 {
+                dsum[d] += (a[d] - t[d]).abs() as f64;
+            }
+            if t[2] == 0.0 && a[2] > 0.0 {
+                brk_small += 1;
+                brk += a[2] as f64;
+            }
+            if t[1] > 0.5 && a[1] < 0.9 {
+                gas_def += 1;
+            }
+            v += world.car.speed();
+            n += 1;
+            let st = world.step(a);
+            if world.wheel_tiles.iter().all(|w| w.as_slice().is_empty()) {
+                off += 1;
+            }
+            if st.end.is_some() {
+                break;
+            }
+        }
+        let nf = n as f64;
+        println!("track {k}: teacher {tr:.0} ({ts} steps, v {tv:.1} m/s, gas on {duty:.0}%, braking {brake_share:.0}%) | policy {:.0} ({n} steps, v {:.1}, prog {:.3}, off {:.0}%) | |a-t| ({:.2} {:.2} {:.2}) | braking where the teacher would not: {:.0}% of steps (mean brake {:.3}) | gas < 0.9 where the teacher floors it: {:.0}% of steps",
+          world.episode_return, v / nf, world.visited_count as f64 / world.n_tiles() as f64, 100.0 * off as f64 / nf,
+          dsum[0]/nf, dsum[1]/nf, dsum[2]/nf, 100.0 * brk_small as f64 / nf, brk / brk_small.max(1) as f64, 100.0*gas_def as f64/nf);
+    }
+}
