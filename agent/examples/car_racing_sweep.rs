@@ -8,7 +8,10 @@
 //! lr (0.003), adam (0|1), k (buffer capacity, ≤ 20000: 1000), e (steer,gas,brake: 1,1,1),
 //! dz (dead zone per dimension of |a_teacher - a|: 0,0,0), alpha (0.6),
 //! tau (1.5e-5), b (10), n (100), eval (minutes to score at: 10,20),
-//! tracks (20), threads (1), single (Algorithm 1's immediate update: 1|0).
+//! tracks (20), threads (1), single (Algorithm 1's immediate update: 1|0),
+//! vband (m/s: pedal feedback only while the speed is off the teacher's
+//! target by more than this; 0 = off), consolidate (replay-only steps after
+//! teaching, then a last score: 0).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -94,6 +97,7 @@ fn run<const K: usize>(a: &Args) {
     let mut ema: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     ema.params_mut().copy_from_slice(learner.policy.params());
     let t0 = std::time::Instant::now();
+    let vband = a.num("vband", 0.0);
 
     for t in 0..ticks {
         pipe.encode_rgb(world.frame(), &mut z);
@@ -111,6 +115,27 @@ fn run<const K: usize>(a: &Args) {
         let mut h = [0.0f32; 3];
         mapping.correction(sig.held, &mut h);
         let bc = a.num("bc", 0.0) != 0.0;
+        if vband > 0.0 {
+            // Speed feedback: pedal corrections only while the speed is off
+            // the teacher's target by more than the band, towards full gas
+            // (too slow) or the teacher's braking (too fast).
+            let err = world.car.speed() - follower.v_target;
+            let target = if err < -vband {
+                Some([1.0f32, 0.0])
+            } else if err > vband {
+                Some([0.0f32, teacher[2].max(0.1)])
+            } else {
+                None
+            };
+            for d in 1..3 {
+                h[d] = match target {
+                    Some(t) if sig.held != 0 && (t[d - 1] - act[d]).abs() as f64 > dz[d] => {
+                        (t[d - 1] - act[d]).signum()
+                    }
+                    _ => 0.0,
+                };
+            }
+        }
         for d in 0..3 {
             if bc && sig.held != 0 {
                 h[d] = teacher[d] - act[d];
@@ -175,6 +200,22 @@ fn run<const K: usize>(a: &Args) {
                 diagnose(&mut pipe, &learner.policy);
             }
         }
+    }
+    let consolidate = a.num("consolidate", 0.0) as u64;
+    if consolidate > 0 {
+        // Replay-only steps on the final buffer, the teacher gone (no new pairs).
+        let b = cfg.buffer_update_interval.max(1) as u64;
+        for i in 0..consolidate {
+            learner.learn(i * b, &z, &act, &[0.0; 3]);
+        }
+        let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
+        let s: Vec<f64> = score_tracks(&weights, &learner.policy, &seeds, threads)
+            .iter()
+            .map(|s| s.score)
+            .collect();
+        let (m, sd) = mean_std(&s);
+        let n900 = s.iter().filter(|v| **v >= 900.0).count();
+        println!("CONSOLIDATED ({consolidate} replay steps): {m:.1} ± {sd:.1}, {n900} ≥ 900");
     }
     let row: Vec<String> = per_min
         .iter()

@@ -69,6 +69,8 @@ impl PursuitParams {
 pub struct PathFollower {
     /// Parameters.
     pub params: PursuitParams,
+    /// The speed target of the last [`PathFollower::action`], m/s.
+    pub v_target: f64,
     hint: Option<usize>,
 }
 
@@ -79,7 +81,11 @@ fn wrap(a: f64) -> f64 {
 impl PathFollower {
     /// A follower with `params`.
     pub fn new(params: PursuitParams) -> Self {
-        PathFollower { params, hint: None }
+        PathFollower {
+            params,
+            v_target: 0.0,
+            hint: None,
+        }
     }
 
     /// Forgets the nearest-point hint (call when a new track starts).
@@ -159,6 +165,7 @@ impl PathFollower {
                 v_target = v_target.min((pr.a_lat / curv).sqrt());
             }
         }
+        self.v_target = v_target;
         let mut gas = 0.0;
         let mut brake = 0.0;
         if v < v_target {
