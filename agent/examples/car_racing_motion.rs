@@ -1,7 +1,7 @@
 //! An experiment on the refined Car Racing settings with motion in the
 //! head's input: the head sees [z_t, c*(z_t - z_{t-lag})] (512 inputs, z the
-//! frozen encoder's latent), so speed and turn rate become observable from
-//! pixels; prints the mean return per simulated minute and teacher-free
+//! frozen encoder's latent), so the change between frames (speed, turn rate) is
+//! given explicitly; prints the mean return per simulated minute and teacher-free
 //! scores of snapshots on unseen tracks (docs/results.md has the figures).
 //! `cargo run --release -p dcoach-agent --example car_racing_motion -- KEY=VALUE...`
 //! Keys: seed (1), minutes (20), k (4000), e (0.2), dz (0.1), lag (2), c (1),

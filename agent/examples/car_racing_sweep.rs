@@ -11,7 +11,9 @@
 //! tracks (20), threads (1), single (Algorithm 1's immediate update: 1|0),
 //! vband (m/s: pedal feedback only while the speed is off the teacher's
 //! target by more than this; 0 = off), consolidate (replay-only steps after
-//! teaching, then a last score: 0).
+//! teaching, then a last score: 0), norm (standardise the latent per
+//! dimension with statistics of five teacher tracks: 0|1), smin (0.05: the
+//! smallest s.d. used by norm).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -97,10 +99,19 @@ fn run<const K: usize>(a: &Args) {
     let mut ema: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     ema.params_mut().copy_from_slice(learner.policy.params());
     let t0 = std::time::Instant::now();
+    let (zm, zs) = if a.num("norm", 0.0) != 0.0 {
+        latent_stats(&mut pipe, a.num("smin", 0.05) as f32)
+    } else {
+        ([0.0f32; LATENT], [1.0f32; LATENT])
+    };
+    let norm = a.num("norm", 0.0) != 0.0;
     let vband = a.num("vband", 0.0);
 
     for t in 0..ticks {
         pipe.encode_rgb(world.frame(), &mut z);
+        for d in 0..LATENT {
+            z[d] = (z[d] - zm[d]) / zs[d];
+        }
         if t < 2000 && a.num("zstats", 0.0) != 0.0 {
             let m = z.iter().sum::<f32>() / LATENT as f32;
             let mx = z.iter().cloned().fold(0.0f32, f32::max);
@@ -167,7 +178,11 @@ fn run<const K: usize>(a: &Args) {
         let minute_now = (t + 1) as f64 / rate / 60.0;
         if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
             let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
-            let sc = score_tracks(&weights, &learner.policy, &seeds, threads);
+            let sc = if norm {
+                score_norm(&mut pipe, &learner.policy, &seeds, &zm, &zs)
+            } else {
+                score_tracks(&weights, &learner.policy, &seeds, threads)
+            };
             let s: Vec<f64> = sc.iter().map(|s| s.score).collect();
             let prog = sc.iter().map(|s| s.progress).sum::<f64>() / sc.len() as f64;
             let steps = sc.iter().map(|s| s.steps as f64).sum::<f64>() / sc.len() as f64;
@@ -232,6 +247,76 @@ fn run<const K: usize>(a: &Args) {
         row.join(" "),
         learner.stats.batch_updates
     );
+}
+
+/// Per-dimension mean and standard deviation (at least `smin`) of the latent
+/// over five teacher-driven tracks (seeds 2,000,000..).
+fn latent_stats(pipe: &mut PixelPipeline, smin: f32) -> ([f32; LATENT], [f32; LATENT]) {
+    let mut world = CarRacing::new(world_config(None), 0);
+    let (mut s1, mut s2, mut n) = ([0.0f64; LATENT], [0.0f64; LATENT], 0.0);
+    let mut z = [0.0f32; LATENT];
+    for k in 0..5 {
+        world.reset(2_000_000 + k);
+        let mut f = PathFollower::new(PursuitParams::default());
+        loop {
+            let a = f.action(&world.track, &world.car);
+            pipe.encode_rgb(world.frame(), &mut z);
+            for d in 0..LATENT {
+                s1[d] += z[d] as f64;
+                s2[d] += (z[d] as f64).powi(2);
+            }
+            n += 1.0;
+            if world.step(a).end.is_some() {
+                break;
+            }
+        }
+    }
+    let m: [f32; LATENT] = core::array::from_fn(|d| (s1[d] / n) as f32);
+    let sd: [f32; LATENT] = core::array::from_fn(|d| {
+        (((s2[d] / n) - (s1[d] / n).powi(2)).max(0.0).sqrt() as f32).max(smin)
+    });
+    (m, sd)
+}
+
+/// Teacher-free scores with the latent normalised.
+fn score_norm(
+    pipe: &mut PixelPipeline,
+    policy: &car_racing::Policy,
+    seeds: &[u64],
+    zm: &[f32; LATENT],
+    zs: &[f32; LATENT],
+) -> Vec<dcoach_agent::pixel_desk::TrackScore> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut world = CarRacing::new(world_config(None), 0);
+    let mut z = [0.0f32; LATENT];
+    let mut out = Vec::new();
+    for s in seeds {
+        world.reset(*s);
+        let mut score = 0.0;
+        loop {
+            pipe.encode_rgb(world.frame(), &mut z);
+            for d in 0..LATENT {
+                z[d] = (z[d] - zm[d]) / zs[d];
+            }
+            policy.forward(&z, &mut acts);
+            let a: [f32; 3] = core::array::from_fn(|d| {
+                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
+            });
+            let st = world.step(a);
+            score += st.reward;
+            if st.end.is_some() {
+                break;
+            }
+        }
+        out.push(dcoach_agent::pixel_desk::TrackScore {
+            seed: *s,
+            score,
+            steps: world.steps,
+            progress: world.visited_count as f64 / world.n_tiles().max(1) as f64,
+        });
+    }
+    out
 }
 
 /// Mean action and share of braking steps, teacher-free, on three unseen tracks.
