@@ -5,7 +5,7 @@
 //! scores of snapshots on unseen tracks (docs/results.md has the figures).
 //! `cargo run --release -p dcoach-agent --example car_racing_motion -- KEY=VALUE...`
 //! Keys: seed (1), minutes (20), k (4000), e (0.2), dz (0.1), lag (2), c (1),
-//! eval (10,15,20), tracks (10), lr (0.003), b (10), single (1|0).
+//! eval (10,15,20), tracks (10), lr (0.003), b (10), single (1: weight of the immediate step).
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
@@ -91,7 +91,7 @@ fn run(a: HashMap<String, String>) {
     cfg.optimizer.lr = num("lr", 0.003) as f32;
     cfg.buffer_capacity = num("k", 4000.0) as u32;
     cfg.error_magnitude = e;
-    cfg.single_update = num("single", 1.0) != 0.0;
+    cfg.single_step = num("single", 1.0) as f32;
     cfg.buffer_update_interval = num("b", 10.0) as u32;
     let settings = FeedbackSettings {
         alpha: 0.6,

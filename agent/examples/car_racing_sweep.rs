@@ -8,7 +8,7 @@
 //! lr (0.003), adam (0|1), k (buffer capacity, ≤ 20000: 1000), e (steer,gas,brake: 1,1,1),
 //! dz (dead zone per dimension of |a_teacher - a|: 0,0,0), alpha (0.6),
 //! tau (1.5e-5), b (10), n (100), eval (minutes to score at: 10,20),
-//! tracks (20), threads (1), single (Algorithm 1's immediate update: 1|0),
+//! tracks (20), threads (1), single (weight of Algorithm 1's immediate step: 1),
 //! vband (m/s: pedal feedback only while the speed is off the teacher's
 //! target by more than this; 0 = off), consolidate (replay-only steps after
 //! teaching, then a last score: 0), norm (standardise the latent per
@@ -68,7 +68,7 @@ fn run<const K: usize>(a: &Args) {
     cfg.batch_size = a.num("n", 100.0) as u16;
     cfg.error_magnitude = 1.0;
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
-    cfg.single_update = a.num("single", 1.0) != 0.0;
+    cfg.single_step = a.num("single", 1.0) as f32;
     let e = list(&a.get("e", "1,1,1"));
     let dz = list(&a.get("dz", "0,0,0"));
     let settings = FeedbackSettings {

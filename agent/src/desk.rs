@@ -92,8 +92,8 @@ pub struct DeskOptions {
     pub buffer_capacity: Option<u32>,
     /// Replay a mini-batch every this many control steps (None: the preset's `b`).
     pub replay_interval: Option<u32>,
-    /// Algorithm 1's immediate update on each new pair (None: the preset's).
-    pub single_update: Option<bool>,
+    /// Weight of Algorithm 1's immediate step on each new pair (None: the preset's).
+    pub single_step: Option<f32>,
     /// Simulated teacher: silent while `|a_teacher - a|` is at most this,
     /// per dimension, action units (None: the preset's; the paper's is 0).
     pub dead_zone: Option<f64>,
@@ -134,7 +134,7 @@ impl Default for DeskOptions {
             error_magnitude: None,
             buffer_capacity: None,
             replay_interval: None,
-            single_update: None,
+            single_step: None,
             dead_zone: None,
             refined: false,
             no_progress_steps: None,
@@ -254,7 +254,7 @@ pub(crate) fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> 
 
 /// Applies the learner flags every world shares (`--no-buffer`, `--adam`,
 /// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
-/// `--single-update`) to a preset's settings.
+/// `--single-step`) to a preset's settings.
 pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     cfg.use_buffer = opts.use_buffer;
     if opts.adam {
@@ -272,8 +272,8 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     if let Some(b) = opts.replay_interval {
         cfg.buffer_update_interval = b;
     }
-    if let Some(on) = opts.single_update {
-        cfg.single_update = on;
+    if let Some(w) = opts.single_step {
+        cfg.single_step = w;
     }
 }
 
@@ -586,7 +586,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "min_replay": l.min_replay,
             "error_magnitude": l.error_magnitude,
             "use_buffer": l.use_buffer,
-            "single_update": l.single_update,
+            "single_step": l.single_step,
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,

@@ -56,7 +56,7 @@ pub const fn config() -> LearnerConfig {
         use_buffer: true,
         action_low: low,
         action_high: high,
-        single_update: true,
+        single_step: 1.0,
     }
 }
 

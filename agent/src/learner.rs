@@ -34,9 +34,10 @@ pub struct LearnerConfig {
     pub action_low: [f32; MAX_DIMS],
     /// Upper action bound per dimension.
     pub action_high: [f32; MAX_DIMS],
-    /// Algorithm 1's immediate update on the new pair alone (`false`: the new
-    /// pair is learnt through the buffer's mini-batches only).
-    pub single_update: bool,
+    /// Weight of the loss in Algorithm 1's immediate step on each new pair
+    /// alone (1: the paper's; 0: no such step, the pair is learnt through the
+    /// buffer's mini-batches only; with SGD, the step's size relative to `lr`).
+    pub single_step: f32,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -168,7 +169,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 state: *s,
                 label: self.label(a, h),
             };
-            if self.cfg.single_update {
+            if self.cfg.single_step > 0.0 {
                 self.train_single(&pair);
                 rep.updates += 1;
             }
@@ -190,7 +191,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
 
     fn train_single(&mut self, pair: &Correction<S, A>) {
         self.grad.zero();
-        self.accumulate(pair, 1.0 / A as f32);
+        self.accumulate(pair, self.cfg.single_step / A as f32);
         self.apply_grad();
         self.stats.single_updates += 1;
     }

@@ -45,7 +45,7 @@ pub mod cartpole {
             use_buffer: true,
             action_low: low,
             action_high: high,
-            single_update: true,
+            single_step: 1.0,
         }
     }
 
@@ -107,7 +107,7 @@ pub mod car_racing {
             use_buffer: true,
             action_low: low,
             action_high: high,
-            single_update: true,
+            single_step: 1.0,
         }
     }
 

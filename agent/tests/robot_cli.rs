@@ -88,7 +88,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
         .args(["--sim", "cartpole", "--minutes", "0.5", "--quiet"])
         .args(["--error-magnitude", "0.5", "--buffer-capacity", "60"])
         .args(["--dead-zone", "0.05", "--eval-episodes", "0"])
-        .args(["--replay-interval", "3", "--single-update", "off"])
+        .args(["--replay-interval", "3", "--single-step", "0"])
         .arg("--summary")
         .arg(&summary)
         .output()
@@ -103,7 +103,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
     assert_eq!(s["config"]["buffer_capacity"], 60);
     assert_eq!(s["config"]["dead_zone"], 0.05);
     assert_eq!(s["config"]["buffer_update_interval"], 3);
-    assert_eq!(s["config"]["single_update"], false);
+    assert_eq!(s["config"]["single_step"], 0.0);
     // Corrections were learnt through replay only.
     assert!(s["updates"]["batch"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["updates"]["single"], 0, "{s}");
@@ -126,10 +126,7 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "cartpole", "--replay-interval", "0"][..],
             "give 1 or more",
         ),
-        (
-            &["--sim", "cartpole", "--single-update", "maybe"][..],
-            "neither on nor off",
-        ),
+        (&["--sim", "cartpole", "--single-step", "2"][..], "[0, 1]"),
         (
             &["--sim", "cartpole", "--settings", "refined"][..],
             "car-racing only",

@@ -81,9 +81,9 @@ OPTIONS:
                        correction buffer size, pairs (default: the preset's)
     --replay-interval B
                        replay a mini-batch every B steps (default: the preset's)
-    --single-update on|off
-                       Algorithm 1's immediate update on each new correction
-                       (default: the preset's; off learns it through replay only)
+    --single-step W    weight of Algorithm 1's immediate step on each new
+                       correction, [0, 1] (default 1; 0 learns it through
+                       replay only)
     --dead-zone D      simulated teacher: no correction on a dimension while
                        |a_teacher - a| <= D (default 0, the paper's teacher)
     --no-progress-steps N
@@ -189,15 +189,13 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 }
                 o.replay_interval = Some(b);
             }
-            "--single-update" => match value(args, &mut i, a)? {
-                "on" => o.single_update = Some(true),
-                "off" => o.single_update = Some(false),
-                v => {
-                    return Err(format!(
-                        "--single-update: \"{v}\" is neither on nor off"
-                    ))
+            "--single-step" => {
+                let w: f32 = number(value(args, &mut i, a)?, a, "a number")?;
+                if !(0.0..=1.0).contains(&w) {
+                    return Err(format!("--single-step: {w} is outside [0, 1]"));
                 }
-            },
+                o.single_step = Some(w);
+            }
             "--dead-zone" => {
                 let d: f64 = number(value(args, &mut i, a)?, a, "a number")?;
                 if !(0.0..2.0).contains(&d) {
