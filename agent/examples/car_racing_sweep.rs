@@ -13,7 +13,8 @@
 //! target by more than this; 0 = off), consolidate (replay-only steps after
 //! teaching, then a last score: 0), norm (standardise the latent per
 //! dimension with statistics of five teacher tracks: 0|1), smin (0.05: the
-//! smallest s.d. used by norm).
+//! smallest s.d. used by norm), lrend and lrfrom (lr falls linearly from
+//! minute lrfrom to lrend at the end; lrend 0 = constant).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -107,7 +108,21 @@ fn run<const K: usize>(a: &Args) {
     let norm = a.num("norm", 0.0) != 0.0;
     let vband = a.num("vband", 0.0);
 
+    let (lr0, lr_end, lr_from) = (
+        cfg.optimizer.lr,
+        a.num("lrend", 0.0) as f32,
+        a.num("lrfrom", 0.0),
+    );
     for t in 0..ticks {
+        if lr_end > 0.0 {
+            let m = t as f64 / rate / 60.0;
+            if m >= lr_from {
+                let f = ((m - lr_from) / (minutes - lr_from)).min(1.0) as f32;
+                let mut c = *learner.config();
+                c.optimizer.lr = lr0 + f * (lr_end - lr0);
+                learner.set_config(c);
+            }
+        }
         pipe.encode_rgb(world.frame(), &mut z);
         for d in 0..LATENT {
             z[d] = (z[d] - zm[d]) / zs[d];
