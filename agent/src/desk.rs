@@ -252,6 +252,50 @@ pub(crate) fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> 
     })
 }
 
+/// The clock of a desk run: the real one (`--realtime`) or simulated time,
+/// so each world's session is written (and compiled) once for both.
+#[derive(Debug, Clone, Copy)]
+pub enum DeskClock {
+    /// CLOCK_MONOTONIC, ticks paced at the world's rate.
+    Real(crate::clock::RealClock),
+    /// Simulated time from zero: waits return at once.
+    Sim(SimClock),
+}
+
+impl DeskClock {
+    /// The real clock when `realtime`, else simulated time.
+    pub fn new(realtime: bool) -> Self {
+        if realtime {
+            DeskClock::Real(crate::clock::RealClock)
+        } else {
+            DeskClock::Sim(SimClock::new())
+        }
+    }
+}
+
+impl dcoach_hw::ErrorType for DeskClock {
+    type Error = dcoach_hw::ErrorKind;
+}
+
+impl Clock for DeskClock {
+    fn now(&mut self) -> dcoach_hw::Instant {
+        match self {
+            DeskClock::Real(c) => c.now(),
+            DeskClock::Sim(c) => c.now(),
+        }
+    }
+
+    fn wait_until(&mut self, deadline: dcoach_hw::Instant) -> Result<(), Self::Error> {
+        match self {
+            DeskClock::Real(c) => c.wait_until(deadline),
+            DeskClock::Sim(c) => match c.wait_until(deadline) {
+                Ok(()) => Ok(()),
+                Err(never) => match never {},
+            },
+        }
+    }
+}
+
 /// Applies the learner flags every world shares (`--no-buffer`, `--adam`,
 /// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
 /// `--single-step`) to a preset's settings.
@@ -433,27 +477,15 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                     CartPoleTeacher::new(&world, settings, world_seed).starting_at(start_ref.tick);
                 let session = (&dsess, start_ref, record_ref);
                 with_printer(opts.print_episodes, |sink| {
-                    if opts.realtime {
-                        cartpole_session(
-                            learner,
-                            &world,
-                            teacher,
-                            crate::clock::RealClock,
-                            &run_cfg,
-                            sink,
-                            session,
-                        )
-                    } else {
-                        cartpole_session(
-                            learner,
-                            &world,
-                            teacher,
-                            SimClock::new(),
-                            &run_cfg,
-                            sink,
-                            session,
-                        )
-                    }
+                    cartpole_session(
+                        learner,
+                        &world,
+                        teacher,
+                        DeskClock::new(opts.realtime),
+                        &run_cfg,
+                        sink,
+                        session,
+                    )
                 })
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;

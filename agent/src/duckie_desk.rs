@@ -15,7 +15,7 @@ use dcoach_sims::duckie::{
     self, DuckieCamera, DuckieConfig, DuckieMonitor, DuckieTask, DuckieTeacher, DuckieWorld,
     LAYOUTS,
 };
-use dcoach_sims::{FeedbackSettings, SimClock};
+use dcoach_sims::FeedbackSettings;
 use serde_json::json;
 use std::cell::RefCell;
 
@@ -203,33 +203,17 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     }
                     let (report, st, given, wrong) =
                         desk::with_printer(opts.print_episodes, |sink| {
-                            if opts.realtime {
-                                duckie_session(
-                                    &mut learner,
-                                    &world,
-                                    features,
-                                    kin,
-                                    teacher,
-                                    crate::clock::RealClock,
-                                    &run_cfg,
-                                    sink,
-                                    session,
-                                )
-                            } else {
-                                let mut clock = SimClock::new();
-                                let _ = clock.now();
-                                duckie_session(
-                                    &mut learner,
-                                    &world,
-                                    features,
-                                    kin,
-                                    teacher,
-                                    clock,
-                                    &run_cfg,
-                                    sink,
-                                    session,
-                                )
-                            }
+                            duckie_session(
+                                &mut learner,
+                                &world,
+                                features,
+                                kin,
+                                teacher,
+                                desk::DeskClock::new(opts.realtime),
+                                &run_cfg,
+                                sink,
+                                session,
+                            )
                         })?;
                     Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
                 })

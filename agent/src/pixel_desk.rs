@@ -19,7 +19,7 @@ use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
     CarRacingTeacher,
 };
-use dcoach_sims::{FeedbackSettings, SimClock};
+use dcoach_sims::FeedbackSettings;
 use serde_json::json;
 use std::cell::RefCell;
 
@@ -240,32 +240,16 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
                 let session = (&dsess, &start, &record);
                 let (report, st, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
-                    if opts.realtime {
-                        let clock = crate::clock::RealClock;
-                        car_racing_session(
-                            &mut learner,
-                            &world,
-                            observer,
-                            teacher,
-                            clock,
-                            &run_cfg,
-                            sink,
-                            session,
-                        )
-                    } else {
-                        let mut clock = SimClock::new();
-                        let _ = clock.now();
-                        car_racing_session(
-                            &mut learner,
-                            &world,
-                            observer,
-                            teacher,
-                            clock,
-                            &run_cfg,
-                            sink,
-                            session,
-                        )
-                    }
+                    car_racing_session(
+                        &mut learner,
+                        &world,
+                        observer,
+                        teacher,
+                        desk::DeskClock::new(opts.realtime),
+                        &run_cfg,
+                        sink,
+                        session,
+                    )
                 })?;
                 Ok::<_, String>((learner, (report, st), given, wrong, start))
             })
