@@ -53,9 +53,7 @@ fn main() {
         loop {
             pipe.encode_rgb(world.frame(), &mut z);
             policy.forward(&z, &mut acts);
-            let a: [f32; 3] = core::array::from_fn(|d| {
-                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
-            });
+            let a: [f32; 3] = car_racing::clip_action(&acts.y);
             let t = f.action(&world.track, &world.car);
             for d in 0..3 {
                 dsum[d] += (a[d] - t[d]).abs() as f64;

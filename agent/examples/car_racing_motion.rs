@@ -9,14 +9,16 @@
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
-use dcoach_agent::pixel_desk::{mean_std, world_config, EVAL_SEED_BASE};
+use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, PixelPipeline};
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
-use std::collections::HashMap;
+
+mod common;
+use common::{per_minute_row, score_line, Args};
 
 const S2: usize = 2 * LATENT;
 const K: usize = 20000;
@@ -61,9 +63,7 @@ fn score(pipe: &mut PixelPipeline, pol: &Pol, seeds: &[u64], lag: usize, c: f32)
             pipe.encode_rgb(world.frame(), &mut z);
             h.input(&z, lag, c, &mut x);
             pol.forward(&x, &mut acts);
-            let a: [f32; 3] = core::array::from_fn(|d| {
-                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
-            });
+            let a: [f32; 3] = car_racing::clip_action(&acts.y);
             if world.step(a).end.is_some() {
                 break;
             }
@@ -73,8 +73,8 @@ fn score(pipe: &mut PixelPipeline, pol: &Pol, seeds: &[u64], lag: usize, c: f32)
     out
 }
 
-fn run(a: HashMap<String, String>) {
-    let num = |k: &str, d: f64| a.get(k).map(|v| v.parse::<f64>().unwrap()).unwrap_or(d);
+fn run(a: &Args) {
+    let num = |k: &str, d: f64| a.num(k, d);
     let weights = load_encoder("models/encoder-car-racing.dcm".as_ref()).unwrap();
     let seed = num("seed", 1.0) as u64;
     let minutes = num("minutes", 20.0);
@@ -83,10 +83,7 @@ fn run(a: HashMap<String, String>) {
     let e = num("e", 0.2) as f32;
     let dz = num("dz", 0.1);
     let tracks = num("tracks", 10.0) as u64;
-    let evals: Vec<f64> = a
-        .get("eval")
-        .map(|s| s.split(',').map(|v| v.parse().unwrap()).collect())
-        .unwrap_or(vec![10.0, 15.0, 20.0]);
+    let evals = a.list("eval", "10,15,20");
     let mut cfg: LearnerConfig = car_racing::refined();
     cfg.optimizer.lr = num("lr", 0.003) as f32;
     cfg.buffer_capacity = num("k", 4000.0) as u32;
@@ -139,48 +136,21 @@ fn run(a: HashMap<String, String>) {
         if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
             let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
             let s = score(&mut epipe, &learner.policy, &seeds, lag, c);
-            let (m, sd) = mean_std(&s);
-            let n900 = s.iter().filter(|v| **v >= 900.0).count();
-            println!(
-                "EVAL minute {:.1}: {m:.1} ± {sd:.1} over {} tracks, {n900} ≥ 900",
-                evals[next_eval],
-                s.len()
-            );
+            let (line, m) = score_line(&s);
+            println!("EVAL minute {:.1}: {line}", evals[next_eval]);
             all.push(m);
             next_eval += 1;
         }
     }
-    let row: Vec<String> = per_min
-        .iter()
-        .map(|v| {
-            if v.is_empty() {
-                "-".into()
-            } else {
-                format!("{:.0}", v.iter().sum::<f64>() / v.len() as f64)
-            }
-        })
-        .collect();
     println!(
         "TAUGHT per minute: {} | corrections {} | mean of evals {:.1}",
-        row.join(" "),
+        per_minute_row(&per_min),
         learner.stats.corrections,
         all.iter().sum::<f64>() / all.len().max(1) as f64
     );
 }
 
 fn main() {
-    let map: HashMap<String, String> = std::env::args()
-        .skip(1)
-        .filter_map(|s| {
-            s.split_once('=')
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-        })
-        .collect();
-    println!("settings: {map:?}");
-    std::thread::Builder::new()
-        .stack_size(512 << 20)
-        .spawn(move || run(map))
-        .unwrap()
-        .join()
-        .unwrap();
+    let a = Args::from_env();
+    common::on_big_stack(move || run(&a));
 }

@@ -20,32 +20,16 @@ use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::optim::OptimizerKind;
-use dcoach_agent::pixel_desk::{mean_std, score_tracks, world_config, EVAL_SEED_BASE};
+use dcoach_agent::pixel_desk::{score_tracks, world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, PixelPipeline};
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
-use std::collections::HashMap;
 
-fn list(s: &str) -> Vec<f64> {
-    s.split(',').map(|v| v.parse().expect("a number")).collect()
-}
-
-struct Args(HashMap<String, String>);
-
-impl Args {
-    fn get(&self, k: &str, d: &str) -> String {
-        self.0.get(k).cloned().unwrap_or_else(|| d.to_string())
-    }
-    fn num(&self, k: &str, d: f64) -> f64 {
-        self.0
-            .get(k)
-            .map(|v| v.parse().expect("a number"))
-            .unwrap_or(d)
-    }
-}
+mod common;
+use common::{per_minute_row, score_line, Args};
 
 fn run<const K: usize>(a: &Args) {
     let mut weights = load_encoder(a.get("encoder", "models/encoder-car-racing.dcm").as_ref())
@@ -70,15 +54,15 @@ fn run<const K: usize>(a: &Args) {
     cfg.error_magnitude = 1.0;
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
     cfg.single_step = a.num("single", 1.0) as f32;
-    let e = list(&a.get("e", "1,1,1"));
-    let dz = list(&a.get("dz", "0,0,0"));
+    let e = a.list("e", "1,1,1");
+    let dz = a.list("dz", "0,0,0");
     let settings = FeedbackSettings {
         alpha: a.num("alpha", 0.6),
         tau: a.num("tau", 1.5e-5),
         p_err: 0.0,
         dead_zone: 0.0,
     };
-    let evals: Vec<f64> = list(&a.get("eval", "10,20"));
+    let evals: Vec<f64> = a.list("eval", "10,20");
     let tracks = a.num("tracks", 20.0) as u64;
     let threads = a.num("threads", 1.0) as usize;
     let rate = car_racing::RATE_HZ;
@@ -205,12 +189,10 @@ fn run<const K: usize>(a: &Args) {
             println!(
                 "  mean progress {prog:.3}, mean steps {steps:.0}, ended before 1000 steps {laps}"
             );
-            let (m, sd) = mean_std(&s);
-            let n900 = s.iter().filter(|v| **v >= 900.0).count();
             println!(
-                "EVAL minute {:.1}: {m:.1} ± {sd:.1} over {} tracks, {n900} ≥ 900 ({:.0} s wall)",
+                "EVAL minute {:.1}: {} ({:.0} s wall)",
                 evals[next_eval],
-                s.len(),
+                score_line(&s).0,
                 t0.elapsed().as_secs_f64()
             );
             if ema_ticks > 0.0 {
@@ -218,12 +200,7 @@ fn run<const K: usize>(a: &Args) {
                     .iter()
                     .map(|s| s.score)
                     .collect();
-                let (m, sd) = mean_std(&s);
-                let n900 = s.iter().filter(|v| **v >= 900.0).count();
-                println!(
-                    "EMA  minute {:.1}: {m:.1} ± {sd:.1}, {n900} ≥ 900",
-                    evals[next_eval]
-                );
+                println!("EMA  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
             next_eval += 1;
             if a.num("diag", 0.0) != 0.0 {
@@ -243,23 +220,14 @@ fn run<const K: usize>(a: &Args) {
             .iter()
             .map(|s| s.score)
             .collect();
-        let (m, sd) = mean_std(&s);
-        let n900 = s.iter().filter(|v| **v >= 900.0).count();
-        println!("CONSOLIDATED ({consolidate} replay steps): {m:.1} ± {sd:.1}, {n900} ≥ 900");
+        println!(
+            "CONSOLIDATED ({consolidate} replay steps): {}",
+            score_line(&s).0
+        );
     }
-    let row: Vec<String> = per_min
-        .iter()
-        .map(|v| {
-            if v.is_empty() {
-                "-".into()
-            } else {
-                format!("{:.0}", v.iter().sum::<f64>() / v.len() as f64)
-            }
-        })
-        .collect();
     println!(
         "TAUGHT per minute: {} | corrections {corrections} | batches {}",
-        row.join(" "),
+        per_minute_row(&per_min),
         learner.stats.batch_updates
     );
 }
@@ -315,9 +283,7 @@ fn score_norm(
                 z[d] = (z[d] - zm[d]) / zs[d];
             }
             policy.forward(&z, &mut acts);
-            let a: [f32; 3] = core::array::from_fn(|d| {
-                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
-            });
+            let a: [f32; 3] = car_racing::clip_action(&acts.y);
             let st = world.step(a);
             score += st.reward;
             if st.end.is_some() {
@@ -346,9 +312,7 @@ fn diagnose(pipe: &mut PixelPipeline, policy: &car_racing::Policy) {
         loop {
             pipe.encode_rgb(world.frame(), &mut z);
             policy.forward(&z, &mut acts);
-            let a: [f32; 3] = core::array::from_fn(|d| {
-                acts.y[d].clamp(car_racing::ACTION_LOW[d], car_racing::ACTION_HIGH[d])
-            });
+            let a: [f32; 3] = car_racing::clip_action(&acts.y);
             for d in 0..3 {
                 sum[d] += a[d] as f64;
                 raw[d] += acts.y[d] as f64;
@@ -370,18 +334,6 @@ fn diagnose(pipe: &mut PixelPipeline, policy: &car_racing::Policy) {
 }
 
 fn main() {
-    let map: HashMap<String, String> = std::env::args()
-        .skip(1)
-        .filter_map(|s| {
-            s.split_once('=')
-                .map(|(k, v)| (k.to_string(), v.to_string()))
-        })
-        .collect();
-    let a = Args(map);
-    println!("settings: {:?}", a.0);
-    let h = std::thread::Builder::new()
-        .stack_size(512 << 20)
-        .spawn(move || run::<20000>(&a))
-        .unwrap();
-    h.join().unwrap();
+    let a = Args::from_env();
+    common::on_big_stack(move || run::<20000>(&a));
 }

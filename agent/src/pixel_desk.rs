@@ -7,7 +7,6 @@ use crate::desk::{self, DeskOptions, DeskResult, SessionArgs};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
-use crate::math::clamp;
 use crate::model;
 use crate::nn::Activations;
 use crate::pixels::{PixelObserver, PixelPipeline};
@@ -114,13 +113,7 @@ fn act(
     s: &[f32; LATENT],
 ) -> [f32; 3] {
     policy.forward(s, act);
-    core::array::from_fn(|d| {
-        clamp(
-            act.y[d],
-            car_racing::ACTION_LOW[d],
-            car_racing::ACTION_HIGH[d],
-        )
-    })
+    car_racing::clip_action(&act.y)
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a

@@ -82,6 +82,11 @@ pub mod car_racing {
     /// Upper action bounds.
     pub const ACTION_HIGH: [f32; 3] = [1.0, 1.0, 1.0];
 
+    /// The head's tanh outputs clipped to the action bounds (steer, gas, brake).
+    pub fn clip_action(y: &[f32; A]) -> [f32; A] {
+        core::array::from_fn(|d| crate::math::clamp(y[d], ACTION_LOW[d], ACTION_HIGH[d]))
+    }
+
     /// The learner type of this preset (about 3.7 MB: box it on a thread with a large stack).
     pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
     /// The policy head type of this preset.
