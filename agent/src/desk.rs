@@ -342,14 +342,6 @@ pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> Feedba
     }
 }
 
-/// The session parts a desk world hands to [`crate::session::run_session`]:
-/// checkpoints/log/stop flag, the start point, the log's start record.
-pub type SessionArgs<'s> = (
-    &'s crate::session::DeskSession,
-    &'s crate::session::StartPoint,
-    &'s Value,
-);
-
 /// The session log's start record of a desk run (worlds add their own
 /// fields): what `dcoach replay` needs to run the session again.
 #[allow(clippy::too_many_arguments)]
@@ -393,38 +385,6 @@ pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
         SimKind::CarRacing => crate::pixel_desk::run_car_racing(opts),
         SimKind::Duckie => crate::duckie_desk::run_duckie(opts),
     }
-}
-
-/// One Cart-Pole session through the runtime on `clock`; returns the report
-/// and the teacher's counts of corrections given and wrong.
-fn cartpole_session<CK: Clock>(
-    learner: &mut cartpole::Learner,
-    world: &RefCell<CartPole>,
-    teacher: CartPoleTeacher<'_>,
-    clock: CK,
-    run_cfg: &RunConfig,
-    sink: &mut dyn TickSink,
-    session: SessionArgs<'_>,
-) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
-    let mut hal = Hal {
-        observer: StateObserver(CartPoleSensor(world)),
-        actuator: CartPoleActuator(world),
-        input: teacher,
-        monitor: CartPoleMonitor(world),
-        clock,
-    };
-    let (sess, start, record) = session;
-    let (r, st) = crate::session::run_session(
-        learner,
-        &mut hal,
-        run_cfg,
-        sess,
-        "cartpole",
-        record.clone(),
-        start,
-        sink,
-    )?;
-    Ok((r, st, hal.input.feedback.given, hal.input.feedback.wrong))
 }
 
 fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
@@ -475,18 +435,26 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let world = RefCell::new(CartPole::new(params, world_seed));
                 let teacher =
                     CartPoleTeacher::new(&world, settings, world_seed).starting_at(start_ref.tick);
-                let session = (&dsess, start_ref, record_ref);
-                with_printer(opts.print_episodes, |sink| {
-                    cartpole_session(
+                let mut hal = Hal {
+                    observer: StateObserver(CartPoleSensor(&world)),
+                    actuator: CartPoleActuator(&world),
+                    input: teacher,
+                    monitor: CartPoleMonitor(&world),
+                    clock: DeskClock::new(opts.realtime),
+                };
+                let (r, st) = with_printer(opts.print_episodes, |sink| {
+                    crate::session::run_session(
                         learner,
-                        &world,
-                        teacher,
-                        DeskClock::new(opts.realtime),
+                        &mut hal,
                         &run_cfg,
+                        &dsess,
+                        "cartpole",
+                        record_ref.clone(),
+                        start_ref,
                         sink,
-                        session,
                     )
-                })
+                })?;
+                Ok::<_, String>((r, st, hal.input.feedback.given, hal.input.feedback.wrong))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
         handle

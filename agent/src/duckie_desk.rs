@@ -4,13 +4,13 @@
 //! own actuator code (kinematics → wheels), through the same runtime as on
 //! the robot (feature `desk`).
 
-use crate::desk::{self, DeskOptions, DeskResult, SessionArgs};
+use crate::desk::{self, DeskOptions, DeskResult};
 use crate::duckie as preset;
 pub use crate::duckie_features::{policy_bytes, Features, GrayObserver};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::mapping::FeedbackMapping;
-use crate::runtime::{Hal, Observer, RunConfig, RunReport, TickSink};
-use dcoach_hw::{Clock, Kinematics};
+use crate::runtime::{Hal, Observer, RunConfig};
+use dcoach_hw::Kinematics;
 use dcoach_sims::duckie::{
     self, DuckieCamera, DuckieConfig, DuckieMonitor, DuckieTask, DuckieTeacher, DuckieWorld,
     LAYOUTS,
@@ -70,42 +70,6 @@ pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
         Features::Encoder(Box::new(crate::encoder::Encoder::new(w))),
         format!("{SHIPPED_ENCODER} (built in)"),
     ))
-}
-
-/// One Duckie session through the runtime on `clock` (checkpoints, log and
-/// stop flag from `session`); returns the report, the session's counters and
-/// the teacher's counts of corrections given and wrong.
-#[allow(clippy::too_many_arguments)]
-pub fn duckie_session<CK: Clock>(
-    learner: &mut preset::Learner,
-    world: &RefCell<DuckieWorld>,
-    features: Features,
-    kinematics: Kinematics,
-    teacher: DuckieTeacher<'_>,
-    clock: CK,
-    run_cfg: &RunConfig,
-    sink: &mut dyn TickSink,
-    session: SessionArgs<'_>,
-) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
-    let mut hal = Hal {
-        observer: GrayObserver::new(DuckieCamera::new(world), features)?,
-        actuator: duckie::actuator(world, kinematics),
-        input: teacher,
-        monitor: DuckieMonitor::new(world),
-        clock,
-    };
-    let (sess, start, record) = session;
-    let (r, st) = crate::session::run_session(
-        learner,
-        &mut hal,
-        run_cfg,
-        sess,
-        "duckie",
-        record.clone(),
-        start,
-        sink,
-    )?;
-    Ok((r, st, hal.input.feedback.given, hal.input.feedback.wrong))
 }
 
 /// Track fractions of the policy without teacher: `episodes` episodes
@@ -195,26 +159,31 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
                     let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
                     teacher.t = start.tick;
-                    let session = (dsess, &start, &record);
                     // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
                     let rt = opts.realtime.then(|| crate::rt::setup(50));
                     if let Some(rt) = &rt {
                         eprintln!("dcoach-robot: control thread: {}", rt.describe());
                     }
-                    let (report, st, given, wrong) =
-                        desk::with_printer(opts.print_episodes, |sink| {
-                            duckie_session(
-                                &mut learner,
-                                &world,
-                                features,
-                                kin,
-                                teacher,
-                                desk::DeskClock::new(opts.realtime),
-                                &run_cfg,
-                                sink,
-                                session,
-                            )
-                        })?;
+                    let mut hal = Hal {
+                        observer: GrayObserver::new(DuckieCamera::new(&world), features)?,
+                        actuator: duckie::actuator(&world, kin),
+                        input: teacher,
+                        monitor: DuckieMonitor::new(&world),
+                        clock: desk::DeskClock::new(opts.realtime),
+                    };
+                    let (report, st) = desk::with_printer(opts.print_episodes, |sink| {
+                        crate::session::run_session(
+                            &mut learner,
+                            &mut hal,
+                            &run_cfg,
+                            dsess,
+                            "duckie",
+                            record.clone(),
+                            &start,
+                            sink,
+                        )
+                    })?;
+                    let (given, wrong) = (hal.input.feedback.given, hal.input.feedback.wrong);
                     Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
                 })
                 .map_err(|e| format!("cannot start the control thread: {e}"))?;

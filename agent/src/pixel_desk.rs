@@ -3,7 +3,7 @@
 //! with the paper's feedback model, through the same runtime as the robot
 //! (feature `desk`). Also the teacher-free scoring of a learned policy.
 
-use crate::desk::{self, DeskOptions, DeskResult, SessionArgs};
+use crate::desk::{self, DeskOptions, DeskResult};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
@@ -11,9 +11,8 @@ use crate::model;
 use crate::nn::Activations;
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
-use crate::runtime::{Hal, RunConfig, RunReport, TickSink};
+use crate::runtime::{Hal, RunConfig};
 use bytemuck::Zeroable;
-use dcoach_hw::Clock;
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
     CarRacingTeacher,
@@ -46,41 +45,6 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
         preset.dead_zone = car_racing::REFINED_DEAD_ZONE;
     }
     desk::feedback_settings(opts, preset)
-}
-
-/// One Car Racing session through the runtime on `clock`; returns the
-/// report, the session's counters and the teacher's counts of corrections
-/// given and wrong.
-#[allow(clippy::too_many_arguments)]
-fn car_racing_session<CK: Clock>(
-    learner: &mut car_racing::Learner,
-    world: &RefCell<CarRacing>,
-    observer: PixelObserver<CarRacingCamera<'_>>,
-    teacher: CarRacingTeacher<'_>,
-    clock: CK,
-    run_cfg: &RunConfig,
-    sink: &mut dyn TickSink,
-    session: SessionArgs<'_>,
-) -> Result<(RunReport, crate::session::SessionStats, u64, u64), String> {
-    let mut hal = Hal {
-        observer,
-        actuator: CarRacingActuator::new(world),
-        input: teacher,
-        monitor: CarRacingMonitor::new(world),
-        clock,
-    };
-    let (sess, start, record) = session;
-    let (r, st) = crate::session::run_session(
-        learner,
-        &mut hal,
-        run_cfg,
-        sess,
-        "car-racing",
-        record.clone(),
-        start,
-        sink,
-    )?;
-    Ok((r, st, hal.input.model.given, hal.input.model.wrong))
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -230,20 +194,26 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher = CarRacingTeacher::new(&world, settings, world_seed);
                 teacher.t = start.tick;
-                let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
-                let session = (&dsess, &start, &record);
-                let (report, st, given, wrong) = desk::with_printer(opts.print_episodes, |sink| {
-                    car_racing_session(
+                let mut hal = Hal {
+                    observer: PixelObserver::new(CarRacingCamera::new(&world), weights)?,
+                    actuator: CarRacingActuator::new(&world),
+                    input: teacher,
+                    monitor: CarRacingMonitor::new(&world),
+                    clock: desk::DeskClock::new(opts.realtime),
+                };
+                let (report, st) = desk::with_printer(opts.print_episodes, |sink| {
+                    crate::session::run_session(
                         &mut learner,
-                        &world,
-                        observer,
-                        teacher,
-                        desk::DeskClock::new(opts.realtime),
+                        &mut hal,
                         &run_cfg,
+                        &dsess,
+                        "car-racing",
+                        record.clone(),
+                        &start,
                         sink,
-                        session,
                     )
                 })?;
+                let (given, wrong) = (hal.input.model.given, hal.input.model.wrong);
                 Ok::<_, String>((learner, (report, st), given, wrong, start))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
