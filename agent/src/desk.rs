@@ -426,7 +426,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     };
     let (report, session_stats, given, wrong) = std::thread::scope(|scope| {
         let learner = &mut learner;
-        let (start_ref, record_ref) = (&start, &record);
+        let start_ref = &start;
         let handle = std::thread::Builder::new()
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
@@ -444,14 +444,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                 };
                 let (r, st) = with_printer(opts.print_episodes, |sink| {
                     crate::session::run_session(
-                        learner,
-                        &mut hal,
-                        &run_cfg,
-                        &dsess,
-                        "cartpole",
-                        record_ref.clone(),
-                        start_ref,
-                        sink,
+                        learner, &mut hal, &run_cfg, &dsess, "cartpole", record, start_ref, sink,
                     )
                 })?;
                 Ok::<_, String>((r, st, hal.input.feedback.given, hal.input.feedback.wrong))

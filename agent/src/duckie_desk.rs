@@ -129,70 +129,68 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
     dsess.opts.wait_when_full = !opts.realtime;
-    let (learner, start, record, report, session_stats, given, wrong, rt) =
-        std::thread::scope(|scope| {
-            let features = features.clone();
-            let dsess = &dsess;
-            let handle = std::thread::Builder::new()
-                .name("dcoach-tick".into())
-                .stack_size(64 << 20)
-                .spawn_scoped(scope, move || {
-                    let mut learner = Box::new(preset::Learner::new(lcfg, opts.seed));
-                    let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.seed)?;
-                    let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
-                    let mut record = desk::start_record(
+    let (learner, start, report, session_stats, given, wrong, rt) = std::thread::scope(|scope| {
+        let features = features.clone();
+        let dsess = &dsess;
+        let handle = std::thread::Builder::new()
+            .name("dcoach-tick".into())
+            .stack_size(64 << 20)
+            .spawn_scoped(scope, move || {
+                let mut learner = Box::new(preset::Learner::new(lcfg, opts.seed));
+                let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.seed)?;
+                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                let mut record = desk::start_record(
+                    "duckie",
+                    [preset::S, preset::H1, preset::H2, preset::A, preset::K],
+                    opts,
+                    world_seed,
+                    rate,
+                    learner.config(),
+                    &settings,
+                    ticks,
+                )?;
+                record["task"] = json!(opts.task.name());
+                record["encoder"] = json!(enc_name);
+                let run_cfg = RunConfig {
+                    max_ticks: Some(ticks.saturating_sub(start.tick)),
+                    ..run_cfg
+                };
+                let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
+                let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
+                teacher.t = start.tick;
+                // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
+                let rt = opts.realtime.then(|| crate::rt::setup(50));
+                if let Some(rt) = &rt {
+                    eprintln!("dcoach-robot: control thread: {}", rt.describe());
+                }
+                let mut hal = Hal {
+                    observer: GrayObserver::new(DuckieCamera::new(&world), features)?,
+                    actuator: duckie::actuator(&world, kin),
+                    input: teacher,
+                    monitor: DuckieMonitor::new(&world),
+                    clock: desk::DeskClock::new(opts.realtime),
+                };
+                let (report, st) = desk::with_printer(opts.print_episodes, |sink| {
+                    crate::session::run_session(
+                        &mut learner,
+                        &mut hal,
+                        &run_cfg,
+                        dsess,
                         "duckie",
-                        [preset::S, preset::H1, preset::H2, preset::A, preset::K],
-                        opts,
-                        world_seed,
-                        rate,
-                        learner.config(),
-                        &settings,
-                        ticks,
-                    )?;
-                    record["task"] = json!(opts.task.name());
-                    record["encoder"] = json!(enc_name);
-                    let run_cfg = RunConfig {
-                        max_ticks: Some(ticks.saturating_sub(start.tick)),
-                        ..run_cfg
-                    };
-                    let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
-                    let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
-                    teacher.t = start.tick;
-                    // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
-                    let rt = opts.realtime.then(|| crate::rt::setup(50));
-                    if let Some(rt) = &rt {
-                        eprintln!("dcoach-robot: control thread: {}", rt.describe());
-                    }
-                    let mut hal = Hal {
-                        observer: GrayObserver::new(DuckieCamera::new(&world), features)?,
-                        actuator: duckie::actuator(&world, kin),
-                        input: teacher,
-                        monitor: DuckieMonitor::new(&world),
-                        clock: desk::DeskClock::new(opts.realtime),
-                    };
-                    let (report, st) = desk::with_printer(opts.print_episodes, |sink| {
-                        crate::session::run_session(
-                            &mut learner,
-                            &mut hal,
-                            &run_cfg,
-                            dsess,
-                            "duckie",
-                            record.clone(),
-                            &start,
-                            sink,
-                        )
-                    })?;
-                    let (given, wrong) = (hal.input.feedback.given, hal.input.feedback.wrong);
-                    Ok::<_, String>((learner, start, record, report, st, given, wrong, rt))
-                })
-                .map_err(|e| format!("cannot start the control thread: {e}"))?;
-            handle
-                .join()
-                .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
-        })?;
+                        record,
+                        &start,
+                        sink,
+                    )
+                })?;
+                let (given, wrong) = (hal.input.feedback.given, hal.input.feedback.wrong);
+                Ok::<_, String>((learner, start, report, st, given, wrong, rt))
+            })
+            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+        handle
+            .join()
+            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
+    })?;
     let mut learner = learner;
-    let _ = &record;
     let eval_cfg = DuckieConfig {
         track: opts.track,
         ..wcfg

@@ -208,7 +208,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                         &run_cfg,
                         &dsess,
                         "car-racing",
-                        record.clone(),
+                        record,
                         &start,
                         sink,
                     )
