@@ -59,6 +59,20 @@ fn main() {
 
 /// Car Racing from pixels: one tick's preprocess + encode + head inference,
 /// and one mini-batch (N = 100) step of the 256-300-300-3 head.
+/// A Car Racing learner with `cfg` and a full buffer of corrections.
+fn filled(cfg: dcoach_agent::LearnerConfig) -> Box<dcoach_agent::preset::car_racing::Learner> {
+    use dcoach_agent::preset::car_racing as cr;
+    let mut l = Box::new(cr::Learner::new(cfg, 0));
+    for i in 0..cr::K {
+        let mut s = [0.0f32; cr::S];
+        for (j, v) in s.iter_mut().enumerate() {
+            *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
+        }
+        l.learn(1, &s, &[0.0, 0.5, 0.0], &[1.0, 0.0, -1.0]);
+    }
+    l
+}
+
 fn car_racing() {
     use dcoach_agent::encoder::{EncoderWeights, LATENT};
     use dcoach_agent::pixels::PixelPipeline;
@@ -71,16 +85,9 @@ fn car_racing() {
     for (i, b) in pipe.frame.iter_mut().enumerate() {
         *b = (i * 31 % 251) as u8;
     }
-    let mut l = Box::new(cr::Learner::new(cr::config(), 0));
+    let mut l = filled(cr::config());
     let mut z = [0.0f32; LATENT];
     let mut a = [0.0f32; 3];
-    for i in 0..cr::K {
-        let mut s = [0.0f32; LATENT];
-        for (j, v) in s.iter_mut().enumerate() {
-            *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
-        }
-        l.learn(1, &s, &[0.0, 0.5, 0.0], &[1.0, 0.0, -1.0]);
-    }
     let pre = median_us(
         || {
             pipe.encode_frame(&mut z);
@@ -117,4 +124,22 @@ fn car_racing() {
     println!("car-racing head inference (256-300-300-3 forward + clip): {head:.1} us");
     println!("car-racing tick inference (preprocess + encode + head): {tick:.1} us");
     println!("car-racing train step (mini-batch of 100, SGD): {batch:.1} us");
+    // The refined settings: Adam, and the weight average moved on every tick.
+    let mut l = filled(cr::refined());
+    let idle = median_us(
+        || {
+            black_box(l.learn(11, black_box(&z), &a, &[0.0; 3]));
+        },
+        200,
+        9,
+    );
+    let adam = median_us(
+        || {
+            black_box(l.learn(10, black_box(&z), &a, &[0.0; 3]));
+        },
+        20,
+        9,
+    );
+    println!("car-racing refined, tick without a step (weight average only): {idle:.1} us");
+    println!("car-racing refined, train step (mini-batch of 100, Adam, + average): {adam:.1} us");
 }

@@ -14,7 +14,10 @@
 //! teaching, then a last score: 0), norm (standardise the latent per
 //! dimension with statistics of five teacher tracks: 0|1), smin (0.05: the
 //! smallest s.d. used by norm), lrend and lrfrom (lr falls linearly from
-//! minute lrfrom to lrend at the end; lrend 0 = constant).
+//! minute lrfrom to lrend at the end; lrend 0 = constant), ema (the learner's
+//! weight average over this many ticks, scored too: 0), gas and slip (the
+//! teacher's gas below its speed target and traction-control slip limit:
+//! 1, 6).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -54,6 +57,7 @@ fn run<const K: usize>(a: &Args) {
     cfg.error_magnitude = 1.0;
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
     cfg.single_step = a.num("single", 1.0) as f32;
+    cfg.average_ticks = a.num("ema", 0.0) as u32;
     let e = a.list("e", "1,1,1");
     let dz = a.list("dz", "0,0,0");
     let settings = FeedbackSettings {
@@ -71,7 +75,11 @@ fn run<const K: usize>(a: &Args) {
     let mut learner: Box<Learner<LATENT, 300, 300, 3, K>> = Box::new(Learner::new(cfg, seed));
     let mut pipe = PixelPipeline::boxed(weights);
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
-    let mut follower = PathFollower::new(PursuitParams::default());
+    let mut follower = PathFollower::new(PursuitParams {
+        gas: a.num("gas", 1.0),
+        slip_max: a.num("slip", 6.0),
+        ..PursuitParams::default()
+    });
     let mut model = FeedbackModel::new(settings, 3, seed);
     let mapping = FeedbackMapping::decoupled(3);
     let mut z = [0.0f32; LATENT];
@@ -81,8 +89,6 @@ fn run<const K: usize>(a: &Args) {
     let mut corrections = 0u64;
     let mut next_eval = 0usize;
     let ema_ticks = a.num("ema", 0.0);
-    let mut ema: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-    ema.params_mut().copy_from_slice(learner.policy.params());
     let t0 = std::time::Instant::now();
     let (zm, zs) = if a.num("norm", 0.0) != 0.0 {
         latent_stats(&mut pipe, a.num("smin", 0.05) as f32)
@@ -161,12 +167,6 @@ fn run<const K: usize>(a: &Args) {
         }
         let st = world.step(act);
         learner.learn(t, &z, &act, &h);
-        if ema_ticks > 0.0 {
-            let beta = (1.0 / ema_ticks) as f32;
-            for (m, w) in ema.params_mut().iter_mut().zip(learner.policy.params()) {
-                *m += beta * (*w - *m);
-            }
-        }
         if st.end.is_some() {
             let m = ((t + 1) as f64 / rate / 60.0).ceil() as usize;
             let last = per_min.len();
@@ -196,7 +196,7 @@ fn run<const K: usize>(a: &Args) {
                 t0.elapsed().as_secs_f64()
             );
             if ema_ticks > 0.0 {
-                let s: Vec<f64> = score_tracks(&weights, &ema, &seeds, threads)
+                let s: Vec<f64> = score_tracks(&weights, learner.deployed(), &seeds, threads)
                     .iter()
                     .map(|s| s.score)
                     .collect();

@@ -7,8 +7,8 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 3; 2 added the buffer capacity to the
-//!              config, 3 its immediate-update switch)
+//! 8      2     format version (currently 4; 2 added the buffer capacity to the
+//!              config, 3 its immediate-update switch, 4 the weight average)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -16,7 +16,8 @@
 //! 64     L     payload:
 //!                u32 n, n bytes postcard of (meta, config, optimiser state,
 //!                stats, RNG), zero padded to a multiple of 4;
-//!                u32 P, then P f32 policy, P f32 Adam m, P f32 Adam v;
+//!                u32 P, then P f32 policy, P f32 Adam m, P f32 Adam v,
+//!                P f32 weight average;
 //!                u32 len, u64 appended, len pairs of S + A f32 (oldest first)
 //! 64+L   4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
 //! ```
@@ -36,7 +37,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 64;
 /// Bytes reserved for the postcard-encoded small state.
@@ -252,7 +253,7 @@ pub const fn capacity<
     const K: usize,
 >() -> usize {
     let p = Mlp::<S, H1, H2, A>::PARAMS;
-    HEADER_LEN + 4 + BLOB_MAX + 4 + 12 * p + 4 + 8 + 4 * K * (S + A) + 4
+    HEADER_LEN + 4 + BLOB_MAX + 4 + 16 * p + 4 + 8 + 4 * K * (S + A) + 4
 }
 
 type Blob = (
@@ -375,6 +376,7 @@ pub fn snapshot<
     w.f32s(learner.policy.params());
     w.f32s(learner.adam_m.params());
     w.f32s(learner.adam_v.params());
+    w.f32s(learner.average.params());
     w.u32(learner.buffer.len() as u32);
     w.u64(learner.buffer.appended);
     for p in learner.buffer.iter_oldest_first() {
@@ -477,7 +479,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     if p != preset.params() {
         return Err(CheckpointError::BadPayload);
     }
-    r.take(12 * p)?;
+    r.take(16 * p)?;
     let buffer_len = r.u32()? as usize;
     let buffer_appended = r.u64()?;
     let pair = 4 * (preset.s as usize + preset.a as usize);
@@ -496,7 +498,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     })
 }
 
-/// Offsets of the three parameter arrays in a valid checkpoint.
+/// Offset of the first of the four parameter arrays in a valid checkpoint.
 fn params_at(bytes: &[u8]) -> usize {
     let n = u32::from_le_bytes([
         bytes[HEADER_LEN],
@@ -552,6 +554,7 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
     r.f32s(learner.policy.params_mut())?;
     r.f32s(learner.adam_m.params_mut())?;
     r.f32s(learner.adam_v.params_mut())?;
+    r.f32s(learner.average.params_mut())?;
     let len = r.u32()? as usize;
     let appended = r.u64()?;
     learner.cfg = info.config;
@@ -601,8 +604,15 @@ mod tests {
     use super::*;
     use crate::preset::cartpole;
 
+    /// The preset with the weight average on, so that it is carried too.
+    fn averaged() -> LearnerConfig {
+        let mut c = cartpole::config();
+        c.average_ticks = 50;
+        c
+    }
+
     fn taught(seed: u64, steps: u64) -> cartpole::Learner {
-        let mut l = cartpole::Learner::new(cartpole::config(), seed);
+        let mut l = cartpole::Learner::new(averaged(), seed);
         let mut s = [0.1f32, -0.2, 0.05, 0.3];
         for t in 0..steps {
             let mut a = [0.0];
@@ -629,6 +639,8 @@ mod tests {
         let mut b = cartpole::Learner::new(cartpole::config(), 99);
         assert_eq!(restore(&buf[..n], "cartpole", &mut b).unwrap(), meta);
         assert_eq!(a.policy.params(), b.policy.params());
+        assert_eq!(a.average.params(), b.average.params());
+        assert_ne!(a.average.params(), a.policy.params());
         for t in 700..900u64 {
             let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
             let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
@@ -638,6 +650,7 @@ mod tests {
             assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
         }
         assert_eq!(a.policy.params(), b.policy.params());
+        assert_eq!(a.deployed().params(), b.deployed().params());
         assert_eq!(a.stats, b.stats);
     }
 

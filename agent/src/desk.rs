@@ -84,8 +84,8 @@ pub struct DeskOptions {
     pub save: Option<PathBuf>,
     /// The frozen encoder model (worlds seen through a camera).
     pub encoder: Option<PathBuf>,
-    /// Use Adam instead of the preset's plain SGD.
-    pub adam: bool,
+    /// The optimiser instead of the preset's (`--adam`, `--sgd`; None: the preset's).
+    pub optimizer: Option<crate::optim::OptimizerKind>,
     /// Error magnitude `e` (None: the preset's).
     pub error_magnitude: Option<f32>,
     /// Correction buffer capacity in pairs (None: the preset's).
@@ -94,6 +94,8 @@ pub struct DeskOptions {
     pub replay_interval: Option<u32>,
     /// Weight of Algorithm 1's immediate step on each new pair (None: the preset's).
     pub single_step: Option<f32>,
+    /// Weight average over about this many control steps (None: the preset's; 0 off).
+    pub average_ticks: Option<u32>,
     /// Simulated teacher: silent while `|a_teacher - a|` is at most this,
     /// per dimension, action units (None: the preset's; the paper's is 0).
     pub dead_zone: Option<f64>,
@@ -130,11 +132,12 @@ impl Default for DeskOptions {
             summary: None,
             save: None,
             encoder: None,
-            adam: false,
+            optimizer: None,
             error_magnitude: None,
             buffer_capacity: None,
             replay_interval: None,
             single_step: None,
+            average_ticks: None,
             dead_zone: None,
             refined: false,
             no_progress_steps: None,
@@ -296,13 +299,13 @@ impl Clock for DeskClock {
     }
 }
 
-/// Applies the learner flags every world shares (`--no-buffer`, `--adam`,
+/// Applies the learner flags every world shares (`--no-buffer`, `--adam`, `--sgd`,
 /// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
 /// `--single-step`) to a preset's settings.
 pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     cfg.use_buffer = opts.use_buffer;
-    if opts.adam {
-        cfg.optimizer.kind = crate::optim::OptimizerKind::Adam;
+    if let Some(kind) = opts.optimizer {
+        cfg.optimizer.kind = kind;
     }
     if let Some(lr) = opts.lr {
         cfg.optimizer.lr = lr;
@@ -318,6 +321,9 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(w) = opts.single_step {
         cfg.single_step = w;
+    }
+    if let Some(n) = opts.average_ticks {
+        cfg.average_ticks = n;
     }
 }
 
@@ -463,7 +469,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         let mut ret = 0.0;
         loop {
             let mut a = [0.0f32; 1];
-            learner.act(&eval_world.observation(), &mut a);
+            learner.act_deployed(&eval_world.observation(), &mut a);
             let out = eval_world.step(a[0]);
             ret += out.reward;
             if out.end.is_some() {
@@ -476,7 +482,7 @@ fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     if let Some(path) = &opts.save {
         let shape = cartpole::shape();
         let mut buf = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
-        let n = model::write_model(&shape, learner.policy.params(), &mut buf)
+        let n = model::write_model(&shape, learner.deployed().params(), &mut buf)
             .map_err(|e| e.to_string())?;
         write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
@@ -580,6 +586,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "error_magnitude": l.error_magnitude,
             "use_buffer": l.use_buffer,
             "single_step": l.single_step,
+            "average_ticks": l.average_ticks,
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,

@@ -57,6 +57,7 @@ pub const fn config() -> LearnerConfig {
         action_low: low,
         action_high: high,
         single_step: 1.0,
+        average_ticks: 0,
     }
 }
 

@@ -38,6 +38,11 @@ pub struct LearnerConfig {
     /// alone (1: the paper's; 0: no such step, the pair is learnt through the
     /// buffer's mini-batches only; with SGD, the step's size relative to `lr`).
     pub single_step: f32,
+    /// Polyak averaging of the policy's weights: the average moves
+    /// `1 / average_ticks` of the way to the weights on every control step
+    /// (0: off). The policy acts while teaching; the average is what is
+    /// scored, saved and deployed ([`Learner::deployed`]).
+    pub average_ticks: u32,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -67,6 +72,9 @@ pub struct Learner<const S: usize, const H1: usize, const H2: usize, const A: us
 {
     /// The policy `pi`.
     pub policy: Mlp<S, H1, H2, A>,
+    /// The Polyak average of `pi`'s weights (equal to `pi` while
+    /// `average_ticks` is 0).
+    pub average: Mlp<S, H1, H2, A>,
     grad: Mlp<S, H1, H2, A>,
     pub(crate) adam_m: Mlp<S, H1, H2, A>,
     pub(crate) adam_v: Mlp<S, H1, H2, A>,
@@ -91,6 +99,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         assert!(A <= MAX_DIMS, "at most MAX_DIMS action dimensions");
         let mut l = Learner {
             policy: Mlp::zeroed(),
+            average: Mlp::zeroed(),
             grad: Mlp::zeroed(),
             adam_m: Mlp::zeroed(),
             adam_v: Mlp::zeroed(),
@@ -110,6 +119,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     pub fn reset(&mut self, seed: u64) {
         let mut init = Pcg64Mcg::seed_from_u64(seed);
         self.policy.init(&mut init);
+        self.average
+            .params_mut()
+            .copy_from_slice(self.policy.params());
         self.adam_m.zero();
         self.adam_v.zero();
         self.opt_state = OptimizerState::default();
@@ -127,13 +139,45 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     /// Changes the configuration (e.g. the learning rate) without touching
     /// weights; a smaller buffer capacity keeps the newest pairs.
     pub fn set_config(&mut self, cfg: LearnerConfig) {
+        if self.cfg.average_ticks == 0 && cfg.average_ticks > 0 {
+            self.average
+                .params_mut()
+                .copy_from_slice(self.policy.params());
+        }
         self.cfg = cfg;
         self.buffer.set_capacity(cfg.buffer_capacity as usize);
+    }
+
+    /// The policy to score, save and deploy: the weight average if
+    /// `average_ticks` > 0, else `pi` itself.
+    pub fn deployed(&self) -> &Mlp<S, H1, H2, A> {
+        if self.cfg.average_ticks > 0 {
+            &self.average
+        } else {
+            &self.policy
+        }
     }
 
     /// `a = clip(pi(s))` per dimension to the action bounds.
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         self.policy.forward(s, &mut self.act);
+        for (d, ad) in a.iter_mut().enumerate() {
+            *ad = clamp(
+                self.act.y[d],
+                self.cfg.action_low[d],
+                self.cfg.action_high[d],
+            );
+        }
+    }
+
+    /// [`Learner::act`] through the [`Learner::deployed`] policy.
+    pub fn act_deployed(&mut self, s: &[f32; S], a: &mut [f32; A]) {
+        let net = if self.cfg.average_ticks > 0 {
+            &self.average
+        } else {
+            &self.policy
+        };
+        net.forward(s, &mut self.act);
         for (d, ad) in a.iter_mut().enumerate() {
             *ad = clamp(
                 self.act.y[d],
@@ -185,6 +229,17 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         if use_buffer && t.is_multiple_of(b) && self.buffer.len() >= min {
             self.train_batch();
             rep.updates += 1;
+        }
+        if self.cfg.average_ticks > 0 {
+            let beta = 1.0 / self.cfg.average_ticks as f32;
+            for (m, w) in self
+                .average
+                .params_mut()
+                .iter_mut()
+                .zip(self.policy.params())
+            {
+                *m += beta * (*w - *m);
+            }
         }
         rep
     }
@@ -248,5 +303,70 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         } else {
             total / n as f32
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::preset::cartpole;
+
+    /// Steps a learner on a fixed stream, correcting every third step.
+    fn step(l: &mut cartpole::Learner, t: u64) {
+        let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+        let mut a = [0.0];
+        l.act(&s, &mut a);
+        let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+        l.learn(t, &s, &a, &h);
+    }
+
+    #[test]
+    fn weight_average_follows_the_policy_by_one_over_n_per_step() {
+        let mut c = cartpole::config();
+        c.average_ticks = 4;
+        let mut l = cartpole::Learner::new(c, 7);
+        let mut expect = l.policy.params().to_vec();
+        assert_eq!(
+            l.average.params(),
+            &expect[..],
+            "starts at the initial weights"
+        );
+        for t in 0..300 {
+            step(&mut l, t);
+            for (m, w) in expect.iter_mut().zip(l.policy.params()) {
+                *m += 0.25 * (*w - *m);
+            }
+        }
+        assert_eq!(l.average.params(), &expect[..]);
+        assert_ne!(
+            l.average.params(),
+            l.policy.params(),
+            "the average lags the policy"
+        );
+        assert_eq!(l.deployed().params(), l.average.params());
+    }
+
+    #[test]
+    fn without_averaging_the_policy_is_deployed_and_learning_is_unchanged() {
+        let mut on = cartpole::config();
+        on.average_ticks = 10;
+        let mut a = cartpole::Learner::new(cartpole::config(), 3);
+        let mut b = cartpole::Learner::new(on, 3);
+        for t in 0..200 {
+            step(&mut a, t);
+            step(&mut b, t);
+        }
+        assert_eq!(
+            a.policy.params(),
+            b.policy.params(),
+            "the average never feeds back"
+        );
+        assert_eq!(a.deployed().params(), a.policy.params());
+        let s = [0.1, 0.0, 0.05, 0.0];
+        let (mut x, mut y) = ([0.0], [0.0]);
+        a.act(&s, &mut x);
+        a.act_deployed(&s, &mut y);
+        assert_eq!(x, y);
+        b.act_deployed(&s, &mut y);
+        assert_ne!(x, y, "the averaged policy acts differently");
     }
 }

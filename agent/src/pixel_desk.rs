@@ -226,7 +226,12 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
         .map(|k| EVAL_SEED_BASE + k)
         .collect();
-    let scores = score_tracks(&weights, &learner.policy, &seeds, opts.eval_threads.max(1));
+    let scores = score_tracks(
+        &weights,
+        learner.deployed(),
+        &seeds,
+        opts.eval_threads.max(1),
+    );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
     let sha = desk::params_sha256(learner.policy.params());
     if let Some(path) = &opts.save {
@@ -241,7 +246,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
             &es,
             weights.params(),
             &ps,
-            learner.policy.params(),
+            learner.deployed().params(),
             &mut buf,
         )
         .map_err(|e| e.to_string())?;

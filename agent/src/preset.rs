@@ -46,6 +46,7 @@ pub mod cartpole {
             action_low: low,
             action_high: high,
             single_step: 1.0,
+            average_ticks: 0,
         }
     }
 
@@ -113,6 +114,7 @@ pub mod car_racing {
             action_low: low,
             action_high: high,
             single_step: 1.0,
+            average_ticks: 0,
         }
     }
 
@@ -122,16 +124,24 @@ pub mod car_racing {
     pub const REFINED_K: u32 = 4000;
     /// The simulated teacher's dead zone of the refined settings, action units.
     pub const REFINED_DEAD_ZONE: f64 = 0.1;
+    /// Adam learning rate of the refined settings.
+    pub const REFINED_LR: f32 = 3e-5;
+    /// Weight-average horizon of the refined settings, control steps.
+    pub const REFINED_AVERAGE_TICKS: u32 = 2000;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
-    /// not at the bounds) and K 4000 instead of 1000 (about eight tracks of
-    /// corrections instead of two); used with a simulated teacher that leaves
-    /// differences of at most [`REFINED_DEAD_ZONE`] alone.
+    /// not at the bounds), K 4000 instead of 1000 (about eight tracks of
+    /// corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
+    /// 0.003, and the policy deployed as the average of its weights over
+    /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
+    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone.
     pub const fn refined() -> LearnerConfig {
         let mut c = config();
         c.error_magnitude = REFINED_E;
         c.buffer_capacity = REFINED_K;
+        c.optimizer = OptimizerConfig::adam(REFINED_LR);
+        c.average_ticks = REFINED_AVERAGE_TICKS;
         c
     }
 

@@ -89,6 +89,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
         .args(["--error-magnitude", "0.5", "--buffer-capacity", "60"])
         .args(["--dead-zone", "0.05", "--eval-episodes", "0"])
         .args(["--replay-interval", "3", "--single-step", "0"])
+        .args(["--average-ticks", "100", "--adam", "--lr", "0.0001"])
         .arg("--summary")
         .arg(&summary)
         .output()
@@ -104,6 +105,8 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
     assert_eq!(s["config"]["dead_zone"], 0.05);
     assert_eq!(s["config"]["buffer_update_interval"], 3);
     assert_eq!(s["config"]["single_step"], 0.0);
+    assert_eq!(s["config"]["average_ticks"], 100);
+    assert_eq!(s["config"]["optimizer"], "Adam");
     // Corrections were learnt through replay only.
     assert!(s["updates"]["batch"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["updates"]["single"], 0, "{s}");
@@ -127,6 +130,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             "give 1 or more",
         ),
         (&["--sim", "cartpole", "--single-step", "2"][..], "[0, 1]"),
+        (
+            &["--sim", "cartpole", "--average-ticks", "-5"][..],
+            "--average-ticks",
+        ),
+        (
+            &["--sim", "cartpole", "--adam", "--sgd"][..],
+            "give one of them",
+        ),
         (
             &["--sim", "cartpole", "--settings", "refined"][..],
             "car-racing only",

@@ -3,6 +3,7 @@
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use dcoach_agent::optim::OptimizerKind;
 use dcoach_agent::session::ResumeMode;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -71,10 +72,13 @@ OPTIONS:
     --tau T            feedback decay per step (default: the preset's)
     --lr LR            learning rate (default: the preset's, 0.003)
     --no-buffer        the paper's ablation: no correction buffer
-    --adam             Adam instead of the preset's plain SGD
+    --adam, --sgd      Adam or plain SGD instead of the preset's optimiser
+                       (SGD, Adam in car-racing --settings refined)
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
-                       (e 0.2, K 4000, teacher dead zone 0.1; docs/results.md)
+                       (e 0.2, K 4000, Adam lr 3e-5, the policy averaged
+                       over 2000 steps, teacher dead zone 0.1;
+                       docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
     --buffer-capacity K
@@ -84,6 +88,10 @@ OPTIONS:
     --single-step W    weight of Algorithm 1's immediate step on each new
                        correction, [0, 1] (default 1; 0 learns it through
                        replay only)
+    --average-ticks N  score, save and deploy a running average of the
+                       policy's weights over about N control steps (the
+                       policy itself still acts while teaching; default:
+                       the preset's, 0 = off)
     --dead-zone D      simulated teacher: no correction on a dimension while
                        |a_teacher - a| <= D (default 0, the paper's teacher)
     --no-progress-steps N
@@ -171,7 +179,17 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--lr" => o.lr = Some(number(value(args, &mut i, a)?, a, "a number")?),
             "--no-buffer" => o.use_buffer = false,
             "--encoder" => o.encoder = Some(PathBuf::from(value(args, &mut i, a)?)),
-            "--adam" => o.adam = true,
+            "--adam" | "--sgd" => {
+                let kind = if a == "--adam" {
+                    OptimizerKind::Adam
+                } else {
+                    OptimizerKind::Sgd
+                };
+                if o.optimizer.is_some_and(|k| k != kind) {
+                    return Err("--adam and --sgd: give one of them".into());
+                }
+                o.optimizer = Some(kind);
+            }
             "--error-magnitude" => {
                 let e: f32 = number(value(args, &mut i, a)?, a, "a number")?;
                 if !(e > 0.0 && e <= 2.0) {
@@ -195,6 +213,9 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     return Err(format!("--single-step: {w} is outside [0, 1]"));
                 }
                 o.single_step = Some(w);
+            }
+            "--average-ticks" => {
+                o.average_ticks = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
             "--dead-zone" => {
                 let d: f64 = number(value(args, &mut i, a)?, a, "a number")?;

@@ -371,7 +371,7 @@ fn teach_session<
         session,
         start: start.json(),
         report,
-        params: learner.policy.params().to_vec(),
+        params: learner.deployed().params().to_vec(),
         corrections_learner: learner.stats.corrections,
         single_updates: learner.stats.single_updates,
         batch_updates: learner.stats.batch_updates,
