@@ -123,7 +123,7 @@ pub mod car_racing {
     /// Buffer capacity of the refined settings, pairs.
     pub const REFINED_K: u32 = 4000;
     /// The simulated teacher's dead zone of the refined settings, action units.
-    pub const REFINED_DEAD_ZONE: f64 = 0.1;
+    pub const REFINED_DEAD_ZONE: f64 = 0.05;
     /// Adam learning rate of the refined settings.
     pub const REFINED_LR: f32 = 3e-5;
     /// Weight-average horizon of the refined settings, control steps.

@@ -24,9 +24,9 @@ fn encoder_path() -> PathBuf {
 const MARGIN: f64 = 300.0;
 /// A track scoring above this counts as driven well.
 const GOOD_TRACK: f64 = 250.0;
-/// Tracks of the eight that must score above [`GOOD_TRACK`] (6 do, one of
+/// Tracks of the eight that must score above [`GOOD_TRACK`] (7 do, one of
 /// margin).
-const GOOD_TRACKS: usize = 5;
+const GOOD_TRACKS: usize = 6;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
@@ -84,8 +84,8 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 6 minutes; 4 tracks each): untrained -62.9, taught
-    // 519.0 (the averaged policy: 14..909, two tracks above 900, six above
-    // 250). Deterministic, so the margins guard regressions.
+    // 501.3 (the averaged policy: tracks 229..826, seven above 250).
+    // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
         taught.iter().filter(|s| **s > GOOD_TRACK).count() >= GOOD_TRACKS,

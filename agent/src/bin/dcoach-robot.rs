@@ -77,7 +77,7 @@ OPTIONS:
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
                        (e 0.2, K 4000, Adam lr 3e-5, the policy averaged
-                       over 2000 steps, teacher dead zone 0.1;
+                       over 2000 steps, teacher dead zone 0.05;
                        docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
