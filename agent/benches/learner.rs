@@ -59,6 +59,24 @@ fn main() {
 
 /// Car Racing from pixels: one tick's preprocess + encode + head inference,
 /// and one mini-batch (N = 100) step of the 256-300-300-3 head.
+/// Median µs of one uncorrected `learn` call at step `t` (t = 10: the
+/// periodic mini-batch step is due).
+fn learn_us(
+    l: &mut dcoach_agent::preset::car_racing::Learner,
+    t: u64,
+    z: &[f32; dcoach_agent::preset::car_racing::S],
+    a: &[f32; 3],
+    iters: u32,
+) -> f64 {
+    median_us(
+        || {
+            black_box(l.learn(t, black_box(z), a, &[0.0; 3]));
+        },
+        iters,
+        9,
+    )
+}
+
 /// A Car Racing learner with `cfg` and a full buffer of corrections.
 fn filled(cfg: dcoach_agent::LearnerConfig) -> Box<dcoach_agent::preset::car_racing::Learner> {
     use dcoach_agent::preset::car_racing as cr;
@@ -113,33 +131,16 @@ fn car_racing() {
         2_000,
         9,
     );
-    let batch = median_us(
-        || {
-            black_box(l.learn(10, black_box(&z), &a, &[0.0; 3]));
-        },
-        20,
-        9,
-    );
+    let batch = learn_us(&mut l, 10, &z, &a, 20);
     println!("car-racing preprocess (96x96x3 -> 64x64 gray) + encode (256 latent): {pre:.1} us");
     println!("car-racing head inference (256-300-300-3 forward + clip): {head:.1} us");
     println!("car-racing tick inference (preprocess + encode + head): {tick:.1} us");
     println!("car-racing train step (mini-batch of 100, SGD): {batch:.1} us");
     // The refined settings: Adam, and the weight average moved on every tick.
     let mut l = filled(cr::refined());
-    let idle = median_us(
-        || {
-            black_box(l.learn(11, black_box(&z), &a, &[0.0; 3]));
-        },
-        200,
-        9,
-    );
-    let adam = median_us(
-        || {
-            black_box(l.learn(10, black_box(&z), &a, &[0.0; 3]));
-        },
-        20,
-        9,
-    );
+    // t = 11: no replay is due, so only the average moves; t = 10: one step.
+    let idle = learn_us(&mut l, 11, &z, &a, 200);
+    let adam = learn_us(&mut l, 10, &z, &a, 20);
     println!("car-racing refined, tick without a step (weight average only): {idle:.1} us");
     println!("car-racing refined, train step (mini-batch of 100, Adam, + average): {adam:.1} us");
 }

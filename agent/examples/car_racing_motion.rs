@@ -18,7 +18,7 @@ use dcoach_sims::car_racing::CarRacing;
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
 
 mod common;
-use common::{per_minute_row, score_line, Args};
+use common::{per_minute_row, push_episode, score_line, Args};
 
 const S2: usize = 2 * LATENT;
 const K: usize = 20000;
@@ -125,9 +125,7 @@ fn run(a: &Args) {
         let st = world.step(act);
         learner.learn(t, &x, &act, &h);
         if st.end.is_some() {
-            let m = ((t + 1) as f64 / rate / 60.0).ceil() as usize;
-            let last = per_min.len();
-            per_min[m.clamp(1, last) - 1].push(world.episode_return);
+            push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             follower.reset();
             hist.clear();

@@ -32,7 +32,7 @@ use dcoach_sims::car_racing::CarRacing;
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
 
 mod common;
-use common::{per_minute_row, score_line, Args};
+use common::{per_minute_row, push_episode, score_line, Args};
 
 fn run<const K: usize>(a: &Args) {
     let mut weights = load_encoder(a.get("encoder", "models/encoder-car-racing.dcm").as_ref())
@@ -88,7 +88,6 @@ fn run<const K: usize>(a: &Args) {
     let mut per_min: Vec<Vec<f64>> = vec![Vec::new(); minutes.ceil() as usize];
     let mut corrections = 0u64;
     let mut next_eval = 0usize;
-    let ema_ticks = a.num("ema", 0.0);
     let t0 = std::time::Instant::now();
     let (zm, zs) = if a.num("norm", 0.0) != 0.0 {
         latent_stats(&mut pipe, a.num("smin", 0.05) as f32)
@@ -168,9 +167,7 @@ fn run<const K: usize>(a: &Args) {
         let st = world.step(act);
         learner.learn(t, &z, &act, &h);
         if st.end.is_some() {
-            let m = ((t + 1) as f64 / rate / 60.0).ceil() as usize;
-            let last = per_min.len();
-            per_min[m.clamp(1, last) - 1].push(world.episode_return);
+            push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             follower.reset();
         }
@@ -195,7 +192,7 @@ fn run<const K: usize>(a: &Args) {
                 score_line(&s).0,
                 t0.elapsed().as_secs_f64()
             );
-            if ema_ticks > 0.0 {
+            if cfg.average_ticks > 0 {
                 let s: Vec<f64> = score_tracks(&weights, learner.deployed(), &seeds, threads)
                     .iter()
                     .map(|s| s.score)

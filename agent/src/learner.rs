@@ -161,13 +161,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     /// `a = clip(pi(s))` per dimension to the action bounds.
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         self.policy.forward(s, &mut self.act);
-        for (d, ad) in a.iter_mut().enumerate() {
-            *ad = clamp(
-                self.act.y[d],
-                self.cfg.action_low[d],
-                self.cfg.action_high[d],
-            );
-        }
+        self.clip_output(a);
     }
 
     /// [`Learner::act`] through the [`Learner::deployed`] policy.
@@ -178,6 +172,11 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
             &self.policy
         };
         net.forward(s, &mut self.act);
+        self.clip_output(a);
+    }
+
+    /// The last forward pass's output clipped to the action bounds.
+    fn clip_output(&self, a: &mut [f32; A]) {
         for (d, ad) in a.iter_mut().enumerate() {
             *ad = clamp(
                 self.act.y[d],

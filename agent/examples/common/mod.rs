@@ -55,6 +55,13 @@ pub fn on_big_stack(f: impl FnOnce() + Send + 'static) {
         .unwrap();
 }
 
+/// Files an episode that ended at tick `t` (rate `rate` Hz) under its minute.
+pub fn push_episode(per_min: &mut [Vec<f64>], t: u64, rate: f64, ret: f64) {
+    let m = ((t + 1) as f64 / rate / 60.0).ceil() as usize;
+    let last = per_min.len();
+    per_min[m.clamp(1, last) - 1].push(ret);
+}
+
 /// Mean return of the episodes that ended in each minute ("-": none).
 pub fn per_minute_row(per_min: &[Vec<f64>]) -> String {
     per_min
