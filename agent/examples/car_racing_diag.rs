@@ -5,8 +5,11 @@
 //! steps, mean speed, tiles visited, share of steps off the road, mean
 //! |a - a_teacher| per dimension, braking while the teacher would not, gas
 //! held back while the teacher would floor it.
-//! `cargo run --release -p dcoach-agent --example car_racing_diag -- POLICY [TRACKS]`
-//! (POLICY: a file written by `dcoach-robot --sim car-racing --save`).
+//! `cargo run --release -p dcoach-agent --example car_racing_diag -- POLICY [TRACKS [FIRST [A_LAT]]]`
+//! (POLICY: a file written by `dcoach-robot --sim car-racing --save`; FIRST:
+//! the first track seed, 1,000,000; A_LAT: the teacher's lateral acceleration
+//! in bends, m/s², 230). Also: the first step off the road, the longest run
+//! off it, and how the episode ended.
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_pixel_policy, PixelPipeline};
@@ -20,6 +23,12 @@ fn main() {
         .nth(2)
         .map(|s| s.parse().unwrap())
         .unwrap_or(10);
+    let arg = |k: usize| std::env::args().nth(k).map(|s| s.parse::<f64>().unwrap());
+    let first = arg(3).map_or(EVAL_SEED_BASE, |v| v as u64);
+    let params = PursuitParams {
+        a_lat: arg(4).unwrap_or(PursuitParams::default().a_lat),
+        ..PursuitParams::default()
+    };
     let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     let enc = load_pixel_policy(path.as_ref(), &car_racing::shape(), policy.params_mut()).unwrap();
     let mut pipe = PixelPipeline::boxed(enc);
@@ -29,8 +38,8 @@ fn main() {
     let mut z = [0.0f32; LATENT];
     for k in 0..tracks {
         // teacher alone
-        world.reset(EVAL_SEED_BASE + k);
-        let mut f = PathFollower::new(PursuitParams::default());
+        world.reset(first + k);
+        let mut f = PathFollower::new(params);
         let (mut tv, mut gas_on, mut braking) = (0.0, 0u32, 0u32);
         loop {
             let a = f.action(&world.track, &world.car);
@@ -45,11 +54,12 @@ fn main() {
         let tv = tv / ts as f64;
         let duty = 100.0 * gas_on as f64 / ts as f64;
         let brake_share = 100.0 * braking as f64 / ts as f64;
-        world.reset(EVAL_SEED_BASE + k);
-        let mut f = PathFollower::new(PursuitParams::default());
+        world.reset(first + k);
+        let mut f = PathFollower::new(params);
         let (mut n, mut v, mut brk, mut brk_small, mut gas_def, mut dsum) =
             (0u32, 0.0, 0.0, 0u32, 0u32, [0.0f64; 3]);
-        let mut off = 0u32;
+        let (mut off, mut first_off, mut run, mut longest) = (0u32, None, 0u32, 0u32);
+        let mut end;
         loop {
             pipe.encode_rgb(world.frame(), &mut z);
             policy.forward(&z, &mut acts);
@@ -70,12 +80,22 @@ fn main() {
             let st = world.step(a);
             if world.wheel_tiles.iter().all(|w| w.as_slice().is_empty()) {
                 off += 1;
+                first_off.get_or_insert(n);
+                run += 1;
+                longest = longest.max(run);
+            } else {
+                run = 0;
             }
+            end = st.end;
             if st.end.is_some() {
                 break;
             }
         }
         let nf = n as f64;
+        println!(
+            "track {}: first off the road at step {first_off:?}, longest run off it {longest} steps, end {end:?}",
+            first + k
+        );
         println!("track {k}: teacher {tr:.0} ({ts} steps, v {tv:.1} m/s, gas on {duty:.0}%, braking {brake_share:.0}%) | policy {:.0} ({n} steps, v {:.1}, prog {:.3}, off {:.0}%) | |a-t| ({:.2} {:.2} {:.2}) | braking where the teacher would not: {:.0}% of steps (mean brake {:.3}) | gas < 0.9 where the teacher floors it: {:.0}% of steps",
           world.episode_return, v / nf, world.visited_count as f64 / world.n_tiles() as f64, 100.0 * off as f64 / nf,
           dsum[0]/nf, dsum[1]/nf, dsum[2]/nf, 100.0 * brk_small as f64 / nf, brk / brk_small.max(1) as f64, 100.0*gas_def as f64/nf);
