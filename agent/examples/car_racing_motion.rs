@@ -94,7 +94,7 @@ fn run(a: &Args) {
         alpha: 0.6,
         tau: 1.5e-5,
         p_err: 0.0,
-        dead_zone: dz,
+        dead_zone: [dz; dcoach_sims::MAX_DIMS],
     };
     let rate = car_racing::RATE_HZ;
     let ticks = (minutes * 60.0 * rate).round() as u64;

@@ -17,7 +17,9 @@
 //! minute lrfrom to lrend at the end; lrend 0 = constant), ema (the learner's
 //! weight average over this many ticks, scored too: 0), gas and slip (the
 //! teacher's gas below its speed target and traction-control slip limit:
-//! 1, 6).
+//! 1, 6), alat and hk (the teacher's lateral acceleration in bends, m/s², and
+//! its curvature preview, s: 230, 0.45) and teacher_only (score the teacher
+//! alone on the unseen tracks and stop: 0|1).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -64,7 +66,7 @@ fn run<const K: usize>(a: &Args) {
         alpha: a.num("alpha", 0.6),
         tau: a.num("tau", 1.5e-5),
         p_err: 0.0,
-        dead_zone: 0.0,
+        dead_zone: [0.0; dcoach_sims::MAX_DIMS],
     };
     let evals: Vec<f64> = a.list("eval", "10,20");
     let tracks = a.num("tracks", 20.0) as u64;
@@ -75,11 +77,18 @@ fn run<const K: usize>(a: &Args) {
     let mut learner: Box<Learner<LATENT, 300, 300, 3, K>> = Box::new(Learner::new(cfg, seed));
     let mut pipe = PixelPipeline::boxed(weights);
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
-    let mut follower = PathFollower::new(PursuitParams {
+    let pp = PursuitParams {
         gas: a.num("gas", 1.0),
         slip_max: a.num("slip", 6.0),
+        a_lat: a.num("alat", PursuitParams::default().a_lat),
+        horizon_k: a.num("hk", PursuitParams::default().horizon_k),
         ..PursuitParams::default()
-    });
+    };
+    if a.num("teacher_only", 0.0) != 0.0 {
+        teacher_alone(pp, tracks);
+        return;
+    }
+    let mut follower = PathFollower::new(pp);
     let mut model = FeedbackModel::new(settings, 3, seed);
     let mapping = FeedbackMapping::decoupled(3);
     let mut z = [0.0f32; LATENT];
@@ -226,6 +235,24 @@ fn run<const K: usize>(a: &Args) {
         "TAUGHT per minute: {} | corrections {corrections} | batches {}",
         per_minute_row(&per_min),
         learner.stats.batch_updates
+    );
+}
+
+/// The teacher alone on the unseen tracks: mean score, steps and runs >= 900.
+fn teacher_alone(pp: PursuitParams, tracks: u64) {
+    let mut world = CarRacing::new(world_config(None), 0);
+    let (mut s, mut steps) = (Vec::new(), 0.0);
+    for k in 0..tracks {
+        world.reset(EVAL_SEED_BASE + k);
+        let mut f = PathFollower::new(pp);
+        while world.step(f.action(&world.track, &world.car)).end.is_none() {}
+        steps += world.steps as f64;
+        s.push(world.episode_return);
+    }
+    let steps = steps / tracks.max(1) as f64;
+    println!(
+        "TEACHER alone: {} | mean steps {steps:.0}",
+        score_line(&s).0
     );
 }
 

@@ -13,7 +13,7 @@ use dcoach_hw::Clock;
 use dcoach_sims::cartpole::{
     CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher,
 };
-use dcoach_sims::{FeedbackSettings, SimClock};
+use dcoach_sims::{FeedbackSettings, SimClock, MAX_DIMS};
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::cell::RefCell;
@@ -41,6 +41,14 @@ impl SimKind {
             other => Err(format!(
                 "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing, duckie"
             )),
+        }
+    }
+    /// Action dimensions of this world's policy.
+    pub fn action_dim(self) -> usize {
+        match self {
+            SimKind::CartPole => crate::preset::cartpole::A,
+            SimKind::CarRacing => crate::preset::car_racing::A,
+            SimKind::Duckie => crate::duckie::A,
         }
     }
     /// The name used in summaries.
@@ -96,9 +104,13 @@ pub struct DeskOptions {
     pub single_step: Option<f32>,
     /// Weight average over about this many control steps (None: the preset's; 0 off).
     pub average_ticks: Option<u32>,
-    /// Simulated teacher: silent while `|a_teacher - a|` is at most this,
-    /// per dimension, action units (None: the preset's; the paper's is 0).
-    pub dead_zone: Option<f64>,
+    /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
+    /// most this, action units; one value for every dimension or one per
+    /// dimension (None: the preset's; the paper's is 0).
+    pub dead_zone: Option<Vec<f64>>,
+    /// Car Racing: the simulated teacher's allowed lateral acceleration in
+    /// bends, m/s² (None: the settings' own).
+    pub teacher_lateral_accel: Option<f64>,
     /// Car Racing: this project's refined settings instead of the paper's
     /// (see `preset::car_racing::refined`).
     pub refined: bool,
@@ -139,6 +151,7 @@ impl Default for DeskOptions {
             single_step: None,
             average_ticks: None,
             dead_zone: None,
+            teacher_lateral_accel: None,
             refined: false,
             no_progress_steps: None,
             eval_threads: 1,
@@ -344,7 +357,17 @@ pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> Feedba
         alpha: opts.alpha.unwrap_or(preset.alpha),
         tau: opts.tau.unwrap_or(preset.tau),
         p_err: opts.p_err,
-        dead_zone: opts.dead_zone.unwrap_or(preset.dead_zone),
+        dead_zone: match opts.dead_zone.as_deref() {
+            None => preset.dead_zone,
+            Some([all]) => [*all; MAX_DIMS],
+            Some(per_dim) => {
+                let mut z = [0.0; MAX_DIMS];
+                for (z, d) in z.iter_mut().zip(per_dim) {
+                    *z = *d;
+                }
+                z
+            }
+        },
     }
 }
 
@@ -370,7 +393,7 @@ pub fn start_record(
         "rate_hz": rate_hz,
         "realtime": opts.realtime,
         "learner_config": serde_json::to_value(learner).map_err(|e| e.to_string())?,
-        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": feedback.dead_zone},
+        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": &feedback.dead_zone[..opts.sim.action_dim()]},
         "target_ticks": target_ticks,
         "arch": std::env::consts::ARCH,
         "version": env!("CARGO_PKG_VERSION"),
@@ -590,7 +613,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,
-            "dead_zone": f.dead_zone,
+            "dead_zone": &f.dead_zone[..p.opts.sim.action_dim()],
         },
         "episodes": episodes,
         "corrections": p.stats.corrections,

@@ -15,7 +15,7 @@ use crate::runtime::{Hal, RunConfig};
 use bytemuck::Zeroable;
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
-    CarRacingTeacher,
+    CarRacingTeacher, PathFollower, PursuitParams,
 };
 use dcoach_sims::FeedbackSettings;
 use serde_json::json;
@@ -42,9 +42,24 @@ pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
 pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
     let mut preset = FeedbackSettings::CAR_RACING;
     if opts.refined {
-        preset.dead_zone = car_racing::REFINED_DEAD_ZONE;
+        preset.dead_zone[..car_racing::A].copy_from_slice(&car_racing::REFINED_DEAD_ZONE);
     }
     desk::feedback_settings(opts, preset)
+}
+
+/// The simulated teacher's path follower for these options: the default
+/// one, slower in bends with the refined settings or `--teacher-lateral-accel`.
+pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
+    let base = PursuitParams::default();
+    let refined = if opts.refined {
+        car_racing::REFINED_TEACHER_A_LAT
+    } else {
+        base.a_lat
+    };
+    PursuitParams {
+        a_lat: opts.teacher_lateral_accel.unwrap_or(refined),
+        ..base
+    }
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -152,6 +167,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let settings = car_racing_feedback(opts);
     let lcfg = car_racing_learner_config(opts);
     let wcfg = world_config(opts.no_progress_steps);
+    let teacher_params = car_racing_teacher_params(opts);
     let run_cfg = RunConfig {
         rate_hz: rate,
         max_ticks: Some(ticks),
@@ -190,9 +206,11 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                     ticks,
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
+                record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher = CarRacingTeacher::new(&world, settings, world_seed);
+                teacher.follower = PathFollower::new(teacher_params);
                 teacher.t = start.tick;
                 let mut hal = Hal {
                     observer: PixelObserver::new(CarRacingCamera::new(&world), weights)?,
@@ -270,6 +288,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
     summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
+    summary["config"]["teacher_lateral_accel"] = json!(teacher_params.a_lat);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
@@ -278,4 +297,34 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         final_returns,
         weights_sha256: sha,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_refined_teacher_takes_bends_slower_and_the_flag_overrides_both() {
+        let mut o = DeskOptions {
+            sim: crate::desk::SimKind::CarRacing,
+            ..Default::default()
+        };
+        let default = PursuitParams::default();
+        assert_eq!(car_racing_teacher_params(&o), default);
+        o.refined = true;
+        let r = car_racing_teacher_params(&o);
+        assert_eq!(r.a_lat, car_racing::REFINED_TEACHER_A_LAT);
+        assert!(r.a_lat < default.a_lat);
+        assert_eq!(
+            PursuitParams {
+                a_lat: default.a_lat,
+                ..r
+            },
+            default
+        );
+        o.teacher_lateral_accel = Some(150.0);
+        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+        o.refined = false;
+        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+    }
 }

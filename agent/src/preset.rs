@@ -122,12 +122,18 @@ pub mod car_racing {
     pub const REFINED_E: f32 = 0.2;
     /// Buffer capacity of the refined settings, pairs.
     pub const REFINED_K: u32 = 4000;
-    /// The simulated teacher's dead zone of the refined settings, action units.
-    pub const REFINED_DEAD_ZONE: f64 = 0.05;
+    /// The simulated teacher's dead zone of the refined settings per
+    /// dimension (steer, gas, brake), action units: none on the brake, so a
+    /// light brake held against the teacher is corrected too.
+    pub const REFINED_DEAD_ZONE: [f64; A] = [0.05, 0.05, 0.0];
     /// Adam learning rate of the refined settings.
     pub const REFINED_LR: f32 = 3e-5;
     /// Weight-average horizon of the refined settings, control steps.
     pub const REFINED_AVERAGE_TICKS: u32 = 2000;
+    /// Lateral acceleration the refined settings' simulated teacher allows
+    /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
+    /// default teacher's is 230).
+    pub const REFINED_TEACHER_A_LAT: f64 = 150.0;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
@@ -135,7 +141,8 @@ pub mod car_racing {
     /// corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
-    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone.
+    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone
+    /// and takes bends at [`REFINED_TEACHER_A_LAT`].
     pub const fn refined() -> LearnerConfig {
         let mut c = config();
         c.error_magnitude = REFINED_E;

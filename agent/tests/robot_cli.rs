@@ -102,7 +102,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
     assert_eq!(s["config"]["error_magnitude"], 0.5);
     assert_eq!(s["config"]["buffer_capacity"], 60);
-    assert_eq!(s["config"]["dead_zone"], 0.05);
+    assert_eq!(s["config"]["dead_zone"], serde_json::json!([0.05]));
     assert_eq!(s["config"]["buffer_update_interval"], 3);
     assert_eq!(s["config"]["single_step"], 0.0);
     assert_eq!(s["config"]["average_ticks"], 100);
@@ -126,6 +126,10 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         ),
         (&["--sim", "cartpole", "--dead-zone", "-1"][..], "[0, 2)"),
         (
+            &["--sim", "car-racing", "--dead-zone", "0.05,0"][..],
+            "has 3 action dimensions",
+        ),
+        (
             &["--sim", "cartpole", "--replay-interval", "0"][..],
             "give 1 or more",
         ),
@@ -145,6 +149,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         (
             &["--sim", "car-racing", "--settings", "fast"][..],
             "paper (default) or refined",
+        ),
+        (
+            &["--sim", "car-racing", "--teacher-lateral-accel", "0"][..],
+            "is not positive",
+        ),
+        (
+            &["--sim", "cartpole", "--teacher-lateral-accel", "170"][..],
+            "Car Racing teacher only",
         ),
     ] {
         let out = robot().args(args).output().unwrap();

@@ -29,6 +29,10 @@ pub struct Args {
     /// Use the golden reference controller's parameters instead of this teacher's.
     #[arg(long)]
     pub reference_params: bool,
+    /// The teacher's allowed lateral acceleration in bends, m/s² (its speed
+    /// target is sqrt(A / curvature); `--settings refined` teaches with 150).
+    #[arg(long, value_name = "A")]
+    pub teacher_lateral_accel: Option<f64>,
     /// Print one line per episode.
     #[arg(long)]
     pub verbose: bool,
@@ -50,11 +54,19 @@ pub fn run(a: Args) -> Result<(), String> {
         render: a.render,
         ..Default::default()
     };
-    let params = if a.reference_params {
+    let mut params = if a.reference_params {
         PursuitParams::reference()
     } else {
         PursuitParams::default()
     };
+    if let Some(g) = a.teacher_lateral_accel {
+        if !(g > 0.0 && g.is_finite()) {
+            return Err(format!(
+                "--teacher-lateral-accel: {g} m/s² is not positive; give e.g. 150"
+            ));
+        }
+        params.a_lat = g;
+    }
     let mut world = CarRacing::new(cfg, a.seed_start);
     let mut follower = PathFollower::new(params);
     let seeds: Vec<u64> = (a.seed_start..a.seed_start + a.tracks).collect();

@@ -294,3 +294,31 @@ fn deploy_bundle_installs_into_a_versioned_layout_and_rolls_back() {
     assert!(out.contains("would run: ssh -o BatchMode=yes -o ConnectTimeout=10 duckie@db21.local 'sudo /opt/dcoach/current/rollback.sh'"), "{out}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn eval_scores_a_slower_teacher_and_refuses_a_bad_lateral_acceleration() {
+    let d = tmp("eval-teacher");
+    let mean = |extra: &[&str], name: &str| -> f64 {
+        let j = d.join(name);
+        let j = j.to_str().unwrap();
+        let mut args = vec!["eval", "--env", "car-racing", "--tracks", "3", "--json", j];
+        args.extend_from_slice(extra);
+        let (ok, out, err) = run(&args);
+        assert!(ok, "{out}{err}");
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(j).unwrap()).unwrap();
+        v["mean"].as_f64().unwrap()
+    };
+    let fast = mean(&[], "default.json");
+    let slow = mean(&["--teacher-lateral-accel", "150"], "slow.json");
+    // Slower in bends: every lap takes more steps, each step costs 0.1.
+    assert!(fast > 900.0 && slow > 880.0 && slow < fast, "{fast} {slow}");
+    let (ok, _, err) = run(&[
+        "eval",
+        "--env",
+        "car-racing",
+        "--teacher-lateral-accel",
+        "0",
+    ]);
+    assert!(!ok && err.contains("is not positive"), "{err}");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -13,6 +13,9 @@ use dcoach_hw::TeacherSignals;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+/// Most action dimensions the feedback model handles.
+pub const MAX_DIMS: usize = 16;
+
 /// Settings of the simulated feedback model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FeedbackSettings {
@@ -22,10 +25,10 @@ pub struct FeedbackSettings {
     pub tau: f64,
     /// Probability that a given correction has at least one wrong dimension, in [0, 1).
     pub p_err: f64,
-    /// The teacher leaves a dimension alone while `|a_teacher - a_agent|` is at
-    /// most this (action units); 0 = the paper's teacher, who corrects every
-    /// difference.
-    pub dead_zone: f64,
+    /// Per action dimension: the teacher leaves it alone while
+    /// `|a_teacher - a_agent|` is at most this (action units); 0 = the
+    /// paper's teacher, who corrects every difference.
+    pub dead_zone: [f64; MAX_DIMS],
 }
 
 impl FeedbackSettings {
@@ -34,14 +37,14 @@ impl FeedbackSettings {
         alpha: 0.6,
         tau: 3e-4,
         p_err: 0.0,
-        dead_zone: 0.0,
+        dead_zone: [0.0; MAX_DIMS],
     };
     /// The paper's Car Racing schedule: alpha 0.6, tau 1.5e-5, no errors.
     pub const CAR_RACING: FeedbackSettings = FeedbackSettings {
         alpha: 0.6,
         tau: 1.5e-5,
         p_err: 0.0,
-        dead_zone: 0.0,
+        dead_zone: [0.0; MAX_DIMS],
     };
 
     /// Duckie Racing (the paper gives none; Car Racing's): alpha 0.6, tau 1.5e-5, no errors.
@@ -78,7 +81,7 @@ pub struct FeedbackModel {
 impl FeedbackModel {
     /// A model for `dims` action dimensions (at most 16), seeded by `seed`.
     pub fn new(settings: FeedbackSettings, dims: usize, seed: u64) -> Self {
-        assert!(dims <= 16, "at most 16 action dimensions");
+        assert!(dims <= MAX_DIMS, "at most 16 action dimensions");
         FeedbackModel {
             settings,
             flip_p: settings.flip_probability(dims),
@@ -108,7 +111,7 @@ impl FeedbackModel {
                 continue;
             }
             let diff = teacher[d] - agent[d];
-            let mut h: i8 = if (diff.abs() as f64) <= self.settings.dead_zone {
+            let mut h: i8 = if (diff.abs() as f64) <= self.settings.dead_zone[d] {
                 0
             } else if diff > 0.0 {
                 1
@@ -156,7 +159,7 @@ mod tests {
             alpha: 0.6,
             tau: 0.0,
             p_err: 0.2,
-            dead_zone: 0.0,
+            dead_zone: [0.0; MAX_DIMS],
         };
         let mut m = FeedbackModel::new(s, 3, 7);
         let mut sig = TeacherSignals::NONE;
@@ -177,7 +180,7 @@ mod tests {
                 alpha: 1.0,
                 tau: 0.0,
                 p_err: 0.0,
-                dead_zone: 0.0,
+                dead_zone: [0.0; MAX_DIMS],
             },
             2,
             1,
@@ -195,7 +198,7 @@ mod tests {
                 alpha: 1.0,
                 tau: 0.0,
                 p_err: 0.0,
-                dead_zone: 0.1,
+                dead_zone: [0.1; MAX_DIMS],
             },
             3,
             1,
@@ -207,5 +210,20 @@ mod tests {
         assert_eq!(m.given, 1);
         m.correct(1, &[0.05, 0.0, 0.5], &[0.0, 0.0, 0.5], &mut sig);
         assert_eq!((sig.held, m.given), (0, 1));
+        // Per dimension: no zone on the last one, so its 0.08 is corrected.
+        let mut zones = [0.1; MAX_DIMS];
+        zones[2] = 0.0;
+        let mut m = FeedbackModel::new(
+            FeedbackSettings {
+                dead_zone: zones,
+                ..*m.settings()
+            },
+            3,
+            1,
+        );
+        m.correct(0, &[0.05, -0.3, 0.58], &[0.0, 0.0, 0.5], &mut sig);
+        let want =
+            (1u32 << TeacherSignals::decoupled(1, -1)) | (1u32 << TeacherSignals::decoupled(2, 1));
+        assert_eq!(sig.held, want);
     }
 }

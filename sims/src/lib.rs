@@ -8,4 +8,4 @@ pub mod duckie;
 pub mod feedback;
 
 pub use clock::SimClock;
-pub use feedback::{FeedbackModel, FeedbackSettings};
+pub use feedback::{FeedbackModel, FeedbackSettings, MAX_DIMS};

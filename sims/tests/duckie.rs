@@ -81,7 +81,7 @@ fn camera_and_teacher_handles() {
         alpha: 1.0,
         tau: 0.0,
         p_err: 0.0,
-        dead_zone: 0.0,
+        dead_zone: [0.0; dcoach_sims::MAX_DIMS],
     };
     let mut t = DuckieTeacher::new(&world, kin, always, 1);
     let mut sig = TeacherSignals::NONE;

@@ -20,13 +20,14 @@ fn encoder_path() -> PathBuf {
     ))
 }
 
-/// Taught mean must beat the untrained mean by this much (Gym score).
-const MARGIN: f64 = 300.0;
+/// Taught mean must beat the untrained mean by this much (Gym score; it
+/// does by 706).
+const MARGIN: f64 = 500.0;
 /// A track scoring above this counts as driven well.
 const GOOD_TRACK: f64 = 250.0;
-/// Tracks of the eight that must score above [`GOOD_TRACK`] (7 do, one of
-/// margin).
-const GOOD_TRACKS: usize = 6;
+/// Tracks of the eight that must score above [`GOOD_TRACK`] (all 8 do, one
+/// of margin).
+const GOOD_TRACKS: usize = 7;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
@@ -76,7 +77,11 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         );
         assert_eq!(
             r.summary["config"]["dead_zone"],
-            car_racing::REFINED_DEAD_ZONE
+            serde_json::json!(car_racing::REFINED_DEAD_ZONE)
+        );
+        assert_eq!(
+            r.summary["config"]["teacher_lateral_accel"],
+            car_racing::REFINED_TEACHER_A_LAT
         );
         taught.extend(r.final_returns.iter().copied());
     }
@@ -84,7 +89,7 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 6 minutes; 4 tracks each): untrained -62.9, taught
-    // 501.3 (the averaged policy: tracks 229..826, seven above 250).
+    // 643.1 (the averaged policy: tracks 305..911, all eight above 250).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(

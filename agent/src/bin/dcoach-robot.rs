@@ -77,7 +77,8 @@ OPTIONS:
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
                        (e 0.2, K 4000, Adam lr 3e-5, the policy averaged
-                       over 2000 steps, teacher dead zone 0.05;
+                       over 2000 steps, a teacher with dead zone 0.05 on
+                       steer and gas who takes bends at 150 m/s²;
                        docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
@@ -93,7 +94,12 @@ OPTIONS:
                        policy itself still acts while teaching; default:
                        the preset's, 0 = off)
     --dead-zone D      simulated teacher: no correction on a dimension while
-                       |a_teacher - a| <= D (default 0, the paper's teacher)
+                       |a_teacher - a| <= D (default 0, the paper's teacher);
+                       D1,D2,.. gives one per action dimension
+    --teacher-lateral-accel A
+                       car-racing: lateral acceleration the simulated
+                       teacher allows in bends, m/s² (its speed target is
+                       sqrt(A / curvature); default 230, refined 150)
     --no-progress-steps N
                        car-racing: end an episode after N steps without a
                        new tile (the authors' experiment option; default off)
@@ -218,11 +224,24 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 o.average_ticks = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
             "--dead-zone" => {
-                let d: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                if !(0.0..2.0).contains(&d) {
-                    return Err(format!("--dead-zone: {d} is outside [0, 2)"));
+                let mut zones = Vec::new();
+                for v in value(args, &mut i, a)?.split(',') {
+                    let d: f64 = number(v, a, "a number or a comma-separated list of numbers")?;
+                    if !(0.0..2.0).contains(&d) {
+                        return Err(format!("--dead-zone: {d} is outside [0, 2)"));
+                    }
+                    zones.push(d);
                 }
-                o.dead_zone = Some(d);
+                o.dead_zone = Some(zones);
+            }
+            "--teacher-lateral-accel" => {
+                let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
+                if !(g > 0.0 && g.is_finite()) {
+                    return Err(format!(
+                        "--teacher-lateral-accel: {g} m/s² is not positive; give e.g. 170"
+                    ));
+                }
+                o.teacher_lateral_accel = Some(g);
             }
             "--settings" => match value(args, &mut i, a)? {
                 "paper" => o.refined = false,
@@ -283,6 +302,22 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     o.eval_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     if o.minutes.is_nan() || o.minutes <= 0.0 {
         return Err("--minutes must be positive".into());
+    }
+    if let Some(z) = o.dead_zone.as_ref().filter(|z| z.len() > 1) {
+        if z.len() != o.sim.action_dim() {
+            return Err(format!(
+                "--dead-zone: {} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
+                z.len(),
+                o.sim.name(),
+                o.sim.action_dim()
+            ));
+        }
+    }
+    if o.teacher_lateral_accel.is_some() && o.sim != SimKind::CarRacing {
+        return Err(format!(
+            "--teacher-lateral-accel is for the Car Racing teacher only (this run is --sim {}); drop the flag",
+            o.sim.name()
+        ));
     }
     if o.refined && o.sim != SimKind::CarRacing {
         return Err(format!(
