@@ -9,7 +9,8 @@
 //! (POLICY: a file written by `dcoach-robot --sim car-racing --save`; FIRST:
 //! the first track seed, 1,000,000; A_LAT: the teacher's lateral acceleration
 //! in bends, m/s², 230). Also: the first step off the road, the longest run
-//! off it, and how the episode ended.
+//! off it, the steps driven against the track's direction (faster than
+//! 5 m/s) and how the episode ended.
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_pixel_policy, PixelPipeline};
@@ -60,6 +61,7 @@ fn main() {
             (0u32, 0.0, 0.0, 0u32, 0u32, [0.0f64; 3]);
         let (mut off, mut first_off, mut run, mut longest) = (0u32, None, 0u32, 0u32);
         let mut end;
+        let (mut g, mut backwards) = (PathFollower::new(params), 0u32);
         loop {
             pipe.encode_rgb(world.frame(), &mut z);
             policy.forward(&z, &mut acts);
@@ -77,6 +79,9 @@ fn main() {
             }
             v += world.car.speed();
             n += 1;
+            let q = world.track.points[g.nearest(&world.track, world.car.position())];
+            let along = -q.beta.sin() * world.car.vel[0] + q.beta.cos() * world.car.vel[1];
+            backwards += (along < -5.0) as u32;
             let st = world.step(a);
             if world.wheel_tiles.iter().all(|w| w.as_slice().is_empty()) {
                 off += 1;
@@ -93,7 +98,7 @@ fn main() {
         }
         let nf = n as f64;
         println!(
-            "track {}: first off the road at step {first_off:?}, longest run off it {longest} steps, end {end:?}",
+            "track {}: first off the road at step {first_off:?}, longest run off it {longest} steps, against the track {backwards} steps, end {end:?}",
             first + k
         );
         println!("track {k}: teacher {tr:.0} ({ts} steps, v {tv:.1} m/s, gas on {duty:.0}%, braking {brake_share:.0}%) | policy {:.0} ({n} steps, v {:.1}, prog {:.3}, off {:.0}%) | |a-t| ({:.2} {:.2} {:.2}) | braking where the teacher would not: {:.0}% of steps (mean brake {:.3}) | gas < 0.9 where the teacher floors it: {:.0}% of steps",
