@@ -57,8 +57,6 @@ fn main() {
         .unwrap();
 }
 
-/// Car Racing from pixels: one tick's preprocess + encode + head inference,
-/// and one mini-batch (N = 100) step of the 256-300-300-3 head.
 /// Median µs of one uncorrected `learn` call at step `t` (t = 10: the
 /// periodic mini-batch step is due).
 fn learn_us(
@@ -91,6 +89,8 @@ fn filled(cfg: dcoach_agent::LearnerConfig) -> Box<dcoach_agent::preset::car_rac
     l
 }
 
+/// Car Racing from pixels: one tick's preprocess + encode + head inference,
+/// and one mini-batch (N = 100) step of the 256-300-300-3 head.
 fn car_racing() {
     use dcoach_agent::encoder::{EncoderWeights, LATENT};
     use dcoach_agent::pixels::PixelPipeline;

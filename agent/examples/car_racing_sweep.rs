@@ -29,7 +29,7 @@ use dcoach_agent::pixel_desk::{score_tracks, world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, PixelPipeline};
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
-use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
+use dcoach_sims::car_racing::teacher::{evaluate_teacher, PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
 
@@ -240,16 +240,9 @@ fn run<const K: usize>(a: &Args) {
 
 /// The teacher alone on the unseen tracks: mean score, steps and runs >= 900.
 fn teacher_alone(pp: PursuitParams, tracks: u64) {
-    let mut world = CarRacing::new(world_config(None), 0);
-    let (mut s, mut steps) = (Vec::new(), 0.0);
-    for k in 0..tracks {
-        world.reset(EVAL_SEED_BASE + k);
-        let mut f = PathFollower::new(pp);
-        while world.step(f.action(&world.track, &world.car)).end.is_none() {}
-        steps += world.steps as f64;
-        s.push(world.episode_return);
-    }
-    let steps = steps / tracks.max(1) as f64;
+    let runs = evaluate_teacher(pp, (0..tracks).map(|k| EVAL_SEED_BASE + k), false);
+    let s: Vec<f64> = runs.iter().map(|r| r.score).collect();
+    let steps = runs.iter().map(|r| r.steps as f64).sum::<f64>() / tracks.max(1) as f64;
     println!(
         "TEACHER alone: {} | mean steps {steps:.0}",
         score_line(&s).0

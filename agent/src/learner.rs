@@ -151,10 +151,19 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     /// The policy to score, save and deploy: the weight average if
     /// `average_ticks` > 0, else `pi` itself.
     pub fn deployed(&self) -> &Mlp<S, H1, H2, A> {
-        if self.cfg.average_ticks > 0 {
-            &self.average
+        Self::pick_deployed(&self.cfg, &self.policy, &self.average)
+    }
+
+    /// The average if `cfg` averages, else the policy (borrows only these two).
+    fn pick_deployed<'a>(
+        cfg: &LearnerConfig,
+        policy: &'a Mlp<S, H1, H2, A>,
+        average: &'a Mlp<S, H1, H2, A>,
+    ) -> &'a Mlp<S, H1, H2, A> {
+        if cfg.average_ticks > 0 {
+            average
         } else {
-            &self.policy
+            policy
         }
     }
 
@@ -166,12 +175,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
 
     /// [`Learner::act`] through the [`Learner::deployed`] policy.
     pub fn act_deployed(&mut self, s: &[f32; S], a: &mut [f32; A]) {
-        let net = if self.cfg.average_ticks > 0 {
-            &self.average
-        } else {
-            &self.policy
-        };
-        net.forward(s, &mut self.act);
+        Self::pick_deployed(&self.cfg, &self.policy, &self.average).forward(s, &mut self.act);
         self.clip_output(a);
     }
 

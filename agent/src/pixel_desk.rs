@@ -15,7 +15,7 @@ use crate::runtime::{Hal, RunConfig};
 use bytemuck::Zeroable;
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
-    CarRacingTeacher, PathFollower, PursuitParams,
+    CarRacingTeacher, PursuitParams,
 };
 use dcoach_sims::FeedbackSettings;
 use serde_json::json;
@@ -209,8 +209,8 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
-                let mut teacher = CarRacingTeacher::new(&world, settings, world_seed);
-                teacher.follower = PathFollower::new(teacher_params);
+                let mut teacher =
+                    CarRacingTeacher::new(&world, teacher_params, settings, world_seed);
                 teacher.t = start.tick;
                 let mut hal = Hal {
                     observer: PixelObserver::new(CarRacingCamera::new(&world), weights)?,

@@ -2,7 +2,9 @@
 
 use crate::envs::{Driver, Env};
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
-use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
+use dcoach_sims::car_racing::{
+    check_lateral_accel, CarRacing, CarRacingConfig, PathFollower, PursuitParams,
+};
 use serde_json::json;
 
 /// Arguments of `dcoach eval`.
@@ -60,12 +62,8 @@ pub fn run(a: Args) -> Result<(), String> {
         PursuitParams::default()
     };
     if let Some(g) = a.teacher_lateral_accel {
-        if !(g > 0.0 && g.is_finite()) {
-            return Err(format!(
-                "--teacher-lateral-accel: {g} m/s² is not positive; give e.g. 150"
-            ));
-        }
-        params.a_lat = g;
+        params.a_lat =
+            check_lateral_accel(g).map_err(|e| format!("--teacher-lateral-accel: {e}"))?;
     }
     let mut world = CarRacing::new(cfg, a.seed_start);
     let mut follower = PathFollower::new(params);

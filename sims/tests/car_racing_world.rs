@@ -167,7 +167,7 @@ fn hal_handles_drive_episodes_and_the_teacher_corrects() {
         p_err: 0.0,
         dead_zone: [0.0; dcoach_sims::MAX_DIMS],
     };
-    let mut teacher = CarRacingTeacher::new(&world, settings, 7);
+    let mut teacher = CarRacingTeacher::new(&world, PursuitParams::default(), settings, 7);
     let mut frame = vec![0u8; cam.format().len()];
     let mut sig = TeacherSignals::NONE;
     assert_eq!(act.dim(), 3);

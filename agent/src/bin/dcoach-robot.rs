@@ -236,11 +236,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             }
             "--teacher-lateral-accel" => {
                 let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                if !(g > 0.0 && g.is_finite()) {
-                    return Err(format!(
-                        "--teacher-lateral-accel: {g} m/s² is not positive; give e.g. 170"
-                    ));
-                }
+                let g = dcoach_sims::car_racing::check_lateral_accel(g).map_err(|e| format!("{a}: {e}"))?;
                 o.teacher_lateral_accel = Some(g);
             }
             "--settings" => match value(args, &mut i, a)? {

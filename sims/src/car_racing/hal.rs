@@ -223,11 +223,17 @@ pub struct CarRacingTeacher<'a> {
 }
 
 impl<'a> CarRacingTeacher<'a> {
-    /// A teacher on `world` with feedback `settings` and its own `seed`.
-    pub fn new(world: &'a RefCell<CarRacing>, settings: FeedbackSettings, seed: u64) -> Self {
+    /// A teacher on `world`: the path follower with `params`, feedback
+    /// `settings` and its own `seed`.
+    pub fn new(
+        world: &'a RefCell<CarRacing>,
+        params: PursuitParams,
+        settings: FeedbackSettings,
+        seed: u64,
+    ) -> Self {
         CarRacingTeacher {
             world,
-            follower: PathFollower::new(PursuitParams::default()),
+            follower: PathFollower::new(params),
             model: FeedbackModel::new(settings, ACTION_DIM, seed),
             t: 0,
             episode_seen: (u64::MAX, u64::MAX),

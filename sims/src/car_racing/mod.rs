@@ -21,5 +21,5 @@ pub mod teacher;
 pub use hal::{
     CarRacingActuator, CarRacingCamera, CarRacingMonitor, CarRacingPrivileged, CarRacingTeacher,
 };
-pub use teacher::{evaluate_teacher, PathFollower, PursuitParams};
+pub use teacher::{check_lateral_accel, evaluate_teacher, PathFollower, PursuitParams};
 pub use world::episode_seed;

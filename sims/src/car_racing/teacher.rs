@@ -47,6 +47,16 @@ impl Default for PursuitParams {
     }
 }
 
+/// Checks a lateral acceleration for [`PursuitParams::a_lat`], m/s²: it must
+/// be positive and finite (the speed target is `sqrt(a_lat / curvature)`).
+pub fn check_lateral_accel(a_lat: f64) -> Result<f64, String> {
+    if a_lat > 0.0 && a_lat.is_finite() {
+        Ok(a_lat)
+    } else {
+        Err(format!("{a_lat} m/s² is not positive; give e.g. 150"))
+    }
+}
+
 impl PursuitParams {
     /// The golden reference controller's parameters (`controller_params`).
     pub fn reference() -> Self {
