@@ -18,7 +18,9 @@
 //! weight average over this many ticks, scored too: 0), gas and slip (the
 //! teacher's gas below its speed target and traction-control slip limit:
 //! 1, 6), alat and hk (the teacher's lateral acceleration in bends, m/s², and
-//! its curvature preview, s: 230, 0.45) and teacher_only (score the teacher
+//! its curvature preview, s: 230, 0.45), gg (the teacher's gas per m/s below
+//! its speed target, 0 = full gas: 0), bg (its brake per m/s above the
+//! target: 0.05) and teacher_only (score the teacher
 //! alone on the unseen tracks and stop: 0|1).
 
 use dcoach_agent::encoder::LATENT;
@@ -82,6 +84,8 @@ fn run<const K: usize>(a: &Args) {
         slip_max: a.num("slip", 6.0),
         a_lat: a.num("alat", PursuitParams::default().a_lat),
         horizon_k: a.num("hk", PursuitParams::default().horizon_k),
+        gas_gain: a.num("gg", 0.0),
+        brake_gain: a.num("bg", PursuitParams::default().brake_gain),
         ..PursuitParams::default()
     };
     if a.num("teacher_only", 0.0) != 0.0 {

@@ -111,6 +111,9 @@ pub struct DeskOptions {
     /// Car Racing: the simulated teacher's allowed lateral acceleration in
     /// bends, m/s² (None: the settings' own).
     pub teacher_lateral_accel: Option<f64>,
+    /// Car Racing: the simulated teacher's gas per m/s below its speed
+    /// target, 1/(m/s), 0 = full gas (None: the settings' own).
+    pub teacher_gas_gain: Option<f64>,
     /// Car Racing: this project's refined settings instead of the paper's
     /// (see `preset::car_racing::refined`).
     pub refined: bool,
@@ -152,6 +155,7 @@ impl Default for DeskOptions {
             average_ticks: None,
             dead_zone: None,
             teacher_lateral_accel: None,
+            teacher_gas_gain: None,
             refined: false,
             no_progress_steps: None,
             eval_threads: 1,

@@ -48,16 +48,22 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
 }
 
 /// The simulated teacher's path follower for these options: the default
-/// one, slower in bends with the refined settings or `--teacher-lateral-accel`.
+/// one, or with the refined settings slower in bends and easing off the gas
+/// near its speed target; `--teacher-lateral-accel` and `--teacher-gas-gain`
+/// override either.
 pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
     let base = PursuitParams::default();
-    let refined = if opts.refined {
-        car_racing::REFINED_TEACHER_A_LAT
+    let (a_lat, gas_gain) = if opts.refined {
+        (
+            car_racing::REFINED_TEACHER_A_LAT,
+            car_racing::REFINED_TEACHER_GAS_GAIN,
+        )
     } else {
-        base.a_lat
+        (base.a_lat, base.gas_gain)
     };
     PursuitParams {
-        a_lat: opts.teacher_lateral_accel.unwrap_or(refined),
+        a_lat: opts.teacher_lateral_accel.unwrap_or(a_lat),
+        gas_gain: opts.teacher_gas_gain.unwrap_or(gas_gain),
         ..base
     }
 }
@@ -207,6 +213,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
                 record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
+                record["teacher_gas_gain"] = json!(teacher_params.gas_gain);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher =
@@ -289,6 +296,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
     summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
     summary["config"]["teacher_lateral_accel"] = json!(teacher_params.a_lat);
+    summary["config"]["teacher_gas_gain"] = json!(teacher_params.gas_gain);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
@@ -304,7 +312,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_refined_teacher_takes_bends_slower_and_the_flag_overrides_both() {
+    fn the_refined_teacher_takes_bends_slower_and_eases_off_and_the_flags_override_both() {
         let mut o = DeskOptions {
             sim: crate::desk::SimKind::CarRacing,
             ..Default::default()
@@ -315,16 +323,23 @@ mod tests {
         let r = car_racing_teacher_params(&o);
         assert_eq!(r.a_lat, car_racing::REFINED_TEACHER_A_LAT);
         assert!(r.a_lat < default.a_lat);
+        assert_eq!(r.gas_gain, car_racing::REFINED_TEACHER_GAS_GAIN);
+        assert_eq!(default.gas_gain, 0.0, "the default teacher floors it");
         assert_eq!(
             PursuitParams {
                 a_lat: default.a_lat,
+                gas_gain: default.gas_gain,
                 ..r
             },
             default
         );
         o.teacher_lateral_accel = Some(150.0);
+        o.teacher_gas_gain = Some(0.0);
         assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.0);
         o.refined = false;
+        o.teacher_gas_gain = Some(0.2);
         assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.2);
     }
 }

@@ -134,6 +134,10 @@ pub mod car_racing {
     /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
     /// default teacher's is 230).
     pub const REFINED_TEACHER_A_LAT: f64 = 150.0;
+    /// Gas per m/s below its speed target of the refined settings' simulated
+    /// teacher, 1/(m/s): full gas from 10 m/s below, easing off as it gets
+    /// there (the default teacher floors it until the target).
+    pub const REFINED_TEACHER_GAS_GAIN: f64 = 0.1;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
@@ -141,8 +145,9 @@ pub mod car_racing {
     /// corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
-    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone
-    /// and takes bends at [`REFINED_TEACHER_A_LAT`].
+    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
+    /// takes bends at [`REFINED_TEACHER_A_LAT`] and eases off the gas near
+    /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]).
     pub const fn refined() -> LearnerConfig {
         let mut c = config();
         c.error_magnitude = REFINED_E;

@@ -158,6 +158,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "cartpole", "--teacher-lateral-accel", "170"][..],
             "Car Racing teacher only",
         ),
+        (
+            &["--sim", "car-racing", "--teacher-gas-gain", "-0.1"][..],
+            "is not zero or positive",
+        ),
+        (
+            &["--sim", "duckie", "--teacher-gas-gain", "0.1"][..],
+            "--teacher-gas-gain is for the Car Racing teacher only",
+        ),
     ] {
         let out = robot().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} must be refused");

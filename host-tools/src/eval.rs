@@ -3,7 +3,7 @@
 use crate::envs::{Driver, Env};
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
 use dcoach_sims::car_racing::{
-    check_lateral_accel, CarRacing, CarRacingConfig, PathFollower, PursuitParams,
+    check_gas_gain, check_lateral_accel, CarRacing, CarRacingConfig, PathFollower, PursuitParams,
 };
 use serde_json::json;
 
@@ -35,6 +35,10 @@ pub struct Args {
     /// target is sqrt(A / curvature); `--settings refined` teaches with 150).
     #[arg(long, value_name = "A")]
     pub teacher_lateral_accel: Option<f64>,
+    /// The teacher's gas per m/s below its speed target, 1/(m/s) (0: full
+    /// gas until the target; `--settings refined` teaches with 0.1).
+    #[arg(long, value_name = "G")]
+    pub teacher_gas_gain: Option<f64>,
     /// Print one line per episode.
     #[arg(long)]
     pub verbose: bool,
@@ -64,6 +68,9 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(g) = a.teacher_lateral_accel {
         params.a_lat =
             check_lateral_accel(g).map_err(|e| format!("--teacher-lateral-accel: {e}"))?;
+    }
+    if let Some(g) = a.teacher_gas_gain {
+        params.gas_gain = check_gas_gain(g).map_err(|e| format!("--teacher-gas-gain: {e}"))?;
     }
     let mut world = CarRacing::new(cfg, a.seed_start);
     let mut follower = PathFollower::new(params);

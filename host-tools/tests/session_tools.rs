@@ -296,7 +296,7 @@ fn deploy_bundle_installs_into_a_versioned_layout_and_rolls_back() {
 }
 
 #[test]
-fn eval_scores_a_slower_teacher_and_refuses_a_bad_lateral_acceleration() {
+fn eval_scores_slower_and_easing_teachers_and_refuses_bad_values() {
     let d = tmp("eval-teacher");
     let mean = |extra: &[&str], name: &str| -> f64 {
         let j = d.join(name);
@@ -312,6 +312,14 @@ fn eval_scores_a_slower_teacher_and_refuses_a_bad_lateral_acceleration() {
     let slow = mean(&["--teacher-lateral-accel", "150"], "slow.json");
     // Slower in bends: every lap takes more steps, each step costs 0.1.
     assert!(fast > 900.0 && slow > 880.0 && slow < fast, "{fast} {slow}");
+    let eased = mean(&["--teacher-gas-gain", "0.1"], "eased.json");
+    // Easing off the gas near the target changes the laps, and barely.
+    assert!(
+        eased != fast && (eased - fast).abs() < 15.0,
+        "{fast} {eased}"
+    );
+    let (ok, _, err) = run(&["eval", "--env", "car-racing", "--teacher-gas-gain=-1"]);
+    assert!(!ok && err.contains("is not zero or positive"), "{err}");
     let (ok, _, err) = run(&[
         "eval",
         "--env",

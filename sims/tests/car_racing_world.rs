@@ -155,6 +155,49 @@ fn teacher_scores_above_900_on_twenty_tracks() {
 }
 
 #[test]
+fn a_gas_gain_eases_off_near_the_speed_target_and_still_drives() {
+    let mut world = CarRacing::new(CarRacingConfig::default(), 0);
+    world.reset(3);
+    let params = PursuitParams {
+        gas_gain: 0.1,
+        ..Default::default()
+    };
+    let (mut floor, mut gain) = (
+        PathFollower::new(PursuitParams::default()),
+        PathFollower::new(params),
+    );
+    let (mut eased, mut below) = (0, 0);
+    for _ in 0..400 {
+        let a = floor.action(&world.track, &world.car);
+        let b = gain.action(&world.track, &world.car);
+        let short = gain.v_target - world.car.speed();
+        if short > 0.0 && a[1] > 0.0 {
+            below += 1;
+            let want = (0.1 * short).min(1.0) as f32;
+            assert!(
+                (b[1] - want).abs() < 1e-6,
+                "gas {} for {short} m/s short",
+                b[1]
+            );
+            eased += (b[1] < 1.0) as u32;
+        }
+        assert_eq!(a[2], b[2], "braking is unchanged");
+        world.step(b);
+    }
+    assert!(
+        below > 100 && eased > 10,
+        "{below} steps below the target, {eased} eased"
+    );
+    let r = evaluate_teacher(params, 0..10, false);
+    let mean = r.iter().map(|e| e.score).sum::<f64>() / 10.0;
+    println!("gas gain 0.1, seeds 0..9: mean {mean:.2}");
+    assert!(mean >= 890.0, "mean {mean}");
+    assert!(dcoach_sims::car_racing::check_gas_gain(-0.1).is_err());
+    assert!(dcoach_sims::car_racing::check_gas_gain(f64::NAN).is_err());
+    assert_eq!(dcoach_sims::car_racing::check_gas_gain(0.0), Ok(0.0));
+}
+
+#[test]
 fn hal_handles_drive_episodes_and_the_teacher_corrects() {
     let world = RefCell::new(CarRacing::with_run_seed(CarRacingConfig::default(), 42));
     let first_seed = world.borrow().seed;

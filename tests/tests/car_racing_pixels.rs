@@ -21,10 +21,10 @@ fn encoder_path() -> PathBuf {
 }
 
 /// Taught mean must beat the untrained mean by this much (Gym score; it
-/// does by 706).
-const MARGIN: f64 = 500.0;
+/// does by 904).
+const MARGIN: f64 = 700.0;
 /// A track scoring above this counts as driven well.
-const GOOD_TRACK: f64 = 250.0;
+const GOOD_TRACK: f64 = 600.0;
 /// Tracks of the eight that must score above [`GOOD_TRACK`] (all 8 do, one
 /// of margin).
 const GOOD_TRACKS: usize = 7;
@@ -83,13 +83,17 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["teacher_lateral_accel"],
             car_racing::REFINED_TEACHER_A_LAT
         );
+        assert_eq!(
+            r.summary["config"]["teacher_gas_gain"],
+            car_racing::REFINED_TEACHER_GAS_GAIN
+        );
         taught.extend(r.final_returns.iter().copied());
     }
     let (mu, _) = mean_std(&untrained);
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 6 minutes; 4 tracks each): untrained -62.9, taught
-    // 643.1 (the averaged policy: tracks 305..911, all eight above 250).
+    // 841.3 (the averaged policy: tracks 697..916, all eight above 600).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(

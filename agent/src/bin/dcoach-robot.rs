@@ -100,6 +100,10 @@ OPTIONS:
                        car-racing: lateral acceleration the simulated
                        teacher allows in bends, m/s² (its speed target is
                        sqrt(A / curvature); default 230, refined 150)
+    --teacher-gas-gain G
+                       car-racing: the simulated teacher's gas per m/s
+                       below its speed target, 1/(m/s) (default 0: full
+                       gas until the target; refined 0.1)
     --no-progress-steps N
                        car-racing: end an episode after N steps without a
                        new tile (the authors' experiment option; default off)
@@ -239,6 +243,11 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 let g = dcoach_sims::car_racing::check_lateral_accel(g).map_err(|e| format!("{a}: {e}"))?;
                 o.teacher_lateral_accel = Some(g);
             }
+            "--teacher-gas-gain" => {
+                let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
+                let g = dcoach_sims::car_racing::check_gas_gain(g).map_err(|e| format!("{a}: {e}"))?;
+                o.teacher_gas_gain = Some(g);
+            }
             "--settings" => match value(args, &mut i, a)? {
                 "paper" => o.refined = false,
                 "refined" => o.refined = true,
@@ -309,11 +318,16 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             ));
         }
     }
-    if o.teacher_lateral_accel.is_some() && o.sim != SimKind::CarRacing {
-        return Err(format!(
-            "--teacher-lateral-accel is for the Car Racing teacher only (this run is --sim {}); drop the flag",
-            o.sim.name()
-        ));
+    for (set, flag) in [
+        (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
+        (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
+    ] {
+        if set && o.sim != SimKind::CarRacing {
+            return Err(format!(
+                "{flag} is for the Car Racing teacher only (this run is --sim {}); drop the flag",
+                o.sim.name()
+            ));
+        }
     }
     if o.refined && o.sim != SimKind::CarRacing {
         return Err(format!(

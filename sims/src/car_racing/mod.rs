@@ -21,5 +21,7 @@ pub mod teacher;
 pub use hal::{
     CarRacingActuator, CarRacingCamera, CarRacingMonitor, CarRacingPrivileged, CarRacingTeacher,
 };
-pub use teacher::{check_lateral_accel, evaluate_teacher, PathFollower, PursuitParams};
+pub use teacher::{
+    check_gas_gain, check_lateral_accel, evaluate_teacher, PathFollower, PursuitParams,
+};
 pub use world::episode_seed;

@@ -33,6 +33,9 @@ pub struct PursuitParams {
     pub gas: f64,
     /// Traction control: no gas while rear-wheel slip exceeds this, m/s.
     pub slip_max: f64,
+    /// Gas per m/s below the speed target, 1/(m/s), at most [`PursuitParams::gas`]
+    /// (0: [`PursuitParams::gas`] whenever below the target).
+    pub gas_gain: f64,
 }
 
 impl Default for PursuitParams {
@@ -57,6 +60,18 @@ pub fn check_lateral_accel(a_lat: f64) -> Result<f64, String> {
     }
 }
 
+/// Checks a gas gain for [`PursuitParams::gas_gain`], 1/(m/s): it must be
+/// zero (full gas whenever below the speed target) or positive and finite.
+pub fn check_gas_gain(gain: f64) -> Result<f64, String> {
+    if gain >= 0.0 && gain.is_finite() {
+        Ok(gain)
+    } else {
+        Err(format!(
+            "{gain} per m/s is not zero or positive; give e.g. 0.1 (0: full gas below the target)"
+        ))
+    }
+}
+
 impl PursuitParams {
     /// The golden reference controller's parameters (`controller_params`).
     pub fn reference() -> Self {
@@ -70,6 +85,7 @@ impl PursuitParams {
             horizon_k: 0.6,
             gas: 1.0,
             slip_max: 6.0,
+            gas_gain: 0.0,
         }
     }
 }
@@ -179,7 +195,11 @@ impl PathFollower {
         let mut gas = 0.0;
         let mut brake = 0.0;
         if v < v_target {
-            gas = pr.gas;
+            gas = if pr.gas_gain > 0.0 {
+                (pr.gas_gain * (v_target - v)).min(pr.gas)
+            } else {
+                pr.gas
+            };
             // Traction control on the driven rear wheels.
             let lv = car.local_velocity();
             let slip = (car.wheels[2].omega.max(car.wheels[3].omega)) * WHEEL_R - lv[1];
