@@ -124,8 +124,9 @@ pub mod car_racing {
     pub const REFINED_K: u32 = 4000;
     /// The simulated teacher's dead zone of the refined settings per
     /// dimension (steer, gas, brake), action units: none on the brake, so a
-    /// light brake held against the teacher is corrected too.
-    pub const REFINED_DEAD_ZONE: [f64; A] = [0.05, 0.05, 0.0];
+    /// light brake held against the teacher is corrected too, and 0.1 on the
+    /// gas, which the teacher's gas gain makes follow the speed by 0.1 per m/s.
+    pub const REFINED_DEAD_ZONE: [f64; A] = [0.05, 0.1, 0.0];
     /// Adam learning rate of the refined settings.
     pub const REFINED_LR: f32 = 3e-5;
     /// Weight-average horizon of the refined settings, control steps.

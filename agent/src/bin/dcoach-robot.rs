@@ -78,7 +78,8 @@ OPTIONS:
                        a teacher who corrects every difference) or refined
                        (e 0.2, K 4000, Adam lr 3e-5, the policy averaged
                        over 2000 steps, a teacher with dead zone 0.05 on
-                       steer and gas who takes bends at 150 m/s²;
+                       steer and 0.1 on gas who takes bends at 150 m/s²
+                       and eases off the gas near its speed target;
                        docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
