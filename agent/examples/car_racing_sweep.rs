@@ -8,7 +8,7 @@
 //! lr (0.003), adam (0|1), k (buffer capacity, ≤ 20000: 1000), e (steer,gas,brake: 1,1,1),
 //! dz (dead zone per dimension of |a_teacher - a|: 0,0,0), alpha (0.6),
 //! tau (1.5e-5), b (10), n (100), eval (minutes to score at: 10,20),
-//! tracks (20), threads (1), single (weight of Algorithm 1's immediate step: 1),
+//! tracks (20), tbase (first scoring track: 1000000), threads (1), single (weight of Algorithm 1's immediate step: 1),
 //! vband (m/s: pedal feedback only while the speed is off the teacher's
 //! target by more than this; 0 = off), consolidate (replay-only steps after
 //! teaching, then a last score: 0), norm (standardise the latent per
@@ -21,7 +21,11 @@
 //! its curvature preview, s: 230, 0.45), gg (the teacher's gas per m/s below
 //! its speed target, 0 = full gas: 0), bg (its brake per m/s above the
 //! target: 0.05) and teacher_only (score the teacher
-//! alone on the unseen tracks and stop: 0|1).
+//! alone on the unseen tracks and stop: 0|1), pert (probability per step
+//! that the teacher pushes the car: a burst of plen (30) steps of random
+//! actions, a new one every 10, during which the teacher gives no
+//! corrections; 0 = never) and pstop (share of pushes that are a full brake
+//! instead: 0).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -72,6 +76,7 @@ fn run<const K: usize>(a: &Args) {
     };
     let evals: Vec<f64> = a.list("eval", "10,20");
     let tracks = a.num("tracks", 20.0) as u64;
+    let tbase = a.num("tbase", EVAL_SEED_BASE as f64) as u64;
     let threads = a.num("threads", 1.0) as usize;
     let rate = car_racing::RATE_HZ;
     let ticks = (minutes * 60.0 * rate).round() as u64;
@@ -109,6 +114,16 @@ fn run<const K: usize>(a: &Args) {
     };
     let norm = a.num("norm", 0.0) != 0.0;
     let vband = a.num("vband", 0.0);
+    let (pert, plen, pstop) = (
+        a.num("pert", 0.0),
+        a.num("plen", 30.0) as u32,
+        a.num("pstop", 0.0),
+    );
+    let mut prng =
+        <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x005E_ED0F_9E57);
+    let mut push_left = 0u32;
+    let mut push_act = [0.0f32; 3];
+    let mut pushes = 0u64;
 
     let (lr0, lr_end, lr_from) = (
         cfg.optimizer.lr,
@@ -174,10 +189,35 @@ fn run<const K: usize>(a: &Args) {
             }
             h[d] *= e[d] as f32;
         }
+        let mut exec = act;
+        if pert > 0.0 {
+            use rand::RngExt;
+            if push_left == 0 && prng.random::<f64>() < pert {
+                push_left = plen;
+                pushes += 1;
+                if prng.random::<f64>() < pstop {
+                    push_act = [0.0, 0.0, 1.0];
+                } else {
+                    push_act[0] = 0.0;
+                }
+            }
+            if push_left > 0 {
+                if push_act != [0.0, 0.0, 1.0] && (plen - push_left).is_multiple_of(10) {
+                    push_act = [
+                        prng.random_range(-1.0f32..=1.0),
+                        prng.random_range(0.0f32..=1.0),
+                        prng.random_range(0.0f32..=1.0),
+                    ];
+                }
+                push_left -= 1;
+                exec = push_act;
+                h = [0.0; 3];
+            }
+        }
         if h.iter().any(|v| *v != 0.0) {
             corrections += 1;
         }
-        let st = world.step(act);
+        let st = world.step(exec);
         learner.learn(t, &z, &act, &h);
         if st.end.is_some() {
             push_episode(&mut per_min, t, rate, world.episode_return);
@@ -186,7 +226,7 @@ fn run<const K: usize>(a: &Args) {
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
         if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
-            let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
+            let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
             let sc = if norm {
                 score_norm(&mut pipe, &learner.policy, &seeds, &zm, &zs)
             } else {
@@ -236,7 +276,7 @@ fn run<const K: usize>(a: &Args) {
         );
     }
     println!(
-        "TAUGHT per minute: {} | corrections {corrections} | batches {}",
+        "TAUGHT per minute: {} | corrections {corrections} | pushes {pushes} | batches {}",
         per_minute_row(&per_min),
         learner.stats.batch_updates
     );
