@@ -25,7 +25,8 @@
 //! that the teacher pushes the car: a burst of plen (30) steps of random
 //! actions, a new one every 10, during which the teacher gives no
 //! corrections; 0 = never) and pstop (share of pushes that are a full brake
-//! instead: 0).
+//! instead: 0; pbrake adds that many steps of full brake after each push,
+//! leaving the car standing where the push took it: 0).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -119,6 +120,7 @@ fn run<const K: usize>(a: &Args) {
         a.num("plen", 30.0) as u32,
         a.num("pstop", 0.0),
     );
+    let pbrake = a.num("pbrake", 0.0) as u32;
     let mut prng =
         <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x005E_ED0F_9E57);
     let mut push_left = 0u32;
@@ -193,16 +195,21 @@ fn run<const K: usize>(a: &Args) {
         if pert > 0.0 {
             use rand::RngExt;
             if push_left == 0 && prng.random::<f64>() < pert {
-                push_left = plen;
+                push_left = plen + pbrake;
                 pushes += 1;
                 if prng.random::<f64>() < pstop {
                     push_act = [0.0, 0.0, 1.0];
                 } else {
-                    push_act[0] = 0.0;
+                    // Not the brake: a random action is drawn below.
+                    push_act = [0.0; 3];
                 }
             }
             if push_left > 0 {
-                if push_act != [0.0, 0.0, 1.0] && (plen - push_left).is_multiple_of(10) {
+                if push_left <= pbrake {
+                    push_act = [0.0, 0.0, 1.0];
+                } else if push_act != [0.0, 0.0, 1.0]
+                    && (plen + pbrake - push_left).is_multiple_of(10)
+                {
                     push_act = [
                         prng.random_range(-1.0f32..=1.0),
                         prng.random_range(0.0f32..=1.0),
