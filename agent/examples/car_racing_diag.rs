@@ -11,10 +11,7 @@
 //! in bends, m/s², 230). Also: the first step off the road, the longest run
 //! off it, the steps driven against the track's direction (faster than
 //! 5 m/s) and how the episode ended.
-use dcoach_agent::encoder::LATENT;
-use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
-use dcoach_agent::pixels::{load_pixel_policy, PixelPipeline};
-use dcoach_agent::preset::car_racing;
+use dcoach_agent::pixel_desk::{load_policy, world_config, PixelDriver, EVAL_SEED_BASE};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 
@@ -30,13 +27,9 @@ fn main() {
         a_lat: arg(4).unwrap_or(PursuitParams::default().a_lat),
         ..PursuitParams::default()
     };
-    let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-    let enc = load_pixel_policy(path.as_ref(), &car_racing::shape(), policy.params_mut()).unwrap();
-    let mut pipe = PixelPipeline::boxed(enc);
-    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
-        Box::new(bytemuck::Zeroable::zeroed());
+    let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    let mut driver = PixelDriver::new(enc);
     let mut world = CarRacing::new(world_config(None), 0);
-    let mut z = [0.0f32; LATENT];
     for k in 0..tracks {
         // teacher alone
         world.reset(first + k);
@@ -63,9 +56,7 @@ fn main() {
         let mut end;
         let (mut g, mut backwards) = (PathFollower::new(params), 0u32);
         loop {
-            pipe.encode_rgb(world.frame(), &mut z);
-            policy.forward(&z, &mut acts);
-            let a: [f32; 3] = car_racing::clip_action(&acts.y);
+            let a = driver.act(&policy, world.frame());
             let t = f.action(&world.track, &world.car);
             for d in 0..3 {
                 dsum[d] += (a[d] - t[d]).abs() as f64;

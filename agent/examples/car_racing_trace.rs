@@ -2,10 +2,9 @@
 //! a range, speed, the teacher's speed target, both actions, whether a wheel
 //! is on the road and the speed along the track; frames of the range as PPM.
 //! `cargo run --release -p dcoach-agent --example car_racing_trace -- POLICY TRACK FROM TO [DIR [A_LAT]]`
-use dcoach_agent::encoder::LATENT;
-use dcoach_agent::pixel_desk::world_config;
-use dcoach_agent::pixels::{load_pixel_policy, PixelPipeline};
-use dcoach_agent::preset::car_racing;
+//! (the teacher shown is the default path follower with A_LAT, 150 m/s²,
+//! and full gas below its target: not the refined teacher's gas gain).
+use dcoach_agent::pixel_desk::{load_policy, world_config, PixelDriver};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use std::io::Write;
@@ -21,21 +20,15 @@ fn main() {
         a_lat: arg(6).map_or(150.0, |s| s.parse().unwrap()),
         ..PursuitParams::default()
     };
-    let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-    let enc = load_pixel_policy(path.as_ref(), &car_racing::shape(), policy.params_mut()).unwrap();
-    let mut pipe = PixelPipeline::boxed(enc);
-    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
-        Box::new(bytemuck::Zeroable::zeroed());
+    let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    let mut driver = PixelDriver::new(enc);
     let mut world = CarRacing::new(world_config(None), 0);
-    let mut z = [0.0f32; LATENT];
     world.reset(track);
     let mut f = PathFollower::new(params);
     let mut g = PathFollower::new(params);
     let mut n = 0u32;
     loop {
-        pipe.encode_rgb(world.frame(), &mut z);
-        policy.forward(&z, &mut acts);
-        let a: [f32; 3] = car_racing::clip_action(&acts.y);
+        let a = driver.act(&policy, world.frame());
         let t = f.action(&world.track, &world.car);
         let i = g.nearest(&world.track, world.car.position());
         let q = world.track.points[i];

@@ -91,14 +91,43 @@ pub struct TrackScore {
     pub progress: f64,
 }
 
-/// `a = clip(pi(s))` to the Car Racing bounds.
-fn act(
-    policy: &car_racing::Policy,
-    act: &mut Activations<LATENT, 300, 300, 3>,
-    s: &[f32; LATENT],
-) -> [f32; 3] {
-    policy.forward(s, act);
-    car_racing::clip_action(&act.y)
+/// A Car Racing policy driving from the camera without a teacher: the
+/// frozen encoder's pipeline and the head's activations, allocated once.
+pub struct PixelDriver {
+    /// Preprocessing and encoder buffers.
+    pub pipe: Box<PixelPipeline>,
+    acts: Box<Activations<LATENT, 300, 300, 3>>,
+    /// The latent of the last frame.
+    pub z: [f32; LATENT],
+}
+
+impl PixelDriver {
+    /// A driver seeing through `encoder`.
+    pub fn new(encoder: EncoderWeights) -> Self {
+        PixelDriver {
+            pipe: PixelPipeline::boxed(encoder),
+            acts: Box::new(Zeroable::zeroed()),
+            z: [0.0; LATENT],
+        }
+    }
+
+    /// `a = clip(pi(encode(frame)))` to the Car Racing bounds, for a 96×96
+    /// RGB frame.
+    pub fn act(&mut self, policy: &car_racing::Policy, frame: &[u8]) -> [f32; 3] {
+        self.pipe.encode_rgb(frame, &mut self.z);
+        policy.forward(&self.z, &mut self.acts);
+        car_racing::clip_action(&self.acts.y)
+    }
+}
+
+/// Reads a Car Racing pixel policy written by `dcoach-robot --save`: its
+/// encoder and its head (boxed: 672 KB).
+pub fn load_policy(
+    path: &std::path::Path,
+) -> Result<(EncoderWeights, Box<car_racing::Policy>), String> {
+    let mut policy: Box<car_racing::Policy> = Box::new(Zeroable::zeroed());
+    let enc = crate::pixels::load_pixel_policy(path, &car_racing::shape(), policy.params_mut())?;
+    Ok((enc, policy))
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
@@ -115,10 +144,8 @@ pub fn score_tracks(
     std::thread::scope(|scope| {
         for _ in 0..threads.max(1).min(seeds.len().max(1)) {
             scope.spawn(|| {
-                let mut pipe = PixelPipeline::boxed(*encoder);
-                let mut acts: Box<Activations<LATENT, 300, 300, 3>> = Box::new(Zeroable::zeroed());
+                let mut driver = PixelDriver::new(*encoder);
                 let mut world = CarRacing::new(world_config(None), 0);
-                let mut z = [0.0f32; LATENT];
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if i >= seeds.len() {
@@ -127,8 +154,7 @@ pub fn score_tracks(
                     world.reset(seeds[i]);
                     let mut score = 0.0;
                     loop {
-                        pipe.encode_rgb(world.frame(), &mut z);
-                        let a = act(policy, &mut acts, &z);
+                        let a = driver.act(policy, world.frame());
                         let st = world.step(a);
                         score += st.reward;
                         if st.end.is_some() {

@@ -1,9 +1,7 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
-use dcoach_agent::pixel_desk::{mean_std, score_tracks};
-use dcoach_agent::pixels::load_pixel_policy;
-use dcoach_agent::preset::car_racing;
+use dcoach_agent::pixel_desk::{load_policy, mean_std, score_tracks};
 use serde_json::json;
 use std::path::Path;
 
@@ -28,8 +26,7 @@ pub fn run(
     let scores = std::thread::Builder::new()
         .stack_size(64 << 20)
         .spawn(move || -> Result<_, String> {
-            let mut policy: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-            let enc = load_pixel_policy(&path, &car_racing::shape(), policy.params_mut())?;
+            let (enc, policy) = load_policy(&path)?;
             Ok(score_tracks(&enc, &policy, &seeds2, threads))
         })
         .map_err(|e| e.to_string())?
