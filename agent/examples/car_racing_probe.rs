@@ -1,7 +1,8 @@
 //! How well the frozen encoder's latent tells the car's speed: a ridge
 //! regression from the latent to the speed (m/s), fitted on frames of the
 //! teacher driving with a random gas/brake bias on some tracks and scored
-//! (R²) on frames of other tracks.
+//! (R²) on frames of other tracks. `car_racing_speed_probe` does the same on
+//! the teacher's own driving; the bias here spreads the speeds at each place.
 //! `cargo run --release -p dcoach-agent --example car_racing_probe -- [ENCODER [TRACKS]]`
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::pixel_desk::world_config;
@@ -9,6 +10,10 @@ use dcoach_agent::pixels::{load_encoder, PixelPipeline};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use rand::{RngExt, SeedableRng};
+
+#[path = "common/ridge.rs"]
+mod ridge;
+use ridge::{fit, ridge};
 
 fn collect(
     pipe: &mut PixelPipeline,
@@ -60,66 +65,19 @@ fn main() {
     let mut pipe = PixelPipeline::boxed(enc);
     let (xtr, ytr) = collect(&mut pipe, 5_000_000..5_000_000 + tracks);
     let (xte, yte) = collect(&mut pipe, 6_000_000..6_000_000 + tracks / 2);
-    let n = LATENT + 1;
-    let mut ata = vec![0.0f64; n * n];
-    let mut aty = vec![0.0f64; n];
-    for (x, y) in xtr.iter().zip(&ytr) {
-        let row: Vec<f64> = x.iter().map(|v| *v as f64).chain([1.0]).collect();
-        for i in 0..n {
-            aty[i] += row[i] * y;
-            for j in 0..n {
-                ata[i * n + j] += row[i] * row[j];
-            }
-        }
-    }
-    for i in 0..LATENT {
-        ata[i * n + i] += 1e-3 * xtr.len() as f64;
-    }
-    // Gaussian elimination with partial pivoting.
-    let mut w = aty.clone();
-    for c in 0..n {
-        let p = (c..n)
-            .max_by(|a, b| ata[a * n + c].abs().total_cmp(&ata[b * n + c].abs()))
-            .unwrap();
-        for j in 0..n {
-            ata.swap(c * n + j, p * n + j);
-        }
-        w.swap(c, p);
-        for r in c + 1..n {
-            let f = ata[r * n + c] / ata[c * n + c];
-            for j in c..n {
-                ata[r * n + j] -= f * ata[c * n + j];
-            }
-            w[r] -= f * w[c];
-        }
-    }
-    for c in (0..n).rev() {
-        let mut s = w[c];
-        for j in c + 1..n {
-            s -= ata[c * n + j] * w[j];
-        }
-        w[c] = s / ata[c * n + c];
-    }
-    let r2 = |xs: &[[f32; LATENT]], ys: &[f64]| {
-        let m = ys.iter().sum::<f64>() / ys.len() as f64;
-        let (mut se, mut st) = (0.0, 0.0);
-        for (x, y) in xs.iter().zip(ys) {
-            let p: f64 = x.iter().zip(&w).map(|(a, b)| *a as f64 * b).sum::<f64>() + w[LATENT];
-            se += (p - y).powi(2);
-            st += (y - m).powi(2);
-        }
-        (
-            1.0 - se / st,
-            (se / ys.len() as f64).sqrt(),
-            (st / ys.len() as f64).sqrt(),
-        )
+    let f64s = |xs: &[[f32; LATENT]]| -> Vec<Vec<f64>> {
+        xs.iter()
+            .map(|x| x.iter().map(|v| *v as f64).collect())
+            .collect()
     };
-    let (a, b, c) = r2(&xtr, &ytr);
+    let (xtr, xte) = (f64s(&xtr), f64s(&xte));
+    let w = ridge(&xtr, &ytr, 1e-3 * xtr.len() as f64);
+    let (a, b, c) = fit(&w, &xtr, &ytr);
     println!(
         "train: {} frames, R² {a:.3}, rmse {b:.2} m/s (s.d. {c:.2})",
         xtr.len()
     );
-    let (a, b, c) = r2(&xte, &yte);
+    let (a, b, c) = fit(&w, &xte, &yte);
     println!(
         "test:  {} frames, R² {a:.3}, rmse {b:.2} m/s (s.d. {c:.2})",
         xte.len()

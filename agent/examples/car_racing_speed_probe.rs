@@ -6,64 +6,15 @@
 //! the other four.
 //! `cargo run --release -p dcoach-agent --example car_racing_speed_probe [-- ENCODER]`
 
-// Dense linear algebra reads clearer by index.
-#![allow(clippy::needless_range_loop)]
-
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::pixel_desk::{world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, PixelPipeline};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 
-fn ridge(x: &[Vec<f64>], y: &[f64], lam: f64) -> Vec<f64> {
-    let d = x[0].len() + 1;
-    let mut a = vec![vec![0.0; d + 1]; d];
-    for (xi, yi) in x.iter().zip(y) {
-        let mut r = xi.clone();
-        r.push(1.0);
-        for i in 0..d {
-            for j in 0..d {
-                a[i][j] += r[i] * r[j];
-            }
-            a[i][d] += r[i] * yi;
-        }
-    }
-    for i in 0..d - 1 {
-        a[i][i] += lam;
-    }
-    for c in 0..d {
-        let p = (c..d)
-            .max_by(|&i, &j| a[i][c].abs().partial_cmp(&a[j][c].abs()).unwrap())
-            .unwrap();
-        a.swap(c, p);
-        let piv = a[c][c];
-        for j in c..=d {
-            a[c][j] /= piv;
-        }
-        for i in 0..d {
-            if i != c {
-                let f = a[i][c];
-                if f != 0.0 {
-                    for j in c..=d {
-                        a[i][j] -= f * a[c][j];
-                    }
-                }
-            }
-        }
-    }
-    (0..d).map(|i| a[i][d]).collect()
-}
-
-fn r2(w: &[f64], x: &[Vec<f64>], y: &[f64]) -> f64 {
-    let m = y.iter().sum::<f64>() / y.len() as f64;
-    let (mut ss, mut st) = (0.0, 0.0);
-    for (xi, yi) in x.iter().zip(y) {
-        let p: f64 = xi.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() + w[w.len() - 1];
-        ss += (yi - p).powi(2);
-        st += (yi - m).powi(2);
-    }
-    1.0 - ss / st
-}
+#[path = "common/ridge.rs"]
+mod ridge;
+use ridge::{fit, ridge};
 
 fn main() {
     let path = std::env::args()
@@ -105,7 +56,7 @@ fn main() {
         let wz = ridge(&zl[..split], &v[..split], lam);
         let wp = ridge(&px[..split], &v[..split], lam);
         println!("lambda {lam}: latent -> speed R2 train {:.3} test {:.3}; bottom 8 rows of the 64x64 frame -> speed R2 train {:.3} test {:.3} (n {} / {})",
-            r2(&wz, &zl[..split], &v[..split]), r2(&wz, &zl[split..], &v[split..]),
-            r2(&wp, &px[..split], &v[..split]), r2(&wp, &px[split..], &v[split..]), split, v.len() - split);
+            fit(&wz, &zl[..split], &v[..split]).0, fit(&wz, &zl[split..], &v[split..]).0,
+            fit(&wp, &px[..split], &v[..split]).0, fit(&wp, &px[split..], &v[split..]).0, split, v.len() - split);
     }
 }
