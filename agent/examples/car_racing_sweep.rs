@@ -26,7 +26,14 @@
 //! actions, a new one every 10, during which the teacher gives no
 //! corrections; 0 = never) and pstop (share of pushes that are a full brake
 //! instead: 0; pbrake adds that many steps of full brake after each push,
-//! leaving the car standing where the push took it: 0).
+//! leaving the car standing where the push took it: 0), actavg (the weight
+//! average drives while teaching, so the teacher corrects the policy that
+//! is deployed: 0|1), raw (also score the policy itself, not only its
+//! average: 1), anoise (s.d. per dimension of a correlated noise added to
+//! the executed action while teaching, DART-style; the teacher corrects the
+//! policy's own action: 0,0,0), arho (its step-to-step correlation: 0.9)
+//! and ens (minutes at which to keep a copy of the deployed policy; after the
+//! last, the average of their outputs is scored: none).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -121,6 +128,18 @@ fn run<const K: usize>(a: &Args) {
         a.num("pstop", 0.0),
     );
     let pbrake = a.num("pbrake", 0.0) as u32;
+    let act_avg = a.num("actavg", 0.0) != 0.0;
+    let anoise = a.list("anoise", "0,0,0");
+    let arho = a.num("arho", 0.9);
+    let mut onoise = [0.0f64; 3];
+    let snaps: Vec<f64> = if a.get("ens", "").is_empty() {
+        Vec::new()
+    } else {
+        a.list("ens", "")
+    };
+    let mut next_snap = 0usize;
+    let mut ensemble: Vec<Box<car_racing::Policy>> = Vec::new();
+    let score_raw = a.num("raw", 1.0) != 0.0;
     let mut prng =
         <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x005E_ED0F_9E57);
     let mut push_left = 0u32;
@@ -154,7 +173,11 @@ fn run<const K: usize>(a: &Args) {
                 println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz}");
             }
         }
-        learner.act(&z, &mut act);
+        if act_avg {
+            learner.act_deployed(&z, &mut act);
+        } else {
+            learner.act(&z, &mut act);
+        }
         let teacher = follower.action(&world.track, &world.car);
         model.correct(t, &teacher, &act, &mut sig);
         let mut h = [0.0f32; 3];
@@ -192,6 +215,19 @@ fn run<const K: usize>(a: &Args) {
             h[d] *= e[d] as f32;
         }
         let mut exec = act;
+        if anoise.iter().any(|v| *v > 0.0) {
+            use rand::RngExt;
+            for d in 0..3 {
+                let u1: f64 = prng.random_range(1e-12..1.0);
+                let u2: f64 = prng.random_range(0.0..1.0);
+                let xi = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                onoise[d] = arho * onoise[d] + (1.0 - arho * arho).sqrt() * anoise[d] * xi;
+                exec[d] = (act[d] as f64 + onoise[d]).clamp(
+                    car_racing::ACTION_LOW[d] as f64,
+                    car_racing::ACTION_HIGH[d] as f64,
+                ) as f32;
+            }
+        }
         if pert > 0.0 {
             use rand::RngExt;
             if push_left == 0 && prng.random::<f64>() < pert {
@@ -232,26 +268,41 @@ fn run<const K: usize>(a: &Args) {
             follower.reset();
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
+        if next_snap < snaps.len() && minute_now >= snaps[next_snap] - 1e-9 {
+            let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+            p.params_mut().copy_from_slice(learner.deployed().params());
+            ensemble.push(p);
+            next_snap += 1;
+            if next_snap == snaps.len() {
+                let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
+                let s = score_ensemble(&weights, &ensemble, &seeds);
+                println!("ENSEMBLE of minutes {snaps:?}: {}", score_line(&s).0);
+            }
+        }
         if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
             let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
-            let sc = if norm {
+            let sc = if !score_raw {
+                Vec::new()
+            } else if norm {
                 score_norm(&mut pipe, &learner.policy, &seeds, &zm, &zs)
             } else {
                 score_tracks(&weights, &learner.policy, &seeds, threads)
             };
-            let s: Vec<f64> = sc.iter().map(|s| s.score).collect();
-            let prog = sc.iter().map(|s| s.progress).sum::<f64>() / sc.len() as f64;
-            let steps = sc.iter().map(|s| s.steps as f64).sum::<f64>() / sc.len() as f64;
-            let laps = sc.iter().filter(|s| s.steps < 1000).count();
-            println!(
-                "  mean progress {prog:.3}, mean steps {steps:.0}, ended before 1000 steps {laps}"
-            );
-            println!(
-                "EVAL minute {:.1}: {} ({:.0} s wall)",
-                evals[next_eval],
-                score_line(&s).0,
-                t0.elapsed().as_secs_f64()
-            );
+            if score_raw {
+                let s: Vec<f64> = sc.iter().map(|s| s.score).collect();
+                let prog = sc.iter().map(|s| s.progress).sum::<f64>() / sc.len() as f64;
+                let steps = sc.iter().map(|s| s.steps as f64).sum::<f64>() / sc.len() as f64;
+                let laps = sc.iter().filter(|s| s.steps < 1000).count();
+                println!(
+                    "  mean progress {prog:.3}, mean steps {steps:.0}, ended before 1000 steps {laps}"
+                );
+                println!(
+                    "EVAL minute {:.1}: {} ({:.0} s wall)",
+                    evals[next_eval],
+                    score_line(&s).0,
+                    t0.elapsed().as_secs_f64()
+                );
+            }
             if cfg.average_ticks > 0 {
                 let s: Vec<f64> = score_tracks(&weights, learner.deployed(), &seeds, threads)
                     .iter()
@@ -327,6 +378,41 @@ fn latent_stats(pipe: &mut PixelPipeline, smin: f32) -> ([f32; LATENT], [f32; LA
         (((s2[d] / n) - (s1[d] / n).powi(2)).max(0.0).sqrt() as f32).max(smin)
     });
     (m, sd)
+}
+
+/// Teacher-free scores of the output average of `policies` (then clipped).
+fn score_ensemble(
+    encoder: &dcoach_agent::encoder::EncoderWeights,
+    policies: &[Box<car_racing::Policy>],
+    seeds: &[u64],
+) -> Vec<f64> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut pipe = PixelPipeline::boxed(*encoder);
+    let mut world = CarRacing::new(world_config(None), 0);
+    let mut z = [0.0f32; LATENT];
+    let mut out = Vec::new();
+    for s in seeds {
+        world.reset(*s);
+        let mut score = 0.0;
+        loop {
+            pipe.encode_rgb(world.frame(), &mut z);
+            let mut y = [0.0f32; 3];
+            for p in policies {
+                p.forward(&z, &mut acts);
+                for (yd, pd) in y.iter_mut().zip(acts.y) {
+                    *yd += pd / policies.len() as f32;
+                }
+            }
+            let st = world.step(car_racing::clip_action(&y));
+            score += st.reward;
+            if st.end.is_some() {
+                break;
+            }
+        }
+        out.push(score);
+    }
+    out
 }
 
 /// Teacher-free scores with the latent normalised.
