@@ -33,7 +33,10 @@
 //! the executed action while teaching, DART-style; the teacher corrects the
 //! policy's own action: 0,0,0), arho (its step-to-step correlation: 0.9)
 //! and ens (minutes at which to keep a copy of the deployed policy; after the
-//! last, the average of their outputs is scored: none).
+//! last, the average of their outputs is scored: none), emas (more weight
+//! averages over these many ticks, scored beside the learner's: none) and
+//! tail (a uniform average of the weights from this minute on, scored too:
+//! off).
 
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -132,6 +135,20 @@ fn run<const K: usize>(a: &Args) {
     let anoise = a.list("anoise", "0,0,0");
     let arho = a.num("arho", 0.9);
     let mut onoise = [0.0f64; 3];
+    let emas: Vec<f64> = if a.get("emas", "").is_empty() {
+        Vec::new()
+    } else {
+        a.list("emas", "")
+    };
+    let tail = a.num("tail", -1.0);
+    let mut tail_n = 0.0f64;
+    let mut extra: Vec<Box<car_racing::Policy>> = (0..emas.len() + (tail >= 0.0) as usize)
+        .map(|_| {
+            let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+            p.params_mut().copy_from_slice(learner.policy.params());
+            p
+        })
+        .collect();
     let snaps: Vec<f64> = if a.get("ens", "").is_empty() {
         Vec::new()
     } else {
@@ -262,6 +279,22 @@ fn run<const K: usize>(a: &Args) {
         }
         let st = world.step(exec);
         learner.learn(t, &z, &act, &h);
+        for (k, m) in extra.iter_mut().enumerate() {
+            // Uniform (Polyak–Ruppert) average from minute `tail` for the
+            // last one when `tail` is set, else exponential over emas[k].
+            let beta = if k == emas.len() {
+                if (t as f64) < tail * 60.0 * rate {
+                    continue;
+                }
+                tail_n += 1.0;
+                1.0 / tail_n as f32
+            } else {
+                1.0 / emas[k] as f32
+            };
+            for (w, p) in m.params_mut().iter_mut().zip(learner.policy.params()) {
+                *w += beta * (*p - *w);
+            }
+        }
         if st.end.is_some() {
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
@@ -309,6 +342,22 @@ fn run<const K: usize>(a: &Args) {
                     .map(|s| s.score)
                     .collect();
                 println!("EMA  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
+            }
+            for (k, m) in extra.iter().enumerate() {
+                let s: Vec<f64> = score_tracks(&weights, m, &seeds, threads)
+                    .iter()
+                    .map(|s| s.score)
+                    .collect();
+                let name = if k == emas.len() {
+                    format!("uniform average from minute {tail}")
+                } else {
+                    format!("average over {} ticks", emas[k])
+                };
+                println!(
+                    "{name}, minute {:.1}: {}",
+                    evals[next_eval],
+                    score_line(&s).0
+                );
             }
             next_eval += 1;
             if a.num("diag", 0.0) != 0.0 {
