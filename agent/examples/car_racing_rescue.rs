@@ -7,9 +7,11 @@
 //! the road.
 //! `cargo run --release -p dcoach-agent --example car_racing_rescue -- POLICY [TRACKS [FIRST [RESCUE [off]]]]`
 //! (100 tracks from 0, rescues of 60 steps).
-use dcoach_agent::pixel_desk::{load_policy, mean_std, world_config, PixelDriver};
-use dcoach_agent::preset::car_racing;
-use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
+use dcoach_agent::desk::DeskOptions;
+use dcoach_agent::pixel_desk::{
+    car_racing_teacher_params, load_policy, mean_std, score_tracks, world_config, PixelDriver,
+};
+use dcoach_sims::car_racing::teacher::PathFollower;
 use dcoach_sims::car_racing::CarRacing;
 
 fn main() {
@@ -19,55 +21,55 @@ fn main() {
     let first: u64 = arg(3).map_or(0, |s| s.parse().unwrap());
     let rescue: u32 = arg(4).map_or(60, |s| s.parse().unwrap());
     let off_road = arg(5).is_some_and(|s| s == "off");
-    let params = PursuitParams {
-        a_lat: car_racing::REFINED_TEACHER_A_LAT,
-        gas_gain: car_racing::REFINED_TEACHER_GAS_GAIN,
-        ..PursuitParams::default()
-    };
+    // The refined settings' teacher, as `dcoach-robot --settings refined` has it.
+    let params = car_racing_teacher_params(&DeskOptions {
+        refined: true,
+        ..DeskOptions::default()
+    });
     let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
     let mut driver = PixelDriver::new(enc);
+    let seeds: Vec<u64> = (first..first + tracks).collect();
+    let alone: Vec<f64> = score_tracks(&enc, &policy, &seeds, 2)
+        .iter()
+        .map(|s| s.score)
+        .collect();
     let mut world = CarRacing::new(world_config(None), 0);
-    let (mut alone, mut helped, mut stops) = (Vec::new(), Vec::new(), 0u32);
-    for track in first..first + tracks {
-        for with_rescue in [false, true] {
-            world.reset(track);
-            let mut teacher = PathFollower::new(params);
-            let (mut slow, mut left, mut n) = (0u32, 0u32, 0u32);
-            let mut score = 0.0;
-            loop {
-                let own = driver.act(&policy, world.frame());
-                let t = teacher.action(&world.track, &world.car);
-                let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());
-                let stuck = if off_road {
-                    off
-                } else {
-                    world.car.speed() < 1.0
-                };
-                slow = if stuck && n >= 50 { slow + 1 } else { 0 };
-                if with_rescue && left == 0 && slow >= 40 {
-                    left = rescue;
-                    slow = 0;
-                    stops += 1;
-                }
-                let a = if left > 0 {
-                    left -= 1;
-                    t
-                } else {
-                    own
-                };
-                let st = world.step(a);
-                score += st.reward;
-                n += 1;
-                if st.end.is_some() {
-                    break;
-                }
-            }
-            if with_rescue {
-                helped.push(score);
+    let (mut helped, mut stops) = (Vec::new(), 0u32);
+    for &track in &seeds {
+        world.reset(track);
+        let mut teacher = PathFollower::new(params);
+        let (mut slow, mut left, mut n) = (0u32, 0u32, 0u32);
+        let mut score = 0.0;
+        loop {
+            let own = driver.act(&policy, world.frame());
+            // Every step, so the follower's nearest-point hint keeps up.
+            let t = teacher.action(&world.track, &world.car);
+            let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());
+            let stuck = if off_road {
+                off
             } else {
-                alone.push(score);
+                world.car.speed() < 1.0
+            };
+            slow = if stuck && n >= 50 { slow + 1 } else { 0 };
+            if left == 0 && slow >= 40 {
+                left = rescue;
+                slow = 0;
+                stops += 1;
+            }
+            let a = if left > 0 {
+                left -= 1;
+                t
+            } else {
+                own
+            };
+            let st = world.step(a);
+            score += st.reward;
+            n += 1;
+            if st.end.is_some() {
+                break;
             }
         }
+        helped.push(score);
     }
     let (ma, sa) = mean_std(&alone);
     let (mh, sh) = mean_std(&helped);

@@ -132,6 +132,9 @@ fn run<const K: usize>(a: &Args) {
     );
     let pbrake = a.num("pbrake", 0.0) as u32;
     let act_avg = a.num("actavg", 0.0) != 0.0;
+    // Read once, not on every tick.
+    let bc = a.num("bc", 0.0) != 0.0;
+    let zstats = a.num("zstats", 0.0) != 0.0;
     let anoise = a.list("anoise", "0,0,0");
     let arho = a.num("arho", 0.9);
     let mut onoise = [0.0f64; 3];
@@ -143,11 +146,7 @@ fn run<const K: usize>(a: &Args) {
     let tail = a.num("tail", -1.0);
     let mut tail_n = 0.0f64;
     let mut extra: Vec<Box<car_racing::Policy>> = (0..emas.len() + (tail >= 0.0) as usize)
-        .map(|_| {
-            let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-            p.params_mut().copy_from_slice(learner.policy.params());
-            p
-        })
+        .map(|_| boxed_copy(&learner.policy))
         .collect();
     let snaps: Vec<f64> = if a.get("ens", "").is_empty() {
         Vec::new()
@@ -182,7 +181,7 @@ fn run<const K: usize>(a: &Args) {
         for d in 0..LATENT {
             z[d] = (z[d] - zm[d]) / zs[d];
         }
-        if t < 2000 && a.num("zstats", 0.0) != 0.0 {
+        if t < 2000 && zstats {
             let m = z.iter().sum::<f32>() / LATENT as f32;
             let mx = z.iter().cloned().fold(0.0f32, f32::max);
             let nz = z.iter().filter(|v| **v > 0.0).count();
@@ -199,7 +198,6 @@ fn run<const K: usize>(a: &Args) {
         model.correct(t, &teacher, &act, &mut sig);
         let mut h = [0.0f32; 3];
         mapping.correction(sig.held, &mut h);
-        let bc = a.num("bc", 0.0) != 0.0;
         if vband > 0.0 {
             // Speed feedback: pedal corrections only while the speed is off
             // the teacher's target by more than the band, towards full gas
@@ -302,9 +300,7 @@ fn run<const K: usize>(a: &Args) {
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
         if next_snap < snaps.len() && minute_now >= snaps[next_snap] - 1e-9 {
-            let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
-            p.params_mut().copy_from_slice(learner.deployed().params());
-            ensemble.push(p);
+            ensemble.push(boxed_copy(learner.deployed()));
             next_snap += 1;
             if next_snap == snaps.len() {
                 let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
@@ -429,65 +425,19 @@ fn latent_stats(pipe: &mut PixelPipeline, smin: f32) -> ([f32; LATENT], [f32; LA
     (m, sd)
 }
 
-/// Teacher-free scores of the output average of `policies` (then clipped).
-fn score_ensemble(
-    encoder: &dcoach_agent::encoder::EncoderWeights,
-    policies: &[Box<car_racing::Policy>],
+/// Teacher-free scores on each seed of a driver mapping a 96×96 RGB frame
+/// to an action (Gymnasium's episode rules, as `score_tracks`).
+fn score_by(
     seeds: &[u64],
-) -> Vec<f64> {
-    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
-        Box::new(bytemuck::Zeroable::zeroed());
-    let mut pipe = PixelPipeline::boxed(*encoder);
-    let mut world = CarRacing::new(world_config(None), 0);
-    let mut z = [0.0f32; LATENT];
-    let mut out = Vec::new();
-    for s in seeds {
-        world.reset(*s);
-        let mut score = 0.0;
-        loop {
-            pipe.encode_rgb(world.frame(), &mut z);
-            let mut y = [0.0f32; 3];
-            for p in policies {
-                p.forward(&z, &mut acts);
-                for (yd, pd) in y.iter_mut().zip(acts.y) {
-                    *yd += pd / policies.len() as f32;
-                }
-            }
-            let st = world.step(car_racing::clip_action(&y));
-            score += st.reward;
-            if st.end.is_some() {
-                break;
-            }
-        }
-        out.push(score);
-    }
-    out
-}
-
-/// Teacher-free scores with the latent normalised.
-fn score_norm(
-    pipe: &mut PixelPipeline,
-    policy: &car_racing::Policy,
-    seeds: &[u64],
-    zm: &[f32; LATENT],
-    zs: &[f32; LATENT],
+    mut act: impl FnMut(&[u8]) -> [f32; 3],
 ) -> Vec<dcoach_agent::pixel_desk::TrackScore> {
-    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
-        Box::new(bytemuck::Zeroable::zeroed());
     let mut world = CarRacing::new(world_config(None), 0);
-    let mut z = [0.0f32; LATENT];
     let mut out = Vec::new();
     for s in seeds {
         world.reset(*s);
         let mut score = 0.0;
         loop {
-            pipe.encode_rgb(world.frame(), &mut z);
-            for d in 0..LATENT {
-                z[d] = (z[d] - zm[d]) / zs[d];
-            }
-            policy.forward(&z, &mut acts);
-            let a: [f32; 3] = car_racing::clip_action(&acts.y);
-            let st = world.step(a);
+            let st = world.step(act(world.frame()));
             score += st.reward;
             if st.end.is_some() {
                 break;
@@ -501,6 +451,58 @@ fn score_norm(
         });
     }
     out
+}
+
+/// Teacher-free scores of the output average of `policies` (then clipped).
+fn score_ensemble(
+    encoder: &dcoach_agent::encoder::EncoderWeights,
+    policies: &[Box<car_racing::Policy>],
+    seeds: &[u64],
+) -> Vec<f64> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut pipe = PixelPipeline::boxed(*encoder);
+    let mut z = [0.0f32; LATENT];
+    let scores = score_by(seeds, |frame| {
+        pipe.encode_rgb(frame, &mut z);
+        let mut y = [0.0f32; 3];
+        for p in policies {
+            p.forward(&z, &mut acts);
+            for (yd, pd) in y.iter_mut().zip(acts.y) {
+                *yd += pd / policies.len() as f32;
+            }
+        }
+        car_racing::clip_action(&y)
+    });
+    scores.iter().map(|s| s.score).collect()
+}
+
+/// Teacher-free scores with the latent normalised.
+fn score_norm(
+    pipe: &mut PixelPipeline,
+    policy: &car_racing::Policy,
+    seeds: &[u64],
+    zm: &[f32; LATENT],
+    zs: &[f32; LATENT],
+) -> Vec<dcoach_agent::pixel_desk::TrackScore> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut z = [0.0f32; LATENT];
+    score_by(seeds, |frame| {
+        pipe.encode_rgb(frame, &mut z);
+        for d in 0..LATENT {
+            z[d] = (z[d] - zm[d]) / zs[d];
+        }
+        policy.forward(&z, &mut acts);
+        car_racing::clip_action(&acts.y)
+    })
+}
+
+/// A boxed copy of `policy`'s weights (672 KB: not through the stack).
+fn boxed_copy(policy: &car_racing::Policy) -> Box<car_racing::Policy> {
+    let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
+    p.params_mut().copy_from_slice(policy.params());
+    p
 }
 
 /// Mean action and share of braking steps, teacher-free, on three unseen tracks.
