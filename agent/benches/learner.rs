@@ -143,4 +143,36 @@ fn car_racing() {
     let adam = learn_us(&mut l, 10, &z, &a, 20);
     println!("car-racing refined, tick without a step (weight average only): {idle:.1} us");
     println!("car-racing refined, train step (mini-batch of 100, Adam, + average): {adam:.1} us");
+    // A correction's mirror twin: mirror the gray frame and encode it.
+    let mut zt = [0.0f32; LATENT];
+    let twin = median_us(
+        || {
+            pipe.encode_mirrored(&mut zt);
+            black_box(&zt);
+        },
+        300,
+        9,
+    );
+    // A corrected tick at t = 11 (no periodic replay due): the immediate step,
+    // one mini-batch step and the average; with and without the twin.
+    let h = [1.0, 0.0, -1.0];
+    let corr = median_us(
+        || {
+            black_box(l.learn(11, black_box(&z), &a, &h));
+        },
+        20,
+        9,
+    );
+    let corr_twin = median_us(
+        || {
+            black_box(l.learn_with_twin(11, black_box(&z), &a, &h, Some((&zt, &[-1.0, 1.0, 1.0]))));
+        },
+        20,
+        9,
+    );
+    println!("car-racing mirror twin (mirror 64x64 gray + encode): {twin:.1} us");
+    println!(
+        "car-racing refined, corrected tick (immediate step + mini-batch + average): {corr:.1} us"
+    );
+    println!("car-racing refined, corrected tick with the mirror twin: {corr_twin:.1} us");
 }

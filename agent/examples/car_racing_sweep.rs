@@ -36,14 +36,21 @@
 //! last, the average of their outputs is scored: none), emas (more weight
 //! averages over these many ticks, scored beside the learner's: none) and
 //! tail (a uniform average of the weights from this minute on, scored too:
-//! off).
+//! off), mirror (each correction also teaches its left–right mirror: the
+//! mirrored view with the steering label negated: 0|1; 2: the mirror joins
+//! the buffer only, not the immediate step), symeval (also score
+//! the deployed policy made symmetric: the mean of its action and the
+//! mirrored action on the mirrored view: 0|1), symact (the policy made
+//! symmetric drives while teaching: 0|1) and dump (ticks at
+//! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm).
 
-use dcoach_agent::encoder::LATENT;
+use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::optim::OptimizerKind;
-use dcoach_agent::pixel_desk::{score_tracks, world_config, EVAL_SEED_BASE};
+use dcoach_agent::pixel_desk::{score_tracks, score_tracks_with, world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, PixelPipeline};
+use dcoach_agent::preprocess::mirror_gray;
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
 use dcoach_sims::car_racing::teacher::{evaluate_teacher, PathFollower, PursuitParams};
@@ -156,6 +163,16 @@ fn run<const K: usize>(a: &Args) {
     let mut next_snap = 0usize;
     let mut ensemble: Vec<Box<car_racing::Policy>> = Vec::new();
     let score_raw = a.num("raw", 1.0) != 0.0;
+    let mirror = a.num("mirror", 0.0);
+    let symeval = a.num("symeval", 0.0) != 0.0;
+    let symact = a.num("symact", 0.0) != 0.0;
+    let dump: Vec<f64> = if a.get("dump", "").is_empty() {
+        Vec::new()
+    } else {
+        a.list("dump", "")
+    };
+    let mut gray_m = [0.0f32; dcoach_agent::encoder::INPUT];
+    let mut z_m = [0.0f32; LATENT];
     let mut prng =
         <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x005E_ED0F_9E57);
     let mut push_left = 0u32;
@@ -191,6 +208,17 @@ fn run<const K: usize>(a: &Args) {
         }
         if act_avg {
             learner.act_deployed(&z, &mut act);
+        } else if symact {
+            // The policy made symmetric drives while teaching too.
+            learner.act(&z, &mut act);
+            pipe.encode_mirrored(&mut z_m);
+            let mut am = [0.0f32; 3];
+            learner.act(&z_m, &mut am);
+            act = [
+                0.5 * (act[0] - am[0]),
+                0.5 * (act[1] + am[1]),
+                0.5 * (act[2] + am[2]),
+            ];
         } else {
             learner.act(&z, &mut act);
         }
@@ -275,8 +303,40 @@ fn run<const K: usize>(a: &Args) {
         if h.iter().any(|v| *v != 0.0) {
             corrections += 1;
         }
+        if dump.contains(&(t as f64)) {
+            mirror_gray(&pipe.gray, &mut gray_m);
+            let path = format!("/tmp/mirror_{t}.pgm");
+            let mut img = format!("P5 {} {} 255\n", 2 * SIDE + 4, SIDE).into_bytes();
+            for y in 0..SIDE {
+                for x in 0..2 * SIDE + 4 {
+                    let v = match x {
+                        x if x < SIDE => pipe.gray[y * SIDE + x],
+                        x if x < SIDE + 4 => 1.0,
+                        x => gray_m[y * SIDE + x - SIDE - 4],
+                    };
+                    img.push((v * 255.0).round() as u8);
+                }
+            }
+            std::fs::write(&path, img).unwrap();
+            println!("wrote {path}: action {act:?} teacher {teacher:?}");
+        }
         let st = world.step(exec);
-        learner.learn(t, &z, &act, &h);
+        if mirror > 0.0 && h.iter().any(|v| *v != 0.0) {
+            pipe.encode_mirrored(&mut z_m);
+            if mirror == 2.0 {
+                // The twin in the buffer only, not in the immediate step.
+                let y = learner.label(&act, &h);
+                learner.learn(t, &z, &act, &h);
+                learner.buffer.push(dcoach_agent::Correction {
+                    state: z_m,
+                    label: [-y[0], y[1], y[2]],
+                });
+            } else {
+                learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &[-1.0, 1.0, 1.0])));
+            }
+        } else {
+            learner.learn(t, &z, &act, &h);
+        }
         for (k, m) in extra.iter_mut().enumerate() {
             // Uniform (Polyak–Ruppert) average from minute `tail` for the
             // last one when `tail` is set, else exponential over emas[k].
@@ -338,6 +398,14 @@ fn run<const K: usize>(a: &Args) {
                     .map(|s| s.score)
                     .collect();
                 println!("EMA  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
+            }
+            if symeval {
+                let s: Vec<f64> =
+                    score_tracks_with(&weights, learner.deployed(), &seeds, threads, true)
+                        .iter()
+                        .map(|s| s.score)
+                        .collect();
+                println!("SYM  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
             for (k, m) in extra.iter().enumerate() {
                 let s: Vec<f64> = score_tracks(&weights, m, &seeds, threads)

@@ -117,6 +117,9 @@ pub struct DeskOptions {
     /// Car Racing: this project's refined settings instead of the paper's
     /// (see `preset::car_racing::refined`).
     pub refined: bool,
+    /// Car Racing: each correction also teaches its left–right mirror
+    /// (None: on with the refined settings, off with the paper's).
+    pub mirror: Option<bool>,
     /// Car Racing: end an episode after this many steps without a new tile
     /// (the authors' experiment option; `None`: Gymnasium's rules).
     pub no_progress_steps: Option<u32>,
@@ -157,6 +160,7 @@ impl Default for DeskOptions {
             teacher_lateral_accel: None,
             teacher_gas_gain: None,
             refined: false,
+            mirror: None,
             no_progress_steps: None,
             eval_threads: 1,
             task: dcoach_sims::duckie::DuckieTask::RightLane,

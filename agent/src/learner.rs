@@ -206,6 +206,22 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     /// the executed action `a` was computed from, `h` the teacher's
     /// correction (all zero: none).
     pub fn learn(&mut self, t: u64, s: &[f32; S], a: &[f32; A], h: &[f32; A]) -> LearnReport {
+        self.learn_with_twin(t, s, a, h, None)
+    }
+
+    /// [`Learner::learn`] with a mirror twin of the state: when `h` is a
+    /// correction, `twin = (s', m)` adds the pair `(s', m ⊙ y)` too, e.g. the
+    /// left–right mirrored view with the steering label negated (`m` holds
+    /// ±1 per dimension; the action bounds must be symmetric where it is −1).
+    /// The twin joins the immediate step and the buffer beside the pair.
+    pub fn learn_with_twin(
+        &mut self,
+        t: u64,
+        s: &[f32; S],
+        a: &[f32; A],
+        h: &[f32; A],
+        twin: Option<(&[f32; S], &[f32; A])>,
+    ) -> LearnReport {
         let mut rep = LearnReport::default();
         let use_buffer = self.cfg.use_buffer;
         let min = (self.cfg.min_replay as usize).max(1);
@@ -216,8 +232,12 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 state: *s,
                 label: self.label(a, h),
             };
+            let twin = twin.map(|(ts, m)| Correction {
+                state: *ts,
+                label: core::array::from_fn(|d| m[d] * pair.label[d]),
+            });
             if self.cfg.single_step > 0.0 {
-                self.train_single(&pair);
+                self.train_single(&pair, twin.as_ref());
                 rep.updates += 1;
             }
             if use_buffer && self.buffer.len() >= min {
@@ -226,6 +246,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
             }
             if use_buffer {
                 self.buffer.push(pair);
+                if let Some(tw) = twin {
+                    self.buffer.push(tw);
+                }
             }
         }
         let b = self.cfg.buffer_update_interval.max(1) as u64;
@@ -247,9 +270,14 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         rep
     }
 
-    fn train_single(&mut self, pair: &Correction<S, A>) {
+    fn train_single(&mut self, pair: &Correction<S, A>, twin: Option<&Correction<S, A>>) {
         self.grad.zero();
-        self.accumulate(pair, self.cfg.single_step / A as f32);
+        let n = 1 + twin.is_some() as usize;
+        let scale = self.cfg.single_step / (n * A) as f32;
+        self.accumulate(pair, scale);
+        if let Some(tw) = twin {
+            self.accumulate(tw, scale);
+        }
         self.apply_grad();
         self.stats.single_updates += 1;
     }
@@ -320,6 +348,39 @@ mod tests {
         l.act(&s, &mut a);
         let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
         l.learn(t, &s, &a, &h);
+    }
+
+    #[test]
+    fn a_twin_joins_the_buffer_with_its_label_mirrored_and_none_changes_nothing() {
+        let mut l = cartpole::Learner::new(cartpole::config(), 5);
+        let mut plain = cartpole::Learner::new(cartpole::config(), 5);
+        let (s, tw) = ([0.3, -0.2, 0.1, 0.05], [-0.3, 0.2, -0.1, -0.05]);
+        let a = [0.4];
+        let rep = l.learn_with_twin(1, &s, &a, &[-1.0], Some((&tw, &[-1.0])));
+        assert!(rep.corrected);
+        let pairs: Vec<_> = l.buffer.iter_oldest_first().copied().collect();
+        assert_eq!(pairs.len(), 2);
+        assert_eq!((pairs[0].state, pairs[0].label), (s, [-0.6]));
+        assert_eq!((pairs[1].state, pairs[1].label), (tw, [0.6]));
+        // No twin: the same as `learn`, bit for bit.
+        let mut other = cartpole::Learner::new(cartpole::config(), 5);
+        for t in 0..200 {
+            step(&mut plain, t);
+            let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+            let mut a = [0.0];
+            other.act(&s, &mut a);
+            let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+            other.learn_with_twin(t, &s, &a, &h, None);
+        }
+        assert_eq!(plain.policy.params(), other.policy.params());
+        // The twin's immediate step pulls its own output towards its label.
+        let mut before = [0.0];
+        let mut fresh = cartpole::Learner::new(cartpole::config(), 9);
+        fresh.act(&tw, &mut before);
+        fresh.learn_with_twin(1, &s, &[0.0], &[1.0], Some((&tw, &[-1.0])));
+        let mut after = [0.0];
+        fresh.act(&tw, &mut after);
+        assert!(after[0] < before[0], "{before:?} -> {after:?}");
     }
 
     #[test]

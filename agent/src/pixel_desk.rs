@@ -68,6 +68,12 @@ pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
     }
 }
 
+/// Whether each correction also teaches its left–right mirror: `--mirror`,
+/// else on with the refined settings.
+pub fn car_racing_mirror(opts: &DeskOptions) -> bool {
+    opts.mirror.unwrap_or(opts.refined)
+}
+
 /// The world options of a desk run (rendering on; the authors' optional
 /// no-new-tile limit if asked for).
 pub fn world_config(no_progress_steps: Option<u32>) -> CarRacingConfig {
@@ -99,6 +105,11 @@ pub struct PixelDriver {
     acts: Box<Activations<LATENT, 300, 300, 3>>,
     /// The latent of the last frame.
     pub z: [f32; LATENT],
+    /// Drive the policy made left–right symmetric: the mean of its output on
+    /// the view and the mirrored output on the mirrored view (one more
+    /// encode and head pass per step).
+    pub symmetric: bool,
+    zm: [f32; LATENT],
 }
 
 impl PixelDriver {
@@ -108,6 +119,8 @@ impl PixelDriver {
             pipe: PixelPipeline::boxed(encoder),
             acts: Box::new(Zeroable::zeroed()),
             z: [0.0; LATENT],
+            symmetric: false,
+            zm: [0.0; LATENT],
         }
     }
 
@@ -116,7 +129,15 @@ impl PixelDriver {
     pub fn act(&mut self, policy: &car_racing::Policy, frame: &[u8]) -> [f32; 3] {
         self.pipe.encode_rgb(frame, &mut self.z);
         policy.forward(&self.z, &mut self.acts);
-        car_racing::clip_action(&self.acts.y)
+        if !self.symmetric {
+            return car_racing::clip_action(&self.acts.y);
+        }
+        let y = self.acts.y;
+        self.pipe.encode_mirrored(&mut self.zm);
+        policy.forward(&self.zm, &mut self.acts);
+        let m = crate::pixels::MIRROR_SIGN;
+        let ys: [f32; 3] = core::array::from_fn(|d| 0.5 * (y[d] + m[d] * self.acts.y[d]));
+        car_racing::clip_action(&ys)
     }
 }
 
@@ -139,12 +160,25 @@ pub fn score_tracks(
     seeds: &[u64],
     threads: usize,
 ) -> Vec<TrackScore> {
+    score_tracks_with(encoder, policy, seeds, threads, false)
+}
+
+/// [`score_tracks`], with the policy made left–right symmetric if
+/// `symmetric` ([`PixelDriver::symmetric`]).
+pub fn score_tracks_with(
+    encoder: &EncoderWeights,
+    policy: &car_racing::Policy,
+    seeds: &[u64],
+    threads: usize,
+    symmetric: bool,
+) -> Vec<TrackScore> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let out = std::sync::Mutex::new(vec![None; seeds.len()]);
     std::thread::scope(|scope| {
         for _ in 0..threads.max(1).min(seeds.len().max(1)) {
             scope.spawn(|| {
                 let mut driver = PixelDriver::new(*encoder);
+                driver.symmetric = symmetric;
                 let mut world = CarRacing::new(world_config(None), 0);
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -200,6 +234,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let lcfg = car_racing_learner_config(opts);
     let wcfg = world_config(opts.no_progress_steps);
     let teacher_params = car_racing_teacher_params(opts);
+    let mirror = car_racing_mirror(opts);
     let run_cfg = RunConfig {
         rate_hz: rate,
         max_ticks: Some(ticks),
@@ -238,6 +273,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                     ticks,
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
+                record["mirror"] = json!(mirror);
                 record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
                 record["teacher_gas_gain"] = json!(teacher_params.gas_gain);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
@@ -245,8 +281,10 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let mut teacher =
                     CarRacingTeacher::new(&world, teacher_params, settings, world_seed);
                 teacher.t = start.tick;
+                let mut observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
+                observer.mirror = mirror;
                 let mut hal = Hal {
-                    observer: PixelObserver::new(CarRacingCamera::new(&world), weights)?,
+                    observer,
                     actuator: CarRacingActuator::new(&world),
                     input: teacher,
                     monitor: CarRacingMonitor::new(&world),
@@ -277,11 +315,13 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
         .map(|k| EVAL_SEED_BASE + k)
         .collect();
-    let scores = score_tracks(
+    // A policy taught with mirror twins is deployed made symmetric.
+    let scores = score_tracks_with(
         &weights,
         learner.deployed(),
         &seeds,
         opts.eval_threads.max(1),
+        mirror,
     );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
     let sha = desk::params_sha256(learner.policy.params());
@@ -324,6 +364,8 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     summary["config"]["teacher_lateral_accel"] = json!(teacher_params.a_lat);
     summary["config"]["teacher_gas_gain"] = json!(teacher_params.gas_gain);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
+    summary["config"]["mirror"] = json!(mirror);
+    summary["deployed_symmetric"] = json!(mirror);
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,

@@ -2,8 +2,9 @@
 //! all in buffers allocated once before the first tick (feature `std`).
 
 use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
+use crate::mapping::MAX_DIMS;
 use crate::model::{self, ModelError};
-use crate::preprocess::{preprocess, FRAME_BYTES, FRAME_H, FRAME_W};
+use crate::preprocess::{mirror_gray, preprocess, FRAME_BYTES, FRAME_H, FRAME_W};
 use crate::runtime::Observer;
 use dcoach_hw::{Camera, Error, ErrorKind, FrameFormat, PixelFormat, Stamp};
 
@@ -22,6 +23,8 @@ pub struct PixelPipeline {
     pub frame: [u8; FRAME_BYTES],
     /// The last preprocessed frame: 64×64 gray in [0, 1].
     pub gray: [f32; INPUT],
+    /// Its left–right mirror ([`mirror_gray`]), when one was asked for.
+    pub mirrored: [f32; INPUT],
 }
 
 impl PixelPipeline {
@@ -31,6 +34,7 @@ impl PixelPipeline {
             encoder: Encoder::zeroed(),
             frame: [0; FRAME_BYTES],
             gray: [0.0; INPUT],
+            mirrored: [0.0; INPUT],
         });
         b.encoder.weights = weights;
         b
@@ -40,6 +44,13 @@ impl PixelPipeline {
     pub fn encode_frame(&mut self, latent: &mut [f32; LATENT]) {
         preprocess(&self.frame, &mut self.gray);
         self.encoder.encode(&self.gray, latent);
+    }
+
+    /// Encodes the left–right mirror of the last preprocessed frame into
+    /// `latent` (Car Racing's view as the mirrored world would show it).
+    pub fn encode_mirrored(&mut self, latent: &mut [f32; LATENT]) {
+        mirror_gray(&self.gray, &mut self.mirrored);
+        self.encoder.encode(&self.mirrored, latent);
     }
 
     /// Preprocesses and encodes `frame` (96×96×3) into `latent`.
@@ -55,7 +66,17 @@ pub struct PixelObserver<C> {
     pub camera: C,
     /// The fixed buffers and the encoder.
     pub pipeline: Box<PixelPipeline>,
+    /// Offer the mirrored view as each correction's twin, with the steering
+    /// (action dimension 0) negated: Car Racing is left–right symmetric.
+    pub mirror: bool,
 }
+
+/// The label sign of a Car Racing mirror twin: steering negated, pedals kept.
+pub const MIRROR_SIGN: [f32; MAX_DIMS] = {
+    let mut m = [1.0; MAX_DIMS];
+    m[0] = -1.0;
+    m
+};
 
 impl<C: Camera> PixelObserver<C> {
     /// An observer on `camera` with the encoder `weights`; refuses a camera of
@@ -71,6 +92,7 @@ impl<C: Camera> PixelObserver<C> {
         Ok(PixelObserver {
             camera,
             pipeline: PixelPipeline::boxed(weights),
+            mirror: false,
         })
     }
 }
@@ -83,6 +105,14 @@ impl<C: Camera> Observer<LATENT> for PixelObserver<C> {
             .map_err(|e| e.kind())?;
         self.pipeline.encode_frame(out);
         Ok(stamp)
+    }
+
+    fn twin(&mut self, out: &mut [f32; LATENT]) -> Option<[f32; MAX_DIMS]> {
+        if !self.mirror {
+            return None;
+        }
+        self.pipeline.encode_mirrored(out);
+        Some(MIRROR_SIGN)
     }
 }
 

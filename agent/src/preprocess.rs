@@ -66,6 +66,39 @@ pub fn preprocess(frame: &[u8; FRAME_BYTES], out: &mut [f32; INPUT]) {
     }
 }
 
+/// First row of the indicator bar in the 64×64 gray frame (row 84 of 96).
+pub const HUD_ROW: usize = 56;
+/// Columns of the steering indicator in the bar (centred on column 32, ±8).
+const STEER_COLS: core::ops::Range<usize> = 24..40;
+/// Columns of the gyro indicator in the bar (centred on column 48, ±8).
+const GYRO_COLS: core::ops::Range<usize> = 40..56;
+
+/// The left–right mirror of a preprocessed Car Racing frame, as the car
+/// would see the mirrored world: the view above the indicator bar flipped
+/// about the car, the steering and gyro bars flipped about their own
+/// centres, the speed and wheel bars left in place. The 96 → 64 resize is
+/// symmetric (column `d` samples `1.5d + 0.25`, column `63 − d` samples
+/// `95 − (1.5d + 0.25)`), so this equals preprocessing the mirrored frame.
+pub fn mirror_gray(src: &[f32; INPUT], dst: &mut [f32; INPUT]) {
+    for y in 0..SIDE {
+        let row = &src[y * SIDE..(y + 1) * SIDE];
+        let out = &mut dst[y * SIDE..(y + 1) * SIDE];
+        if y < HUD_ROW {
+            for x in 0..SIDE {
+                out[x] = row[SIDE - 1 - x];
+            }
+            continue;
+        }
+        out.copy_from_slice(row);
+        for x in STEER_COLS {
+            out[x] = row[STEER_COLS.start + STEER_COLS.end - 1 - x];
+        }
+        for x in GYRO_COLS {
+            out[x] = row[GYRO_COLS.start + GYRO_COLS.end - 1 - x];
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -77,6 +110,52 @@ mod tests {
         assert_eq!((idx[1], wt[1]), (1, 0.75));
         assert_eq!((idx[2], wt[2]), (3, 0.25));
         assert_eq!((idx[63], wt[63]), (94, 0.75));
+    }
+
+    /// A 96×96 frame with a pattern that differs left and right.
+    fn pattern() -> [u8; FRAME_BYTES] {
+        let mut f = [0u8; FRAME_BYTES];
+        for (i, px) in f.chunks_mut(3).enumerate() {
+            let (y, x) = (i / FRAME_W, i % FRAME_W);
+            let v = ((x * 7 + y * 3 + (x * x) % 11) % 256) as u8;
+            px.copy_from_slice(&[v, v / 2, 255 - v]);
+        }
+        f
+    }
+
+    #[test]
+    fn mirroring_the_view_commutes_with_the_resize() {
+        let f = pattern();
+        let mut flipped = f;
+        for y in 0..FRAME_H {
+            for x in 0..FRAME_W {
+                let (d, s) = ((y * FRAME_W + x) * 3, (y * FRAME_W + FRAME_W - 1 - x) * 3);
+                flipped[d..d + 3].copy_from_slice(&f[s..s + 3]);
+            }
+        }
+        let (mut a, mut b, mut m) = ([0.0f32; INPUT], [0.0f32; INPUT], [0.0f32; INPUT]);
+        preprocess(&f, &mut a);
+        preprocess(&flipped, &mut b);
+        mirror_gray(&a, &mut m);
+        assert_eq!(&m[..HUD_ROW * SIDE], &b[..HUD_ROW * SIDE]);
+        assert_ne!(&a[..HUD_ROW * SIDE], &b[..HUD_ROW * SIDE]);
+        let mut back = [0.0f32; INPUT];
+        mirror_gray(&m, &mut back);
+        assert_eq!(back, a, "mirroring twice gives the frame back");
+    }
+
+    #[test]
+    fn mirroring_flips_steering_and_gyro_bars_about_their_centres_and_keeps_the_speed_bar() {
+        let mut g = [0.0f32; INPUT];
+        let row = 59;
+        // Speed bar at columns 8..10, steering right of 32, gyro left of 48.
+        for x in [8, 9, 32, 33, 34, 45, 46, 47] {
+            g[row * SIDE + x] = 1.0;
+        }
+        let mut m = [0.0f32; INPUT];
+        mirror_gray(&g, &mut m);
+        let lit: Vec<usize> = (0..SIDE).filter(|x| m[row * SIDE + x] == 1.0).collect();
+        assert_eq!(lit, [8, 9, 29, 30, 31, 48, 49, 50]);
     }
 
     #[test]

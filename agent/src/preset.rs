@@ -72,7 +72,7 @@ pub mod car_racing {
     /// Action dimension (steer, gas, brake).
     pub const A: usize = 3;
     /// Largest buffer capacity of the preset's types (the paper's 1000 and
-    /// the refined 4000 are set at run time, `LearnerConfig::buffer_capacity`).
+    /// the refined 8000 are set at run time, `LearnerConfig::buffer_capacity`).
     pub const K: usize = REFINED_K as usize;
     /// The paper's buffer capacity.
     pub const PAPER_K: u32 = 1000;
@@ -121,7 +121,7 @@ pub mod car_racing {
     /// Error magnitude of the refined settings.
     pub const REFINED_E: f32 = 0.2;
     /// Buffer capacity of the refined settings, pairs.
-    pub const REFINED_K: u32 = 4000;
+    pub const REFINED_K: u32 = 8000;
     /// The simulated teacher's dead zone of the refined settings per
     /// dimension (steer, gas, brake), action units: none on the brake, so a
     /// light brake held against the teacher is corrected too, and 0.1 on the
@@ -142,13 +142,15 @@ pub mod car_racing {
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
-    /// not at the bounds), K 4000 instead of 1000 (about eight tracks of
-    /// corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
+    /// not at the bounds), K 8000 instead of 1000 (each correction and its
+    /// mirror twin, about eight tracks of corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
     /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
     /// takes bends at [`REFINED_TEACHER_A_LAT`] and eases off the gas near
-    /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]).
+    /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]); the runs with these
+    /// settings also teach each correction's left–right mirror
+    /// (`pixels::PixelObserver::mirror`, `--mirror`).
     pub const fn refined() -> LearnerConfig {
         let mut c = config();
         c.error_magnitude = REFINED_E;

@@ -194,7 +194,26 @@ fn replay_on_this_thread<
                     }
                 }
                 if tk.learned() {
-                    let rep = learner.learn(tk.t, &s, &a, &h);
+                    let twin = match &tk.twin {
+                        Some((ts, m)) if ts.len() == S && m.len() == A => Some((
+                            core::array::from_fn::<f32, S, _>(|i| ts[i]),
+                            core::array::from_fn::<f32, A, _>(|d| m[d]),
+                        )),
+                        Some(_) => {
+                            return Err(format!(
+                                "tick {} has a twin of the wrong size for this preset",
+                                tk.t
+                            ))
+                        }
+                        None => None,
+                    };
+                    let rep = learner.learn_with_twin(
+                        tk.t,
+                        &s,
+                        &a,
+                        &h,
+                        twin.as_ref().map(|(ts, m)| (ts, m)),
+                    );
                     out.learned += 1;
                     if rep.corrected {
                         out.corrections += 1;

@@ -28,6 +28,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 pub trait Observer<const S: usize> {
     /// Writes the observation into `out`; an error stops the motors for the tick.
     fn observe(&mut self, out: &mut [f32; S]) -> Result<Stamp, ErrorKind>;
+
+    /// The mirror twin of the last observation (e.g. the left–right mirrored
+    /// view), asked for on ticks with a correction: writes it into `out` and
+    /// returns the label's sign per action dimension (±1), or `None` when
+    /// this observer has no twin (the default).
+    fn twin(&mut self, _out: &mut [f32; S]) -> Option<[f32; MAX_DIMS]> {
+        None
+    }
 }
 
 /// An [`Observer`] that reads a low-dimensional [`StateSensor`].
@@ -58,6 +66,9 @@ pub struct TickRecord<'a> {
     pub events: ControlEvents,
     /// The correction `h`.
     pub h: &'a [f32],
+    /// The mirror twin the learner also learnt the correction from, and its
+    /// label sign per action dimension ([`Observer::twin`]).
+    pub twin: Option<(&'a [f32], &'a [f32])>,
     /// What the learner did.
     pub learn: LearnReport,
     /// Reward of the step (yardstick).
@@ -451,6 +462,8 @@ where
     let mut s = [0.0f32; S];
     let mut a = [0.0f32; A];
     let mut h = [0.0f32; A];
+    let mut s_twin = [0.0f32; S];
+    let mut twin_sign: Option<[f32; A]>;
     let mut signals = TeacherSignals::NONE;
     let mut learning = ctl.learning.unwrap_or(cfg.learning);
     let mut estopped = false;
@@ -531,9 +544,16 @@ where
         if !corrected {
             h = [0.0; A];
         }
-        // 4. learn
+        // 4. learn (a correction also teaches the observation's twin, if any)
+        twin_sign = None;
         let rep = if learning && !sense_failed && !held_stopped {
-            learner.learn(t, &s, &a, &h)
+            if corrected {
+                twin_sign = hal
+                    .observer
+                    .twin(&mut s_twin)
+                    .map(|m| core::array::from_fn(|d| m[d]));
+            }
+            learner.learn_with_twin(t, &s, &a, &h, twin_sign.as_ref().map(|m| (&s_twin, m)))
         } else {
             LearnReport::default()
         };
@@ -565,6 +585,7 @@ where
             held: signals.held,
             events: ev,
             h: &h,
+            twin: twin_sign.as_ref().map(|m| (&s_twin[..], &m[..])),
             learn: rep,
             reward: out.reward,
             end: out.end,

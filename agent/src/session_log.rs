@@ -4,7 +4,7 @@
 //!
 //! A segment file is a 24-byte header then records:
 //! ```text
-//! header: magic b"DCOACHLG", u16 version (1), u16 0, u32 segment index, u64 session id
+//! header: magic b"DCOACHLG", u16 version (2), u16 0, u32 segment index, u64 session id
 //! record: u32 n, u8 kind, n-1 payload bytes, u32 CRC-32 of kind and payload
 //! ```
 //! Kinds: 1 start (JSON: preset, shape, seed, learner and run settings, the
@@ -18,7 +18,10 @@
 //! sequence u32, held u32, events u16, flags u16 (1 learning, 2 sensing
 //! failed, 4 emergency stop, 8 corrected), updates u8, end u8 (0 none,
 //! 1 failed, 2 time limit, 3 completed, 4 teacher), reward f64,
-//! prev_work_ns u64, S u16, A u16, S f32 state, A f32 action, A f32 h`.
+//! prev_work_ns u64, S u16, A u16, S f32 state, A f32 action, A f32 h`,
+//! then, when flag 16 (twin) is set, `S f32 twin state, A f32 twin sign`:
+//! the mirrored observation the learner also learnt the correction from
+//! (format 2; format 1 logs have no twins and still read).
 
 use crate::runtime::{EpisodeRecord, TickRecord};
 use dcoach_hw::EpisodeEnd;
@@ -28,7 +31,9 @@ use std::path::{Path, PathBuf};
 /// The segment file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHLG";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
+/// The oldest format version this build reads.
+pub const OLDEST_VERSION: u16 = 1;
 /// Bytes of the segment header.
 pub const HEADER_LEN: usize = 24;
 
@@ -60,6 +65,8 @@ pub mod flags {
     pub const ESTOPPED: u16 = 4;
     /// The learner received a correction.
     pub const CORRECTED: u16 = 8;
+    /// The record carries a mirror twin of the state.
+    pub const TWIN: u16 = 16;
 }
 
 fn end_code(e: Option<EpisodeEnd>) -> u8 {
@@ -124,6 +131,8 @@ pub struct TickRow<const S: usize, const A: usize> {
     pub action: [f32; A],
     /// The correction.
     pub h: [f32; A],
+    /// The mirror twin the learner also learnt from, and its label sign.
+    pub twin: Option<([f32; S], [f32; A])>,
 }
 
 impl<const S: usize, const A: usize> TickRow<S, A> {
@@ -147,7 +156,8 @@ impl<const S: usize, const A: usize> TickRow<S, A> {
                     flags::CORRECTED
                 } else {
                     0
-                }),
+                })
+                | (if r.twin.is_some() { flags::TWIN } else { 0 }),
             updates: r.learn.updates,
             end: end_code(r.end),
             reward: r.reward,
@@ -155,6 +165,12 @@ impl<const S: usize, const A: usize> TickRow<S, A> {
             state: [0.0; S],
             action: [0.0; A],
             h: [0.0; A],
+            twin: r.twin.map(|(ts, m)| {
+                (
+                    core::array::from_fn(|i| ts[i]),
+                    core::array::from_fn(|d| m[d]),
+                )
+            }),
         };
         row.state.copy_from_slice(&r.state[..S]);
         row.action.copy_from_slice(&r.action[..A]);
@@ -179,6 +195,11 @@ impl<const S: usize, const A: usize> TickRow<S, A> {
         out.extend_from_slice(&(A as u16).to_le_bytes());
         for v in self.state.iter().chain(&self.action).chain(&self.h) {
             out.extend_from_slice(&v.to_le_bytes());
+        }
+        if let Some((ts, m)) = &self.twin {
+            for v in ts.iter().chain(m) {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
         }
     }
 }
@@ -214,6 +235,8 @@ pub struct LoggedTick {
     pub action: Vec<f32>,
     /// The correction.
     pub h: Vec<f32>,
+    /// The mirror twin of the state and its label sign, if the learner had one.
+    pub twin: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl LoggedTick {
@@ -338,6 +361,11 @@ fn decode_tick(p: &[u8]) -> Option<LoggedTick> {
     let state = c.f32s(s)?;
     let action = c.f32s(a)?;
     let h = c.f32s(a)?;
+    let twin = if fl & flags::TWIN != 0 {
+        Some((c.f32s(s)?, c.f32s(a)?))
+    } else {
+        None
+    };
     if c.at != p.len() {
         return None;
     }
@@ -356,6 +384,7 @@ fn decode_tick(p: &[u8]) -> Option<LoggedTick> {
         state,
         action,
         h,
+        twin,
     })
 }
 
@@ -379,9 +408,9 @@ pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
         return Err("not a dcoach session log (bad magic or shorter than its header)".into());
     }
     let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(format!(
-            "session log format version {version} is not supported (this build reads {FORMAT_VERSION})"
+            "session log format version {version} is not supported (this build reads {OLDEST_VERSION} to {FORMAT_VERSION})"
         ));
     }
     let index = u32::from_le_bytes(bytes[12..16].try_into().unwrap_or([0; 4]));
@@ -563,5 +592,62 @@ impl SessionLog {
             LogEntry::Tick(t) => Some(t),
             _ => None,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(twin: bool) -> TickRow<2, 1> {
+        TickRow {
+            t: 7,
+            deadline_ns: 1,
+            stamp_ns: 2,
+            sequence: 3,
+            held: 0,
+            events: 0,
+            flags: flags::LEARNING | flags::CORRECTED | if twin { flags::TWIN } else { 0 },
+            updates: 2,
+            end: 0,
+            reward: 0.5,
+            prev_work_ns: 9,
+            state: [0.25, -0.5],
+            action: [0.1],
+            h: [1.0],
+            twin: twin.then_some(([-0.25, 0.5], [-1.0])),
+        }
+    }
+
+    fn segment(version: u16, rows: &[TickRow<2, 1>]) -> Vec<u8> {
+        let mut b = segment_header(0, 42).to_vec();
+        b[8..10].copy_from_slice(&version.to_le_bytes());
+        for r in rows {
+            let mut p = Vec::new();
+            r.encode(&mut p);
+            frame(kind::TICK, &p, &mut b);
+        }
+        b
+    }
+
+    #[test]
+    fn a_twin_round_trips_and_a_format_1_log_still_reads() {
+        let seg = parse_segment(&segment(FORMAT_VERSION, &[row(true), row(false)])).unwrap();
+        let ticks: Vec<&LoggedTick> = seg
+            .entries
+            .iter()
+            .filter_map(|e| match e {
+                LogEntry::Tick(t) => Some(t),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ticks.len(), 2);
+        assert_eq!(ticks[0].twin, Some((vec![-0.25, 0.5], vec![-1.0])));
+        assert_eq!(ticks[1].twin, None);
+        assert_eq!(ticks[0].state, ticks[1].state);
+        let old = parse_segment(&segment(1, &[row(false)])).unwrap();
+        assert!(matches!(&old.entries[0], LogEntry::Tick(t) if t.h == [1.0] && t.twin.is_none()));
+        let err = parse_segment(&segment(FORMAT_VERSION + 1, &[])).unwrap_err();
+        assert!(err.contains("not supported"), "{err}");
     }
 }

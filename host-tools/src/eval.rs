@@ -46,6 +46,10 @@ pub struct Args {
     /// instead of a built-in driver, without a teacher.
     #[arg(long)]
     pub policy: Option<std::path::PathBuf>,
+    /// With --policy: drive it made left–right symmetric, the mean of its
+    /// action on the view and the mirrored action on the mirrored view.
+    #[arg(long, requires = "policy")]
+    pub symmetric: bool,
 }
 
 /// Runs `dcoach eval`.
@@ -54,7 +58,14 @@ pub fn run(a: Args) -> Result<(), String> {
         Env::CarRacing => {}
     }
     if let Some(p) = &a.policy {
-        return crate::policy_eval::run(p, a.seed_start, a.tracks, a.json.as_deref(), a.verbose);
+        return crate::policy_eval::run(
+            p,
+            a.seed_start,
+            a.tracks,
+            a.json.as_deref(),
+            a.verbose,
+            a.symmetric,
+        );
     }
     let cfg = CarRacingConfig {
         render: a.render,

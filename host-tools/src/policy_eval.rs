@@ -1,7 +1,7 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
-use dcoach_agent::pixel_desk::{load_policy, mean_std, score_tracks};
+use dcoach_agent::pixel_desk::{load_policy, mean_std, score_tracks_with};
 use serde_json::json;
 use std::path::Path;
 
@@ -13,6 +13,7 @@ pub fn run(
     tracks: u64,
     json_out: Option<&Path>,
     verbose: bool,
+    symmetric: bool,
 ) -> Result<(), String> {
     let path = path.to_path_buf();
     let seeds: Vec<u64> = (seed_start..seed_start + tracks).collect();
@@ -27,7 +28,9 @@ pub fn run(
         .stack_size(64 << 20)
         .spawn(move || -> Result<_, String> {
             let (enc, policy) = load_policy(&path)?;
-            Ok(score_tracks(&enc, &policy, &seeds2, threads))
+            Ok(score_tracks_with(
+                &enc, &policy, &seeds2, threads, symmetric,
+            ))
         })
         .map_err(|e| e.to_string())?
         .join()
@@ -49,7 +52,8 @@ pub fn run(
     let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ge = v.iter().filter(|&&x| x >= 900.0).count();
     println!(
-        "car-racing, learned policy (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        "car-racing, learned policy{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        if symmetric { " made symmetric" } else { "" },
         seed_start,
         seed_start + tracks - 1,
         tracks,

@@ -21,13 +21,13 @@ fn encoder_path() -> PathBuf {
 }
 
 /// Taught mean must beat the untrained mean by this much (Gym score; it
-/// does by 815).
-const MARGIN: f64 = 700.0;
+/// does by 974).
+const MARGIN: f64 = 850.0;
 /// A track scoring above this counts as driven well.
-const GOOD_TRACK: f64 = 500.0;
-/// Tracks of the eight that must score above [`GOOD_TRACK`] (7 do, the
-/// seventh by 100).
-const GOOD_TRACKS: usize = 7;
+const GOOD_TRACK: f64 = 800.0;
+/// Tracks of the eight that must score above [`GOOD_TRACK`] (all do, the
+/// lowest by 108).
+const GOOD_TRACKS: usize = 8;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
@@ -43,11 +43,14 @@ fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
 }
 
 /// Teaching from pixels for a few simulated minutes with the refined settings
-/// (`--settings refined`) drives far better than an untrained head on tracks
-/// never taught on.
+/// (`--settings refined`, mirror twins and the symmetric deployment
+/// included) drives far better than an untrained head on tracks never
+/// taught on.
 #[test]
 fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
-    const MINUTES: f64 = 6.0;
+    // Mirror twins make the first minutes slower (the twin's steering label
+    // cancels the pair's in the immediate step): 6 minutes are not enough.
+    const MINUTES: f64 = 10.0;
     const EVAL: u32 = 4;
     let weights = load_encoder(&encoder_path()).unwrap();
     let mut untrained = Vec::new();
@@ -87,13 +90,15 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["teacher_gas_gain"],
             car_racing::REFINED_TEACHER_GAS_GAIN
         );
+        assert_eq!(r.summary["config"]["mirror"], true);
         taught.extend(r.final_returns.iter().copied());
     }
     let (mu, _) = mean_std(&untrained);
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
-    // Measured (seeds 1, 2; 6 minutes; 4 tracks each): untrained -62.9, taught
-    // 752.0 (the averaged policy: tracks 365, 600, 710, 710, 903..910).
+    // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
+    // taught 911.0 (the averaged policy made symmetric, as the refined
+    // settings deploy it: tracks 907.6..914.1).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
@@ -134,6 +139,54 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
         assert_eq!(r.report.allocations_during_ticks, 0, "refined {refined}");
         assert_eq!(r.report.frees_during_ticks, 0, "refined {refined}");
     }
+}
+
+/// The refined settings teach each correction's mirror too; the session log
+/// carries the twins, so the run replays bit for bit, and without the
+/// mirror the weights differ.
+#[test]
+fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
+    use dcoach_agent::session_log::{flags, LogEntry, SessionLog};
+    let dir = std::env::temp_dir().join(format!("dcoach-mirror-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut o = opts(5, 0.25, 0);
+    o.refined = true;
+    o.session.opts.log_dir = Some(dir.join("log"));
+    let r = desk::run(&o).unwrap();
+    assert_eq!(r.summary["config"]["mirror"], true);
+    let log = SessionLog::open(&dir.join("log")).unwrap();
+    let (mut corrected, mut twins) = (0, 0);
+    for e in log.entries() {
+        if let LogEntry::Tick(t) = e {
+            corrected += (t.flags & flags::CORRECTED != 0) as u32;
+            if let Some((ts, m)) = &t.twin {
+                twins += 1;
+                assert_eq!(
+                    (ts.len(), m.as_slice()),
+                    (car_racing::S, &[-1.0f32, 1.0, 1.0][..])
+                );
+                assert_ne!(ts, &t.state, "the twin is the mirrored view");
+            }
+        }
+    }
+    assert!(corrected > 60, "{corrected}");
+    assert_eq!(twins, corrected, "every correction has its twin");
+    use car_racing as c;
+    let out = dcoach_agent::replay::replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(
+        &log,
+        "car-racing",
+        None,
+        None,
+    )
+    .unwrap();
+    assert!(out.exact(), "{out:?}");
+    assert_eq!(out.weights_sha256, r.weights_sha256);
+    o.mirror = Some(false);
+    o.session.opts.log_dir = None;
+    let plain = desk::run(&o).unwrap();
+    assert_eq!(plain.summary["config"]["mirror"], false);
+    assert_ne!(plain.weights_sha256, r.weights_sha256);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

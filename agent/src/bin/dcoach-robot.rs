@@ -76,11 +76,11 @@ OPTIONS:
                        (SGD, Adam in car-racing --settings refined)
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
-                       (e 0.2, K 4000, Adam lr 3e-5, the policy averaged
+                       (e 0.2, K 8000, Adam lr 3e-5, the policy averaged
                        over 2000 steps, a teacher with dead zone 0.05 on
                        steer and 0.1 on gas who takes bends at 150 m/s²
-                       and eases off the gas near its speed target;
-                       docs/results.md)
+                       and eases off the gas near its speed target, each
+                       correction taught mirrored too; docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
     --buffer-capacity K
@@ -105,6 +105,10 @@ OPTIONS:
                        car-racing: the simulated teacher's gas per m/s
                        below its speed target, 1/(m/s) (default 0: full
                        gas until the target; refined 0.1)
+    --mirror on|off    car-racing: each correction also teaches the
+                       left-right mirrored view with the steering label
+                       negated (default: on with --settings refined, off
+                       with the paper's)
     --no-progress-steps N
                        car-racing: end an episode after N steps without a
                        new tile (the authors' experiment option; default off)
@@ -258,6 +262,15 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     ))
                 }
             },
+            "--mirror" => match value(args, &mut i, a)? {
+                "on" => o.mirror = Some(true),
+                "off" => o.mirror = Some(false),
+                v => {
+                    return Err(format!(
+                        "--mirror: \"{v}\" is neither on nor off"
+                    ))
+                }
+            },
             "--no-progress-steps" => {
                 o.no_progress_steps = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
@@ -322,6 +335,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     for (set, flag) in [
         (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
         (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
+        (o.mirror.is_some(), "--mirror"),
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(
