@@ -156,7 +156,15 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         ),
         (
             &["--sim", "cartpole", "--teacher-lateral-accel", "170"][..],
-            "Car Racing teacher only",
+            "for --sim car-racing only",
+        ),
+        (
+            &["--sim", "cartpole", "--mirror", "on"][..],
+            "--mirror is for --sim car-racing only",
+        ),
+        (
+            &["--sim", "car-racing", "--mirror", "maybe"][..],
+            "\"maybe\" is neither on nor off",
         ),
         (
             &["--sim", "car-racing", "--teacher-gas-gain", "-0.1"][..],
@@ -164,7 +172,7 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         ),
         (
             &["--sim", "duckie", "--teacher-gas-gain", "0.1"][..],
-            "--teacher-gas-gain is for the Car Racing teacher only",
+            "--teacher-gas-gain is for --sim car-racing only",
         ),
     ] {
         let out = robot().args(args).output().unwrap();

@@ -339,7 +339,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(
-                "{flag} is for the Car Racing teacher only (this run is --sim {}); drop the flag",
+                "{flag} is for --sim car-racing only (this run is --sim {}); drop the flag",
                 o.sim.name()
             ));
         }
