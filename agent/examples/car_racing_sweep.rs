@@ -41,7 +41,9 @@
 //! the buffer only, not the immediate step), symeval (also score
 //! the deployed policy made symmetric: the mean of its action and the
 //! mirrored action on the mirrored view: 0|1), symact (the policy made
-//! symmetric drives while teaching: 0|1) and dump (ticks at
+//! symmetric drives while teaching: 0|1), heads (2: a second head of
+//! another seed learns the same corrections; the mean of both is scored,
+//! also made symmetric: 1) and dump (ticks at
 //! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
@@ -100,6 +102,11 @@ fn run<const K: usize>(a: &Args) {
     let ticks = (minutes * 60.0 * rate).round() as u64;
 
     let mut learner: Box<Learner<LATENT, 300, 300, 3, K>> = Box::new(Learner::new(cfg, seed));
+    // heads=2: a second head of another seed learns the same corrections
+    // (labels around the first head's action, which drives); scored as the
+    // mean of both heads' outputs.
+    let mut second: Option<Box<Learner<LATENT, 300, 300, 3, K>>> =
+        (a.num("heads", 1.0) >= 2.0).then(|| Box::new(Learner::new(cfg, seed + 1_000_003)));
     let mut pipe = PixelPipeline::boxed(weights);
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
     let pp = PursuitParams {
@@ -333,9 +340,15 @@ fn run<const K: usize>(a: &Args) {
                 });
             } else {
                 learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &[-1.0, 1.0, 1.0])));
+                if let Some(l2) = second.as_mut() {
+                    l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &[-1.0, 1.0, 1.0])));
+                }
             }
         } else {
             learner.learn(t, &z, &act, &h);
+            if let Some(l2) = second.as_mut() {
+                l2.learn(t, &z, &act, &h);
+            }
         }
         for (k, m) in extra.iter_mut().enumerate() {
             // Uniform (Polyak–Ruppert) average from minute `tail` for the
@@ -398,6 +411,17 @@ fn run<const K: usize>(a: &Args) {
                     .map(|s| s.score)
                     .collect();
                 println!("EMA  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
+            }
+            if let Some(l2) = second.as_ref() {
+                let heads = [learner.deployed(), l2.deployed()];
+                let s = score_heads(&weights, &heads, &seeds, false);
+                println!("HEADS minute {:.1}: {}", evals[next_eval], score_line(&s).0);
+                let s = score_heads(&weights, &heads, &seeds, true);
+                println!(
+                    "HEADS SYM minute {:.1}: {}",
+                    evals[next_eval],
+                    score_line(&s).0
+                );
             }
             if symeval {
                 let s: Vec<f64> =
@@ -538,6 +562,42 @@ fn score_ensemble(
             p.forward(&z, &mut acts);
             for (yd, pd) in y.iter_mut().zip(acts.y) {
                 *yd += pd / policies.len() as f32;
+            }
+        }
+        car_racing::clip_action(&y)
+    });
+    scores.iter().map(|s| s.score).collect()
+}
+
+/// Teacher-free scores of the mean output of `heads` (made symmetric too
+/// if `symmetric`), then clipped.
+fn score_heads(
+    encoder: &dcoach_agent::encoder::EncoderWeights,
+    heads: &[&car_racing::Policy],
+    seeds: &[u64],
+    symmetric: bool,
+) -> Vec<f64> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut pipe = PixelPipeline::boxed(*encoder);
+    let (mut z, mut zm) = ([0.0f32; LATENT], [0.0f32; LATENT]);
+    let scores = score_by(seeds, |frame| {
+        pipe.encode_rgb(frame, &mut z);
+        if symmetric {
+            pipe.encode_mirrored(&mut zm);
+        }
+        let mut y = [0.0f32; 3];
+        let k = heads.len() as f32 * if symmetric { 2.0 } else { 1.0 };
+        for p in heads {
+            p.forward(&z, &mut acts);
+            for (yd, pd) in y.iter_mut().zip(acts.y) {
+                *yd += pd / k;
+            }
+            if symmetric {
+                p.forward(&zm, &mut acts);
+                y[0] -= acts.y[0] / k;
+                y[1] += acts.y[1] / k;
+                y[2] += acts.y[2] / k;
             }
         }
         car_racing::clip_action(&y)
