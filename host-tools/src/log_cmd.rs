@@ -106,12 +106,19 @@ pub fn run(a: Args) -> Result<(), String> {
         for e in log.entries() {
             let v = match e {
                 LogEntry::Start(v) => json!({"kind": "start", "start": v}),
-                LogEntry::Tick(t) => json!({
-                    "kind": "tick", "t": t.t, "deadline_ns": t.deadline_ns, "stamp_ns": t.stamp_ns,
-                    "sequence": t.sequence, "state": t.state, "action": t.action, "h": t.h,
-                    "held": t.held, "events": t.events, "flags": t.flags, "updates": t.updates,
-                    "reward": t.reward, "end": t.end.map(|_| end_name(t.end)), "prev_work_ns": t.prev_work_ns,
-                }),
+                LogEntry::Tick(t) => {
+                    let mut v = json!({
+                        "kind": "tick", "t": t.t, "deadline_ns": t.deadline_ns, "stamp_ns": t.stamp_ns,
+                        "sequence": t.sequence, "state": t.state, "action": t.action, "h": t.h,
+                        "held": t.held, "events": t.events, "flags": t.flags, "updates": t.updates,
+                        "reward": t.reward, "end": t.end.map(|_| end_name(t.end)), "prev_work_ns": t.prev_work_ns,
+                    });
+                    // A mirrored correction's twin (Car Racing, --mirror on).
+                    if let Some((state, sign)) = &t.twin {
+                        v["twin"] = json!({"state": state, "sign": sign});
+                    }
+                    v
+                }
                 LogEntry::Episode(ep) => json!({
                     "kind": "episode", "index": ep.index, "return": ep.ret, "steps": ep.steps,
                     "corrections": ep.corrections, "end_minute": ep.end_minute,
