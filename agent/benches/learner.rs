@@ -165,7 +165,13 @@ fn car_racing() {
     );
     let corr_twin = median_us(
         || {
-            black_box(l.learn_with_twin(11, black_box(&z), &a, &h, Some((&zt, &[-1.0, 1.0, 1.0]))));
+            black_box(l.learn_with_twin(
+                11,
+                black_box(&z),
+                &a,
+                &h,
+                Some((&zt, &dcoach_agent::pixels::mirror_sign())),
+            ));
         },
         20,
         9,

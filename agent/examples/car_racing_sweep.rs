@@ -51,7 +51,7 @@ use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::optim::OptimizerKind;
 use dcoach_agent::pixel_desk::{score_tracks, score_tracks_with, world_config, EVAL_SEED_BASE};
-use dcoach_agent::pixels::{load_encoder, PixelPipeline};
+use dcoach_agent::pixels::{load_encoder, mirror_sign, symmetric_mean, PixelPipeline, MIRROR_SIGN};
 use dcoach_agent::preprocess::mirror_gray;
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
@@ -180,6 +180,7 @@ fn run<const K: usize>(a: &Args) {
     };
     let mut gray_m = [0.0f32; dcoach_agent::encoder::INPUT];
     let mut z_m = [0.0f32; LATENT];
+    let sign: [f32; 3] = mirror_sign();
     let mut prng =
         <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x005E_ED0F_9E57);
     let mut push_left = 0u32;
@@ -221,11 +222,7 @@ fn run<const K: usize>(a: &Args) {
             pipe.encode_mirrored(&mut z_m);
             let mut am = [0.0f32; 3];
             learner.act(&z_m, &mut am);
-            act = [
-                0.5 * (act[0] - am[0]),
-                0.5 * (act[1] + am[1]),
-                0.5 * (act[2] + am[2]),
-            ];
+            act = symmetric_mean(&act, &am);
         } else {
             learner.act(&z, &mut act);
         }
@@ -329,19 +326,22 @@ fn run<const K: usize>(a: &Args) {
         }
         let st = world.step(exec);
         if mirror > 0.0 && h.iter().any(|v| *v != 0.0) {
-            pipe.encode_mirrored(&mut z_m);
+            if !symact {
+                // (symact has mirrored this tick's view already.)
+                pipe.encode_mirrored(&mut z_m);
+            }
             if mirror == 2.0 {
                 // The twin in the buffer only, not in the immediate step.
                 let y = learner.label(&act, &h);
                 learner.learn(t, &z, &act, &h);
                 learner.buffer.push(dcoach_agent::Correction {
                     state: z_m,
-                    label: [-y[0], y[1], y[2]],
+                    label: core::array::from_fn(|d| sign[d] * y[d]),
                 });
             } else {
-                learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &[-1.0, 1.0, 1.0])));
+                learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
                 if let Some(l2) = second.as_mut() {
-                    l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &[-1.0, 1.0, 1.0])));
+                    l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
                 }
             }
         } else {
@@ -595,9 +595,9 @@ fn score_heads(
             }
             if symmetric {
                 p.forward(&zm, &mut acts);
-                y[0] -= acts.y[0] / k;
-                y[1] += acts.y[1] / k;
-                y[2] += acts.y[2] / k;
+                for (d, yd) in y.iter_mut().enumerate() {
+                    *yd += MIRROR_SIGN[d] * acts.y[d] / k;
+                }
             }
         }
         car_racing::clip_action(&y)

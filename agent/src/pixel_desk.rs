@@ -135,9 +135,7 @@ impl PixelDriver {
         let y = self.acts.y;
         self.pipe.encode_mirrored(&mut self.zm);
         policy.forward(&self.zm, &mut self.acts);
-        let m = crate::pixels::MIRROR_SIGN;
-        let ys: [f32; 3] = core::array::from_fn(|d| 0.5 * (y[d] + m[d] * self.acts.y[d]));
-        car_racing::clip_action(&ys)
+        car_racing::clip_action(&crate::pixels::symmetric_mean(&y, &self.acts.y))
     }
 }
 

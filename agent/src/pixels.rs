@@ -78,6 +78,17 @@ pub const MIRROR_SIGN: [f32; MAX_DIMS] = {
     m
 };
 
+/// [`MIRROR_SIGN`] for the first `A` action dimensions.
+pub fn mirror_sign<const A: usize>() -> [f32; A] {
+    core::array::from_fn(|d| MIRROR_SIGN[d])
+}
+
+/// The action of a policy made left–right symmetric: the mean of its action
+/// `y` on the view and the mirror of its action `ym` on the mirrored view.
+pub fn symmetric_mean<const A: usize>(y: &[f32; A], ym: &[f32; A]) -> [f32; A] {
+    core::array::from_fn(|d| 0.5 * (y[d] + MIRROR_SIGN[d] * ym[d]))
+}
+
 impl<C: Camera> PixelObserver<C> {
     /// An observer on `camera` with the encoder `weights`; refuses a camera of
     /// another frame format, naming both.
