@@ -45,9 +45,8 @@ for k in range(minutes):
     print(f"| {k + 1} | " + " | ".join("-" if v is None else f"{v:.0f}" for v in vals) + f" | {mean:.1f} |")
 PY
 for s in $seeds; do
-  # A policy taught with mirror twins (--settings refined) is deployed made symmetric.
-  sym=()
-  grep -q '"deployed_symmetric": *true' "$out/seed$s.json" && sym=(--symmetric)
-  echo "== seed $s: learned policy${sym:+ made symmetric}, $tracks tracks, no teacher"
-  "$bin/dcoach" eval --env car-racing --policy "$out/policy$s.dcm" --tracks "$tracks" "${sym[@]}" --json "$out/eval$s.json" | tail -1
+  # The policy file records how it is driven (made symmetric after
+  # --settings refined's mirror twins); eval drives it so.
+  echo "== seed $s: learned policy, $tracks tracks, no teacher"
+  "$bin/dcoach" eval --env car-racing --policy "$out/policy$s.dcm" --tracks "$tracks" --json "$out/eval$s.json" | sed -n '1p;$p'
 done

@@ -27,8 +27,9 @@ fn main() {
         a_lat: arg(4).unwrap_or(PursuitParams::default().a_lat),
         ..PursuitParams::default()
     };
-    let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
-    let mut driver = PixelDriver::new(enc);
+    let (enc, policy, deployment) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    // Driven as the bundle says (made symmetric if it records so).
+    let mut driver = PixelDriver::deployed(enc, deployment);
     let mut world = CarRacing::new(world_config(None), 0);
     for k in 0..tracks {
         // teacher alone

@@ -26,8 +26,9 @@ fn main() {
         refined: true,
         ..DeskOptions::default()
     });
-    let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
-    let mut driver = PixelDriver::new(enc);
+    let (enc, policy, deployment) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    // Driven as the bundle says (made symmetric if it records so).
+    let mut driver = PixelDriver::deployed(enc, deployment);
     let seeds: Vec<u64> = (first..first + tracks).collect();
     let alone: Vec<f64> = score_tracks(&enc, &policy, &seeds, 2)
         .iter()

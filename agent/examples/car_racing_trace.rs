@@ -20,8 +20,9 @@ fn main() {
         a_lat: arg(6).map_or(150.0, |s| s.parse().unwrap()),
         ..PursuitParams::default()
     };
-    let (enc, policy) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
-    let mut driver = PixelDriver::new(enc);
+    let (enc, policy, deployment) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
+    // Driven as the bundle says (made symmetric if it records so).
+    let mut driver = PixelDriver::deployed(enc, deployment);
     let mut world = CarRacing::new(world_config(None), 0);
     world.reset(track);
     let mut f = PathFollower::new(params);

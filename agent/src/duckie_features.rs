@@ -109,9 +109,15 @@ pub fn policy_bytes(
                 es.file_len(EncoderWeights::PARAMS)
                     + ps.file_len(preset::Policy::PARAMS)
             ];
-            let n =
-                model::write_bundle(&es, w.params(), &ps, learner.deployed().params(), &mut buf)
-                    .map_err(|e| e.to_string())?;
+            let n = model::write_bundle(
+                &es,
+                w.params(),
+                &ps,
+                learner.deployed().params(),
+                model::Deployment::Alone,
+                &mut buf,
+            )
+            .map_err(|e| e.to_string())?;
             buf.truncate(n);
             Ok(buf)
         }

@@ -6,7 +6,7 @@
 //! offset size  field
 //! 0      8     magic  b"DCOACHMD"
 //! 8      2     format version (currently 1)
-//! 10     1     kind (1 policy, 2 encoder, 3 checkpoint payload)
+//! 10     1     kind (1 policy, 2 encoder, 4 deployment record; 3 unused)
 //! 11     1     number of shape entries n (<= 16)
 //! 12     4*n   shape entries (u32): the layer widths, e.g. 4,64,64,1
 //! ..     4     parameter count P (u32)
@@ -22,7 +22,11 @@
 //! parameters layer by layer, kernel in HWIO order then biases (see
 //! [`crate::encoder`]). A *pixel policy* (what `--save` writes for a world
 //! seen through a camera) is a bundle: the encoder file immediately followed
-//! by the policy file, each complete with its own checksum.
+//! by the policy file, each complete with its own checksum, and for a policy
+//! to be driven made left–right symmetric a third file, a *deployment
+//! record* (kind 4, descriptor `1`, no parameters; see [`Deployment`]). A
+//! bundle without the record is driven as the network alone, so bundles
+//! written before the record existed read as they did.
 
 use core::fmt;
 
@@ -43,6 +47,44 @@ pub enum ModelKind {
     Policy = 1,
     /// A frozen convolutional encoder.
     Encoder = 2,
+    /// How a pixel policy is driven ([`Deployment`]); descriptor = its code.
+    Deployment = 4,
+}
+
+/// How a pixel-policy bundle's head is driven after teaching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Deployment {
+    /// The network's action on the view (no record in the bundle).
+    #[default]
+    Alone,
+    /// Made left–right symmetric: the mean of the action on the view and the
+    /// mirrored action on the mirrored view (Car Racing's mirror; record code 1).
+    Symmetric,
+}
+
+impl Deployment {
+    /// The record's code (its one descriptor entry).
+    pub fn code(self) -> u32 {
+        match self {
+            Deployment::Alone => 0,
+            Deployment::Symmetric => 1,
+        }
+    }
+    /// The deployment of `code`, if this build knows it.
+    pub fn from_code(code: u32) -> Option<Self> {
+        match code {
+            0 => Some(Deployment::Alone),
+            1 => Some(Deployment::Symmetric),
+            _ => None,
+        }
+    }
+    /// Bytes the bundle's deployment record takes (0 for [`Deployment::Alone`]).
+    pub fn record_len(self) -> usize {
+        match self {
+            Deployment::Alone => 0,
+            _ => Shape::new(ModelKind::Deployment, &[self.code()]).file_len(0),
+        }
+    }
 }
 
 impl ModelKind {
@@ -50,6 +92,7 @@ impl ModelKind {
         match v {
             1 => Some(ModelKind::Policy),
             2 => Some(ModelKind::Encoder),
+            4 => Some(ModelKind::Deployment),
             _ => None,
         }
     }
@@ -97,6 +140,7 @@ impl fmt::Display for Shape {
         let k = match self.kind {
             ModelKind::Policy => "policy",
             ModelKind::Encoder => "encoder",
+            ModelKind::Deployment => "deployment",
         };
         write!(f, "{k} ")?;
         for (i, d) in self.dims().iter().enumerate() {
@@ -154,6 +198,11 @@ pub enum ModelError {
         /// Shape this build uses.
         expected: Shape,
     },
+    /// A deployment record of a kind this build does not know.
+    UnknownDeployment {
+        /// Code in the record.
+        code: u32,
+    },
 }
 
 impl fmt::Display for ModelError {
@@ -181,6 +230,10 @@ impl fmt::Display for ModelError {
             ModelError::ShapeMismatch { file, expected } => write!(
                 f,
                 "model shape mismatch: the file holds {file} but this build expects {expected}; use a model trained for this preset"
+            ),
+            ModelError::UnknownDeployment { code } => write!(
+                f,
+                "the bundle's deployment record has code {code}, which this build does not know (0 network alone, 1 symmetric); use a matching dcoach"
             ),
         }
     }
@@ -321,34 +374,79 @@ pub fn declared_len(bytes: &[u8]) -> Result<usize, ModelError> {
     Ok(head + 4 * count + 4)
 }
 
-/// Writes a pixel-policy bundle (encoder file, then policy file) into `out`;
-/// returns the bytes written.
+/// Writes a pixel-policy bundle (encoder file, policy file, and the
+/// deployment record unless [`Deployment::Alone`]) into `out`; returns the
+/// bytes written.
 pub fn write_bundle(
     enc_shape: &Shape,
     enc_params: &[f32],
     pol_shape: &Shape,
     pol_params: &[f32],
+    deployment: Deployment,
     out: &mut [u8],
 ) -> Result<usize, ModelError> {
-    let needed = enc_shape.file_len(enc_params.len()) + pol_shape.file_len(pol_params.len());
+    let needed = bundle_len(
+        enc_shape,
+        enc_params.len(),
+        pol_shape,
+        pol_params.len(),
+        deployment,
+    );
     if out.len() < needed {
         return Err(ModelError::BufferTooSmall { needed });
     }
     let n = write_model(enc_shape, enc_params, out)?;
     let m = write_model(pol_shape, pol_params, &mut out[n..])?;
-    Ok(n + m)
+    let d = match deployment {
+        Deployment::Alone => 0,
+        _ => write_model(
+            &Shape::new(ModelKind::Deployment, &[deployment.code()]),
+            &[],
+            &mut out[n + m..],
+        )?,
+    };
+    Ok(n + m + d)
+}
+
+/// Bytes of a pixel-policy bundle with these shapes, parameter counts and deployment.
+pub fn bundle_len(
+    enc_shape: &Shape,
+    enc_params: usize,
+    pol_shape: &Shape,
+    pol_params: usize,
+    deployment: Deployment,
+) -> usize {
+    enc_shape.file_len(enc_params) + pol_shape.file_len(pol_params) + deployment.record_len()
 }
 
 /// Reads a pixel-policy bundle into the encoder's and the policy's
-/// parameters, refusing damaged parts or parts of another shape.
+/// parameters, refusing damaged parts or parts of another shape; returns
+/// how the policy is to be driven (the network alone when the bundle has no
+/// deployment record).
 pub fn read_bundle(
     bytes: &[u8],
     enc_shape: &Shape,
     enc_params: &mut [f32],
     pol_shape: &Shape,
     pol_params: &mut [f32],
-) -> Result<(), ModelError> {
+) -> Result<Deployment, ModelError> {
     let n = declared_len(bytes)?.min(bytes.len());
     read_model(&bytes[..n], enc_shape, enc_params)?;
-    read_model(&bytes[n..], pol_shape, pol_params)
+    let rest = &bytes[n..];
+    let m = declared_len(rest)?.min(rest.len());
+    read_model(&rest[..m], pol_shape, pol_params)?;
+    let record = &rest[m..];
+    if record.is_empty() {
+        return Ok(Deployment::Alone);
+    }
+    let shape = read_shape(record)?;
+    let count = u32_at(record, 12 + 4 * shape.len as usize);
+    if shape.kind != ModelKind::Deployment || shape.dims().len() != 1 || count != 0 {
+        return Err(ModelError::ShapeMismatch {
+            file: shape,
+            expected: Shape::new(ModelKind::Deployment, &[Deployment::Symmetric.code()]),
+        });
+    }
+    let code = shape.dims()[0];
+    Deployment::from_code(code).ok_or(ModelError::UnknownDeployment { code })
 }

@@ -7,7 +7,7 @@ use crate::desk::{self, DeskOptions, DeskResult};
 use crate::encoder::{EncoderWeights, LATENT};
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
-use crate::model;
+use crate::model::{self, Deployment};
 use crate::nn::Activations;
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
@@ -124,6 +124,13 @@ impl PixelDriver {
         }
     }
 
+    /// A driver seeing through `encoder`, driving as `deployment` says.
+    pub fn deployed(encoder: EncoderWeights, deployment: Deployment) -> Self {
+        let mut d = Self::new(encoder);
+        d.symmetric = deployment == Deployment::Symmetric;
+        d
+    }
+
     /// `a = clip(pi(encode(frame)))` to the Car Racing bounds, for a 96×96
     /// RGB frame.
     pub fn act(&mut self, policy: &car_racing::Policy, frame: &[u8]) -> [f32; 3] {
@@ -140,13 +147,14 @@ impl PixelDriver {
 }
 
 /// Reads a Car Racing pixel policy written by `dcoach-robot --save`: its
-/// encoder and its head (boxed: 672 KB).
+/// encoder, its head (boxed: 672 KB) and how it is to be driven.
 pub fn load_policy(
     path: &std::path::Path,
-) -> Result<(EncoderWeights, Box<car_racing::Policy>), String> {
+) -> Result<(EncoderWeights, Box<car_racing::Policy>, Deployment), String> {
     let mut policy: Box<car_racing::Policy> = Box::new(Zeroable::zeroed());
-    let enc = crate::pixels::load_pixel_policy(path, &car_racing::shape(), policy.params_mut())?;
-    Ok((enc, policy))
+    let (enc, deployment) =
+        crate::pixels::load_pixel_policy(path, &car_racing::shape(), policy.params_mut())?;
+    Ok((enc, policy, deployment))
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
@@ -326,16 +334,29 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     if let Some(path) = &opts.save {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape();
+        // The bundle records the symmetric deployment, so `dcoach eval`
+        // drives the policy as it was scored here.
+        let deployment = if mirror {
+            Deployment::Symmetric
+        } else {
+            Deployment::Alone
+        };
         let mut buf = vec![
             0u8;
-            es.file_len(EncoderWeights::PARAMS)
-                + ps.file_len(car_racing::Policy::PARAMS)
+            model::bundle_len(
+                &es,
+                EncoderWeights::PARAMS,
+                &ps,
+                car_racing::Policy::PARAMS,
+                deployment
+            )
         ];
         let n = model::write_bundle(
             &es,
             weights.params(),
             &ps,
             learner.deployed().params(),
+            deployment,
             &mut buf,
         )
         .map_err(|e| e.to_string())?;

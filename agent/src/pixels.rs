@@ -141,16 +141,16 @@ pub fn load_encoder(path: &std::path::Path) -> Result<EncoderWeights, String> {
     Ok(w)
 }
 
-/// Reads a pixel-policy bundle (encoder + policy head) written by
-/// `dcoach-robot --save`; `policy` receives the head's parameters.
+/// Reads a pixel-policy bundle (encoder + policy head, and how to drive it)
+/// written by `dcoach-robot --save`; `policy` receives the head's parameters.
 pub fn load_pixel_policy(
     path: &std::path::Path,
     policy_shape: &model::Shape,
     policy: &mut [f32],
-) -> Result<EncoderWeights, String> {
+) -> Result<(EncoderWeights, model::Deployment), String> {
     let bytes = std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))?;
     let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
-    model::read_bundle(
+    let deployment = model::read_bundle(
         &bytes,
         &EncoderWeights::shape(),
         w.params_mut(),
@@ -159,9 +159,9 @@ pub fn load_pixel_policy(
     )
     .map_err(|e: ModelError| {
         format!(
-            "policy {}: {e} (a pixel policy is an encoder file followed by a policy file, as `dcoach-robot --save` writes it)",
+            "policy {}: {e} (a pixel policy is an encoder file followed by a policy file and an optional deployment record, as `dcoach-robot --save` writes it)",
             path.display()
         )
     })?;
-    Ok(w)
+    Ok((w, deployment))
 }

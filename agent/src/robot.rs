@@ -184,7 +184,14 @@ mod drivers {
                     };
                     let mut learner = Box::new(preset::Learner::new(preset::config(), opts.seed));
                     if let Some(p) = &policy {
-                        crate::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
+                        let (_, deployment) =
+                            crate::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
+                        if deployment != crate::model::Deployment::Alone {
+                            return Err(format!(
+                                "policy {}: it is to be driven made symmetric (a Car Racing policy), which the Duckiebot does not do; pass a Duckie policy",
+                                p.display()
+                            ));
+                        }
                         eprintln!("dcoach-robot: starting from the policy {}", p.display());
                     }
                     let rt = crate::rt::setup(opts.priority);

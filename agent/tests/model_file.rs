@@ -79,3 +79,81 @@ fn file_of_another_shape_is_refused_naming_both_shapes() {
         "{msg}"
     );
 }
+
+/// A small bundle: a fake "encoder" (kind 2, 3 parameters) and the Cart-Pole
+/// head, with `deployment`.
+fn bundle(deployment: dcoach_agent::model::Deployment) -> (cartpole::Policy, Vec<u8>) {
+    use dcoach_agent::model::{bundle_len, write_bundle};
+    let (p, _) = policy_file();
+    let es = Shape::new(ModelKind::Encoder, &[3]);
+    let len = bundle_len(
+        &es,
+        3,
+        &cartpole::shape(),
+        cartpole::Policy::PARAMS,
+        deployment,
+    );
+    let mut buf = vec![0u8; len];
+    let n = write_bundle(
+        &es,
+        &[0.5, -1.0, 2.0],
+        &cartpole::shape(),
+        p.params(),
+        deployment,
+        &mut buf,
+    )
+    .unwrap();
+    assert_eq!(n, len);
+    (p, buf)
+}
+
+fn read(bytes: &[u8]) -> Result<(dcoach_agent::model::Deployment, cartpole::Policy), ModelError> {
+    let es = Shape::new(ModelKind::Encoder, &[3]);
+    let mut e = [0f32; 3];
+    let mut q: cartpole::Policy = bytemuck::Zeroable::zeroed();
+    let d =
+        dcoach_agent::model::read_bundle(bytes, &es, &mut e, &cartpole::shape(), q.params_mut())?;
+    assert_eq!(e, [0.5, -1.0, 2.0]);
+    Ok((d, q))
+}
+
+#[test]
+fn a_bundle_records_its_deployment_and_an_old_bundle_reads_as_the_network_alone() {
+    use dcoach_agent::model::Deployment;
+    let (p, alone) = bundle(Deployment::Alone);
+    let (_, sym) = bundle(Deployment::Symmetric);
+    // The record is a third file of 24 bytes; without it the bytes are the
+    // bundle as written before the record existed.
+    assert_eq!(sym.len(), alone.len() + 24);
+    assert_eq!(&sym[..alone.len()], &alone[..]);
+    assert_eq!(read(&alone).unwrap(), (Deployment::Alone, p));
+    assert_eq!(read(&sym).unwrap(), (Deployment::Symmetric, p));
+}
+
+#[test]
+fn a_damaged_or_unknown_deployment_record_is_refused() {
+    use dcoach_agent::model::{write_model, Deployment};
+    let (_, sym) = bundle(Deployment::Symmetric);
+    let mut bad = sym.clone();
+    let k = bad.len() - 12; // the record's code
+    bad[k] ^= 1;
+    assert!(matches!(read(&bad), Err(ModelError::Checksum { .. })));
+    // A record from a later build (code 7) is named, not ignored.
+    let (_, alone) = bundle(Deployment::Alone);
+    let mut later = alone.clone();
+    let mut rec = [0u8; 24];
+    write_model(&Shape::new(ModelKind::Deployment, &[7]), &[], &mut rec).unwrap();
+    later.extend_from_slice(&rec);
+    let e = read(&later).unwrap_err();
+    assert_eq!(e, ModelError::UnknownDeployment { code: 7 });
+    assert!(e.to_string().contains("code 7"), "{e}");
+    // Bytes after the policy that are no record.
+    let mut junk = alone.clone();
+    junk.extend_from_slice(b"junk");
+    assert!(read(&junk).is_err());
+    // A truncated record.
+    assert!(matches!(
+        read(&sym[..sym.len() - 3]),
+        Err(ModelError::Truncated { .. })
+    ));
+}

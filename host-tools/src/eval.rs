@@ -1,6 +1,7 @@
 //! `dcoach eval`: scores a driver over many tracks.
 
 use crate::envs::{Driver, Env};
+use dcoach_agent::model::Deployment;
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
 use dcoach_sims::car_racing::{
     check_gas_gain, check_lateral_accel, CarRacing, CarRacingConfig, PathFollower, PursuitParams,
@@ -47,9 +48,14 @@ pub struct Args {
     #[arg(long)]
     pub policy: Option<std::path::PathBuf>,
     /// With --policy: drive it made left–right symmetric, the mean of its
-    /// action on the view and the mirrored action on the mirrored view.
-    #[arg(long, requires = "policy")]
+    /// action on the view and the mirrored action on the mirrored view
+    /// (default: as the policy file records; `--settings refined` runs record it).
+    #[arg(long, requires = "policy", conflicts_with = "network_alone")]
     pub symmetric: bool,
+    /// With --policy: drive the network alone even if the file records a
+    /// symmetric deployment.
+    #[arg(long, requires = "policy")]
+    pub network_alone: bool,
 }
 
 /// Runs `dcoach eval`.
@@ -64,7 +70,11 @@ pub fn run(a: Args) -> Result<(), String> {
             a.tracks,
             a.json.as_deref(),
             a.verbose,
-            a.symmetric,
+            match (a.symmetric, a.network_alone) {
+                (true, _) => Some(Deployment::Symmetric),
+                (_, true) => Some(Deployment::Alone),
+                _ => None,
+            },
         );
     }
     let cfg = CarRacingConfig {

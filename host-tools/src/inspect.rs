@@ -14,14 +14,53 @@ pub struct Args {
     file: PathBuf,
 }
 
+/// One model file, or each part of a pixel-policy bundle (encoder, head,
+/// deployment record) in turn.
 fn inspect_model(bytes: &[u8]) -> Result<(), String> {
-    let shape = model::read_shape(bytes).map_err(|e| e.to_string())?;
-    let n = (bytes.len() - shape.file_len(0)) / 4;
-    let mut p = vec![0f32; n];
-    model::read_model(bytes, &shape, &mut p).map_err(|e| e.to_string())?;
     println!("dcoach model file, format {}", model::FORMAT_VERSION);
-    println!("  {shape}, {n} parameters, {} bytes", bytes.len());
-    println!("  params_sha256 {}", params_sha256(&p));
+    let mut rest = bytes;
+    let mut parts = 0;
+    while !rest.is_empty() {
+        let len = model::declared_len(rest)
+            .map_err(|e| {
+                format!(
+                    "part {} at byte {}: {e}",
+                    parts + 1,
+                    bytes.len() - rest.len()
+                )
+            })?
+            .min(rest.len());
+        let part = &rest[..len];
+        let shape = model::read_shape(part).map_err(|e| {
+            format!(
+                "part {} at byte {}: {e}",
+                parts + 1,
+                bytes.len() - rest.len()
+            )
+        })?;
+        if shape.kind == model::ModelKind::Deployment {
+            let code = shape.dims().first().copied().unwrap_or(u32::MAX);
+            let what = match model::Deployment::from_code(code) {
+                Some(model::Deployment::Symmetric) => {
+                    "driven made left-right symmetric (the mean of its action and its mirrored action on the mirrored view)"
+                }
+                Some(model::Deployment::Alone) => "driven as the network alone",
+                None => return Err(model::ModelError::UnknownDeployment { code }.to_string()),
+            };
+            println!("  deployment record: {what}");
+        } else {
+            let n = (len - shape.file_len(0)) / 4;
+            let mut p = vec![0f32; n];
+            model::read_model(part, &shape, &mut p).map_err(|e| e.to_string())?;
+            println!("  {shape}, {n} parameters, {len} bytes");
+            println!("  params_sha256 {}", params_sha256(&p));
+        }
+        parts += 1;
+        rest = &rest[len..];
+    }
+    if parts > 1 {
+        println!("  a bundle of {parts} parts, {} bytes", bytes.len());
+    }
     Ok(())
 }
 

@@ -1,19 +1,21 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
+use dcoach_agent::model::Deployment;
 use dcoach_agent::pixel_desk::{load_policy, mean_std, score_tracks_with};
 use serde_json::json;
 use std::path::Path;
 
 /// Scores the policy in `path` on seeds `seed_start..seed_start + tracks`
-/// on all cores; prints the table (and per-track lines with `verbose`).
+/// on all cores, driven as `drive` says or else as the file records; prints
+/// the table (and per-track lines with `verbose`).
 pub fn run(
     path: &Path,
     seed_start: u64,
     tracks: u64,
     json_out: Option<&Path>,
     verbose: bool,
-    symmetric: bool,
+    drive: Option<Deployment>,
 ) -> Result<(), String> {
     let path = path.to_path_buf();
     let seeds: Vec<u64> = (seed_start..seed_start + tracks).collect();
@@ -24,12 +26,16 @@ pub fn run(
     let t0 = std::time::Instant::now();
     let seeds2 = seeds.clone();
     // The head is 672 KB: load and run it on a thread with a large stack.
-    let scores = std::thread::Builder::new()
+    let (scores, deployment, recorded) = std::thread::Builder::new()
         .stack_size(64 << 20)
         .spawn(move || -> Result<_, String> {
-            let (enc, policy) = load_policy(&path)?;
-            Ok(score_tracks_with(
-                &enc, &policy, &seeds2, threads, symmetric,
+            let (enc, policy, recorded) = load_policy(&path)?;
+            let deployment = drive.unwrap_or(recorded);
+            let symmetric = deployment == Deployment::Symmetric;
+            Ok((
+                score_tracks_with(&enc, &policy, &seeds2, threads, symmetric),
+                deployment,
+                recorded,
             ))
         })
         .map_err(|e| e.to_string())?
@@ -52,8 +58,17 @@ pub fn run(
     let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ge = v.iter().filter(|&&x| x >= 900.0).count();
     println!(
-        "car-racing, learned policy{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
-        if symmetric { " made symmetric" } else { "" },
+        "car-racing, learned policy{}{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        if deployment == Deployment::Symmetric {
+            " made symmetric"
+        } else {
+            ", network alone"
+        },
+        if deployment == recorded {
+            " as the file records"
+        } else {
+            " (overriding the file)"
+        },
         seed_start,
         seed_start + tracks - 1,
         tracks,
@@ -66,7 +81,7 @@ pub fn run(
         v.len()
     );
     if let Some(p) = json_out {
-        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge});
+        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge, "symmetric": deployment == Deployment::Symmetric, "recorded_symmetric": recorded == Deployment::Symmetric});
         std::fs::write(p, j.to_string()).map_err(|e| format!("{}: {e}", p.display()))?;
     }
     Ok(())

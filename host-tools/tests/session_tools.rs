@@ -330,3 +330,101 @@ fn eval_scores_slower_and_easing_teachers_and_refuses_bad_values() {
     assert!(!ok && err.contains("is not positive"), "{err}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `dcoach eval --policy` drives a bundle as it records (made symmetric or
+/// the network alone), and `--network-alone` / `--symmetric` override it.
+#[test]
+fn eval_drives_a_pixel_policy_as_its_file_records() {
+    use dcoach_agent::encoder::EncoderWeights;
+    use dcoach_agent::model::{self, Deployment};
+    use dcoach_agent::preset::car_racing;
+    let d = tmp("eval-policy");
+    let enc_path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../models/encoder-car-racing.dcm"
+    );
+    let enc = dcoach_agent::pixels::load_encoder(Path::new(enc_path)).unwrap();
+    // An untrained head biased to steer right at full gas: alone it circles,
+    // made symmetric its steering cancels and it drives ahead.
+    let mut head = std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(|| {
+            car_racing::Learner::new(car_racing::refined(), 3)
+                .policy
+                .params()
+                .to_vec()
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+    let k = head.len() - 3; // the output layer's biases: steer, gas, brake
+    head[k..].copy_from_slice(&[0.8, 2.0, -2.0]);
+    let (es, ps) = (EncoderWeights::shape(), car_racing::shape());
+    let write = |name: &str, dep: Deployment| {
+        let mut buf =
+            vec![0u8; model::bundle_len(&es, EncoderWeights::PARAMS, &ps, head.len(), dep)];
+        let n = model::write_bundle(&es, enc.params(), &ps, &head, dep, &mut buf).unwrap();
+        let p = d.join(name);
+        std::fs::write(&p, &buf[..n]).unwrap();
+        p
+    };
+    let sym = write("sym.dcm", Deployment::Symmetric);
+    let alone = write("alone.dcm", Deployment::Alone);
+    let eval = |p: &Path, extra: &[&str], name: &str| -> (serde_json::Value, String) {
+        let j = d.join(name);
+        let mut args = vec![
+            "eval",
+            "--env",
+            "car-racing",
+            "--tracks",
+            "2",
+            "--policy",
+            p.to_str().unwrap(),
+            "--json",
+            j.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let (ok, out, err) = run(&args);
+        assert!(ok, "{out}{err}");
+        (
+            serde_json::from_slice(&std::fs::read(&j).unwrap()).unwrap(),
+            out,
+        )
+    };
+    let (a, out) = eval(&sym, &[], "a.json");
+    assert_eq!(
+        (a["symmetric"].as_bool(), a["recorded_symmetric"].as_bool()),
+        (Some(true), Some(true))
+    );
+    assert!(out.contains("made symmetric as the file records"), "{out}");
+    let (b, out) = eval(&sym, &["--network-alone"], "b.json");
+    assert_eq!(b["symmetric"], false);
+    assert!(out.contains("network alone (overriding the file)"), "{out}");
+    let (c, _) = eval(&alone, &[], "c.json");
+    assert_eq!(
+        (c["symmetric"].as_bool(), c["recorded_symmetric"].as_bool()),
+        (Some(false), Some(false))
+    );
+    let (e, _) = eval(&alone, &["--symmetric"], "e.json");
+    assert_eq!(e["symmetric"], true);
+    // Same head: the file's record decides the scores.
+    assert_eq!(a["scores"], e["scores"]);
+    assert_eq!(b["scores"], c["scores"]);
+    assert_ne!(a["scores"], c["scores"]);
+    // `dcoach inspect` lists a bundle's parts, the record last.
+    let (ok, out, err) = run(&["inspect", sym.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("encoder 64-64-1-3-16-8-4"), "{out}");
+    assert!(out.contains("policy 256-300-300-3"), "{out}");
+    assert!(
+        out.contains("deployment record: driven made left-right symmetric"),
+        "{out}"
+    );
+    assert!(out.contains("a bundle of 3 parts"), "{out}");
+    let (ok, out, _) = run(&["inspect", alone.to_str().unwrap()]);
+    assert!(
+        ok && out.contains("a bundle of 2 parts") && !out.contains("deployment"),
+        "{out}"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}

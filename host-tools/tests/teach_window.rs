@@ -351,8 +351,10 @@ fn car_racing_in_a_window_learns_from_held_arrows() {
     // The checkpoint is the robot's pixel-policy bundle for the Car Racing
     // preset: it loads with the robot's loader, encoder included.
     let mut p = vec![0.0f32; car_racing::Policy::PARAMS];
-    let enc = load_pixel_policy(&dir.join("policy.model"), &car_racing::shape(), &mut p)
-        .expect("checkpoint loads as a pixel policy");
+    let (enc, deployment) =
+        load_pixel_policy(&dir.join("policy.model"), &car_racing::shape(), &mut p)
+            .expect("checkpoint loads as a pixel policy");
+    assert_eq!(deployment, dcoach_agent::model::Deployment::Alone);
     assert_eq!(enc.params(), &w[..], "the bundle carries the encoder");
     assert!(p.iter().all(|v| v.is_finite()));
     assert!(p.iter().any(|v| *v != 0.0));
@@ -454,7 +456,7 @@ fn duckie_in_a_window() {
     assert!((5..=80).contains(&corr), "learner corrections {corr}");
     // The robot's Duckie pixel policy: its built-in encoder + the head.
     let mut p = vec![0.0f32; dcoach_agent::duckie::Policy::PARAMS];
-    let enc = load_pixel_policy(
+    let (enc, _) = load_pixel_policy(
         &dir.join("policy.model"),
         &dcoach_agent::duckie::shape(),
         &mut p,

@@ -142,18 +142,32 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
 }
 
 /// The refined settings teach each correction's mirror too; the session log
-/// carries the twins, so the run replays bit for bit, and without the
-/// mirror the weights differ.
+/// carries the twins, so the run replays bit for bit, the saved policy
+/// records its symmetric deployment, and without the mirror the weights
+/// differ and the policy is saved to be driven alone.
 #[test]
 fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
+    use dcoach_agent::model::Deployment;
     use dcoach_agent::session_log::{flags, LogEntry, SessionLog};
     let dir = std::env::temp_dir().join(format!("dcoach-mirror-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut o = opts(5, 0.25, 0);
     o.refined = true;
     o.session.opts.log_dir = Some(dir.join("log"));
+    o.save = Some(dir.join("policy.dcm"));
     let r = desk::run(&o).unwrap();
     assert_eq!(r.summary["config"]["mirror"], true);
+    assert_eq!(r.summary["deployed_symmetric"], true);
+    let saved_as = |p: &std::path::Path| {
+        let p = p.to_path_buf();
+        std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn(move || dcoach_agent::pixel_desk::load_policy(&p).unwrap().2)
+            .unwrap()
+            .join()
+            .unwrap()
+    };
+    assert_eq!(saved_as(&dir.join("policy.dcm")), Deployment::Symmetric);
     let log = SessionLog::open(&dir.join("log")).unwrap();
     let (mut corrected, mut twins) = (0, 0);
     for e in log.entries() {
@@ -183,8 +197,10 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     assert_eq!(out.weights_sha256, r.weights_sha256);
     o.mirror = Some(false);
     o.session.opts.log_dir = None;
+    o.save = Some(dir.join("plain.dcm"));
     let plain = desk::run(&o).unwrap();
     assert_eq!(plain.summary["config"]["mirror"], false);
+    assert_eq!(saved_as(&dir.join("plain.dcm")), Deployment::Alone);
     assert_ne!(plain.weights_sha256, r.weights_sha256);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -426,8 +426,15 @@ fn save_policy(path: &Path, file: &PolicyFile, params: &[f32]) -> Result<(), Str
             let es = EncoderWeights::shape();
             let mut buf =
                 vec![0u8; es.file_len(EncoderWeights::PARAMS) + shape.file_len(params.len())];
-            let n = model::write_bundle(&es, enc.params(), shape, params, &mut buf)
-                .map_err(|e| e.to_string())?;
+            let n = model::write_bundle(
+                &es,
+                enc.params(),
+                shape,
+                params,
+                model::Deployment::Alone,
+                &mut buf,
+            )
+            .map_err(|e| e.to_string())?;
             (buf, n)
         }
     };
