@@ -38,7 +38,10 @@
 //! tail (a uniform average of the weights from this minute on, scored too:
 //! off), mirror (each correction also teaches its left–right mirror: the
 //! mirrored view with the steering label negated: 0|1; 2: the mirror joins
-//! the buffer only, not the immediate step), symeval (also score
+//! the buffer only, not the immediate step), m2until (with mirror 1: the
+//! twins join the immediate step from this minute on, the buffer only
+//! before, `LearnerConfig::twin_immediate_after`; `--settings refined`: 6;
+//! here 0), symeval (also score
 //! the deployed policy made symmetric: the mean of its action and the
 //! mirrored action on the mirrored view: 0|1), symact (the policy made
 //! symmetric drives while teaching: 0|1), heads (2: a second head of
@@ -86,6 +89,8 @@ fn run<const K: usize>(a: &Args) {
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
     cfg.single_step = a.num("single", 1.0) as f32;
     cfg.average_ticks = a.num("ema", 0.0) as u32;
+    // The refined settings' schedule is m2until=6.
+    cfg.twin_immediate_after = (a.num("m2until", 0.0) * 60.0 * car_racing::RATE_HZ).round() as u32;
     let e = a.list("e", "1,1,1");
     let dz = a.list("dz", "0,0,0");
     let settings = FeedbackSettings {

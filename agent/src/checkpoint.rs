@@ -7,8 +7,10 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 4; 2 added the buffer capacity to the
-//!              config, 3 its immediate-update switch, 4 the weight average)
+//! 8      2     format version (currently 5; 2 added the buffer capacity to the
+//!              config, 3 its immediate-update switch, 4 the weight average,
+//!              5 the step the mirror twins join the immediate step; version
+//!              4 files still load, as twins in the immediate step throughout)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -37,7 +39,9 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 4;
+pub const FORMAT_VERSION: u16 = 5;
+/// The oldest format version this build reads.
+pub const OLDEST_VERSION: u16 = 4;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 64;
 /// Bytes reserved for the postcard-encoded small state.
@@ -226,7 +230,7 @@ impl fmt::Display for CheckpointError {
             }
             CheckpointError::UnsupportedVersion { found } => write!(
                 f,
-                "checkpoint format version {found} is not supported (this build reads version {FORMAT_VERSION}); use a matching dcoach"
+                "checkpoint format version {found} is not supported (this build reads versions {OLDEST_VERSION} to {FORMAT_VERSION}); use a matching dcoach"
             ),
             CheckpointError::Checksum { stored, computed } => write!(
                 f,
@@ -264,6 +268,55 @@ type Blob = (
     // The mini-batch sampler's state (`Pcg64Mcg::state`, always odd).
     u128,
 );
+
+/// Format 4's learner settings: [`LearnerConfig`] before `twin_immediate_after`.
+#[derive(Deserialize)]
+#[cfg_attr(test, derive(Serialize))]
+struct LearnerConfigV4 {
+    optimizer: crate::optim::OptimizerConfig,
+    error_magnitude: f32,
+    batch_size: u16,
+    buffer_update_interval: u32,
+    min_replay: u16,
+    buffer_capacity: u32,
+    use_buffer: bool,
+    action_low: [f32; crate::mapping::MAX_DIMS],
+    action_high: [f32; crate::mapping::MAX_DIMS],
+    single_step: f32,
+    average_ticks: u32,
+}
+
+/// Decodes the payload's postcard part of a file of `version`.
+fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
+    if version == FORMAT_VERSION {
+        return postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload);
+    }
+    type BlobV4 = (
+        CheckpointMeta,
+        LearnerConfigV4,
+        OptimizerState,
+        LearnerStats,
+        u128,
+    );
+    let (meta, c, opt, stats, rng): BlobV4 =
+        postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+    let config = LearnerConfig {
+        optimizer: c.optimizer,
+        error_magnitude: c.error_magnitude,
+        batch_size: c.batch_size,
+        buffer_update_interval: c.buffer_update_interval,
+        min_replay: c.min_replay,
+        buffer_capacity: c.buffer_capacity,
+        use_buffer: c.use_buffer,
+        action_low: c.action_low,
+        action_high: c.action_high,
+        single_step: c.single_step,
+        average_ticks: c.average_ticks,
+        // Written before the schedule existed: twins in the immediate step from the start.
+        twin_immediate_after: 0,
+    };
+    Ok((meta, config, opt, stats, rng))
+}
 
 struct Writer<'a> {
     out: &'a mut [u8],
@@ -437,7 +490,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
         });
     }
     let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if version != FORMAT_VERSION {
+    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(CheckpointError::UnsupportedVersion { found: version });
     }
     let mut l = [0u8; 8];
@@ -472,8 +525,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     };
     let n = r.u32()? as usize;
     let blob = r.take(n)?;
-    let (meta, config, optimizer, stats, _rng): Blob =
-        postcard::from_bytes(blob).map_err(|_| CheckpointError::BadPayload)?;
+    let (meta, config, optimizer, stats, _rng) = decode_blob(version, blob)?;
     r.take(n.next_multiple_of(4) - n)?;
     let p = r.u32()? as usize;
     if p != preset.params() {
@@ -545,8 +597,8 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
         bytes[HEADER_LEN + 2],
         bytes[HEADER_LEN + 3],
     ]) as usize;
-    let (_, _, _, _, rng): Blob = postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n])
-        .map_err(|_| CheckpointError::BadPayload)?;
+    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
+    let (_, _, _, _, rng) = decode_blob(version, &bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n])?;
     let mut r = Reader {
         b: &bytes[..bytes.len() - 4],
         at: params_at(bytes),
@@ -622,6 +674,78 @@ mod tests {
             s = [s[1], s[2], s[3], -s[0] * 0.9 + 0.01];
         }
         l
+    }
+
+    /// `bytes` (a format 5 file) rewritten as format 4 wrote it: the config
+    /// without `twin_immediate_after`, version 4, lengths and CRC redone.
+    #[cfg(feature = "std")]
+    fn as_format_4(bytes: &[u8]) -> std::vec::Vec<u8> {
+        let n = u32::from_le_bytes(bytes[HEADER_LEN..HEADER_LEN + 4].try_into().unwrap()) as usize;
+        let (meta, c, opt, stats, rng): Blob =
+            postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
+        assert_eq!(c.twin_immediate_after, 0);
+        let old = LearnerConfigV4 {
+            optimizer: c.optimizer,
+            error_magnitude: c.error_magnitude,
+            batch_size: c.batch_size,
+            buffer_update_interval: c.buffer_update_interval,
+            min_replay: c.min_replay,
+            buffer_capacity: c.buffer_capacity,
+            use_buffer: c.use_buffer,
+            action_low: c.action_low,
+            action_high: c.action_high,
+            single_step: c.single_step,
+            average_ticks: c.average_ticks,
+        };
+        let mut tmp = [0u8; BLOB_MAX];
+        let blob = postcard::to_slice(&(meta, old, opt, stats, rng), &mut tmp).unwrap();
+        let mut out = bytes[..HEADER_LEN].to_vec();
+        out[8..10].copy_from_slice(&4u16.to_le_bytes());
+        out.extend_from_slice(&(blob.len() as u32).to_le_bytes());
+        out.extend_from_slice(blob);
+        out.resize(out.len().next_multiple_of(4), 0);
+        out.extend_from_slice(&bytes[HEADER_LEN + 4 + n.next_multiple_of(4)..bytes.len() - 4]);
+        let payload = (out.len() - HEADER_LEN) as u64;
+        out[56..64].copy_from_slice(&payload.to_le_bytes());
+        let crc = CRC.checksum(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        out
+    }
+
+    #[cfg(feature = "std")]
+    #[test]
+    fn a_format_4_checkpoint_still_loads_and_continues_alike() {
+        let mut a = taught(3, 400);
+        let meta = CheckpointMeta {
+            tick: 400,
+            seed: 3,
+            ..Default::default()
+        };
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
+        let old = as_format_4(&buf[..n]);
+        assert_eq!(u16::from_le_bytes([old[8], old[9]]), 4);
+        assert!(old.len() <= n, "one field fewer");
+        let info = inspect(&old).unwrap();
+        assert_eq!(info.config, a.cfg);
+        let mut b = cartpole::Learner::new(cartpole::config(), 99);
+        assert_eq!(restore(&old, "cartpole", &mut b).unwrap(), meta);
+        assert_eq!(b.cfg.twin_immediate_after, 0);
+        for t in 400..500u64 {
+            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
+            let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
+            let (mut xa, mut xb) = ([0.0], [0.0]);
+            a.act(&s, &mut xa);
+            b.act(&s, &mut xb);
+            assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
+        }
+        assert_eq!(a.policy.params(), b.policy.params());
+        // Versions before 4 are refused by name.
+        let mut older = old.clone();
+        older[8..10].copy_from_slice(&3u16.to_le_bytes());
+        let e = inspect(&older).unwrap_err();
+        assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
+        assert!(e.to_string().contains("versions 4 to 5"), "{e}");
     }
 
     #[test]

@@ -104,6 +104,8 @@ pub struct DeskOptions {
     pub single_step: Option<f32>,
     /// Weight average over about this many control steps (None: the preset's; 0 off).
     pub average_ticks: Option<u32>,
+    /// Control steps before mirror twins join the immediate step (None: the preset's).
+    pub twin_immediate_after: Option<u32>,
     /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
     /// most this, action units; one value for every dimension or one per
     /// dimension (None: the preset's; the paper's is 0).
@@ -156,6 +158,7 @@ impl Default for DeskOptions {
             replay_interval: None,
             single_step: None,
             average_ticks: None,
+            twin_immediate_after: None,
             dead_zone: None,
             teacher_lateral_accel: None,
             teacher_gas_gain: None,
@@ -345,6 +348,9 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(n) = opts.average_ticks {
         cfg.average_ticks = n;
+    }
+    if let Some(n) = opts.twin_immediate_after {
+        cfg.twin_immediate_after = n;
     }
 }
 
@@ -618,6 +624,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "use_buffer": l.use_buffer,
             "single_step": l.single_step,
             "average_ticks": l.average_ticks,
+            "twin_immediate_after": l.twin_immediate_after,
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,

@@ -58,6 +58,7 @@ pub const fn config() -> LearnerConfig {
         action_high: high,
         single_step: 1.0,
         average_ticks: 0,
+        twin_immediate_after: 0,
     }
 }
 

@@ -43,6 +43,12 @@ pub struct LearnerConfig {
     /// (0: off). The policy acts while teaching; the average is what is
     /// scored, saved and deployed ([`Learner::deployed`]).
     pub average_ticks: u32,
+    /// Control steps from the start before a correction's mirror twin joins
+    /// the immediate step ([`Learner::learn_with_twin`]); before then the
+    /// twin joins the buffer only and the pair's step has its full weight
+    /// (0: from the first step; logs written before this field read as 0).
+    #[serde(default)]
+    pub twin_immediate_after: u32,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -213,7 +219,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     /// correction, `twin = (s', m)` adds the pair `(s', m ⊙ y)` too, e.g. the
     /// left–right mirrored view with the steering label negated (`m` holds
     /// ±1 per dimension; the action bounds must be symmetric where it is −1).
-    /// The twin joins the immediate step and the buffer beside the pair.
+    /// The twin joins the immediate step and the buffer beside the pair; before
+    /// step [`LearnerConfig::twin_immediate_after`] it joins the buffer only,
+    /// pushed after this step's replay.
     pub fn learn_with_twin(
         &mut self,
         t: u64,
@@ -225,6 +233,8 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         let mut rep = LearnReport::default();
         let use_buffer = self.cfg.use_buffer;
         let min = (self.cfg.min_replay as usize).max(1);
+        // A twin held back from the immediate step (early in the run).
+        let mut late_twin = None;
         if h.iter().any(|v| *v != 0.0) {
             rep.corrected = true;
             self.stats.corrections += 1;
@@ -236,6 +246,12 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 state: *ts,
                 label: core::array::from_fn(|d| m[d] * pair.label[d]),
             });
+            let (twin, held) = if t < self.cfg.twin_immediate_after as u64 {
+                (None, twin)
+            } else {
+                (twin, None)
+            };
+            late_twin = held;
             if self.cfg.single_step > 0.0 {
                 self.train_single(&pair, twin.as_ref());
                 rep.updates += 1;
@@ -266,6 +282,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
             {
                 *m += beta * (*w - *m);
             }
+        }
+        if let (Some(tw), true) = (late_twin, use_buffer) {
+            self.buffer.push(tw);
         }
         rep
     }
@@ -381,6 +400,63 @@ mod tests {
         let mut after = [0.0];
         fresh.act(&tw, &mut after);
         assert!(after[0] < before[0], "{before:?} -> {after:?}");
+    }
+
+    #[test]
+    fn before_twin_immediate_after_a_twin_joins_the_buffer_only() {
+        let mut c = cartpole::config();
+        c.twin_immediate_after = 100;
+        c.average_ticks = 10;
+        let mut sched = cartpole::Learner::new(c, 5);
+        // The same by hand: `learn`, then the twin pushed after the step.
+        let mut by_hand = cartpole::Learner::new(c, 5);
+        // Twins in the immediate step from the start.
+        let mut always = cartpole::Learner::new(cartpole::config(), 5);
+        always.cfg.average_ticks = 10;
+        for t in 0..100u64 {
+            let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+            let tw = [-s[0], -s[1], -s[2], -s[3]];
+            let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+            let mut a = [0.0];
+            sched.act(&s, &mut a);
+            let ra = sched.learn_with_twin(t, &s, &a, &h, Some((&tw, &[-1.0])));
+            let rb = by_hand.learn(t, &s, &a, &h);
+            if h[0] != 0.0 {
+                let y = by_hand.label(&a, &h);
+                by_hand.buffer.push(crate::buffer::Correction {
+                    state: tw,
+                    label: [-y[0]],
+                });
+            }
+            assert_eq!(ra, rb);
+            let mut a2 = [0.0];
+            always.act(&s, &mut a2);
+            always.learn_with_twin(t, &s, &a2, &h, Some((&tw, &[-1.0])));
+        }
+        assert_eq!(sched.policy.params(), by_hand.policy.params());
+        assert_eq!(sched.deployed().params(), by_hand.deployed().params());
+        assert_eq!(sched.buffer.len(), by_hand.buffer.len());
+        assert_ne!(sched.policy.params(), always.policy.params());
+        // A switch at step 50: the same until then, different after.
+        let mut c50 = c;
+        c50.twin_immediate_after = 50;
+        let mut early = cartpole::Learner::new(c50, 5);
+        let mut late = cartpole::Learner::new(c, 5);
+        for t in 0..100u64 {
+            let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+            let tw = [-s[0], -s[1], -s[2], -s[3]];
+            let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+            for l in [&mut early, &mut late] {
+                let mut a = [0.0];
+                l.act(&s, &mut a);
+                l.learn_with_twin(t, &s, &a, &h, Some((&tw, &[-1.0])));
+            }
+            if t < 50 {
+                assert_eq!(early.policy.params(), late.policy.params(), "step {t}");
+            }
+        }
+        assert_ne!(early.policy.params(), late.policy.params());
+        assert_eq!(late.policy.params(), sched.policy.params());
     }
 
     #[test]

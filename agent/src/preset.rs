@@ -47,6 +47,7 @@ pub mod cartpole {
             action_high: high,
             single_step: 1.0,
             average_ticks: 0,
+            twin_immediate_after: 0,
         }
     }
 
@@ -115,6 +116,7 @@ pub mod car_racing {
             action_high: high,
             single_step: 1.0,
             average_ticks: 0,
+            twin_immediate_after: 0,
         }
     }
 
@@ -131,6 +133,11 @@ pub mod car_racing {
     pub const REFINED_LR: f32 = 3e-5;
     /// Weight-average horizon of the refined settings, control steps.
     pub const REFINED_AVERAGE_TICKS: u32 = 2000;
+    /// Control steps (6 simulated minutes) before the refined settings'
+    /// mirror twins join the immediate step: until then they join the buffer
+    /// only, so the pair's step is not halved and cancelled on the steering
+    /// while the car first learns to drive.
+    pub const REFINED_TWIN_IMMEDIATE_AFTER: u32 = (6.0 * 60.0 * RATE_HZ) as u32;
     /// Lateral acceleration the refined settings' simulated teacher allows
     /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
     /// default teacher's is 230).
@@ -150,13 +157,15 @@ pub mod car_racing {
     /// takes bends at [`REFINED_TEACHER_A_LAT`] and eases off the gas near
     /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]); the runs with these
     /// settings also teach each correction's left–right mirror
-    /// (`pixels::PixelObserver::mirror`, `--mirror`).
+    /// (`pixels::PixelObserver::mirror`, `--mirror`), in the immediate step
+    /// only after [`REFINED_TWIN_IMMEDIATE_AFTER`].
     pub const fn refined() -> LearnerConfig {
         let mut c = config();
         c.error_magnitude = REFINED_E;
         c.buffer_capacity = REFINED_K;
         c.optimizer = OptimizerConfig::adam(REFINED_LR);
         c.average_ticks = REFINED_AVERAGE_TICKS;
+        c.twin_immediate_after = REFINED_TWIN_IMMEDIATE_AFTER;
         c
     }
 

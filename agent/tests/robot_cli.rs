@@ -163,6 +163,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             "--mirror is for --sim car-racing only",
         ),
         (
+            &["--sim", "duckie", "--twin-immediate-after", "10"][..],
+            "--twin-immediate-after is for --sim car-racing only",
+        ),
+        (
+            &["--sim", "car-racing", "--twin-immediate-after", "-1"][..],
+            "--twin-immediate-after",
+        ),
+        (
             &["--sim", "car-racing", "--mirror", "maybe"][..],
             "\"maybe\" is neither on nor off",
         ),

@@ -48,8 +48,9 @@ fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
 /// taught on.
 #[test]
 fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
-    // Mirror twins make the first minutes slower (the twin's steering label
-    // cancels the pair's in the immediate step): 6 minutes are not enough.
+    // The twins join the immediate step only after 6 minutes
+    // (`twin_immediate_after`); at 6 minutes taught 651.8 (four tracks
+    // below 650), so the test teaches 10.
     const MINUTES: f64 = 10.0;
     const EVAL: u32 = 4;
     let weights = load_encoder(&encoder_path()).unwrap();
@@ -91,14 +92,19 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             car_racing::REFINED_TEACHER_GAS_GAIN
         );
         assert_eq!(r.summary["config"]["mirror"], true);
+        assert_eq!(
+            r.summary["config"]["twin_immediate_after"],
+            car_racing::REFINED_TWIN_IMMEDIATE_AFTER
+        );
         taught.extend(r.final_returns.iter().copied());
     }
     let (mu, _) = mean_std(&untrained);
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 911.0 (the averaged policy made symmetric, as the refined
-    // settings deploy it: tracks 907.6..914.1).
+    // taught 910.8 (the averaged policy made symmetric, as the refined
+    // settings deploy it: tracks 907.5..914.2; 911.0 with the twins in the
+    // immediate step from the start).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
@@ -155,8 +161,12 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     o.refined = true;
     o.session.opts.log_dir = Some(dir.join("log"));
     o.save = Some(dir.join("policy.dcm"));
+    // The twins join the immediate step half-way through, so the replay
+    // goes through the switch too.
+    o.twin_immediate_after = Some(150);
     let r = desk::run(&o).unwrap();
     assert_eq!(r.summary["config"]["mirror"], true);
+    assert_eq!(r.summary["config"]["twin_immediate_after"], 150);
     assert_eq!(r.summary["deployed_symmetric"], true);
     let saved_as = |p: &std::path::Path| {
         let p = p.to_path_buf();

@@ -94,6 +94,11 @@ OPTIONS:
                        policy's weights over about N control steps (the
                        policy itself still acts while teaching; default:
                        the preset's, 0 = off)
+    --twin-immediate-after N
+                       with --mirror on: mirror twins join only the buffer,
+                       not the immediate step, for the first N control steps
+                       (default: the preset's; --settings refined 7380 = 6
+                       simulated minutes of Car Racing)
     --dead-zone D      simulated teacher: no correction on a dimension while
                        |a_teacher - a| <= D (default 0, the paper's teacher);
                        D1,D2,.. gives one per action dimension
@@ -232,6 +237,10 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--average-ticks" => {
                 o.average_ticks = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
+            "--twin-immediate-after" => {
+                o.twin_immediate_after =
+                    Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
+            }
             "--dead-zone" => {
                 let mut zones = Vec::new();
                 for v in value(args, &mut i, a)?.split(',') {
@@ -336,6 +345,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
         (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
         (o.mirror.is_some(), "--mirror"),
+        (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(
