@@ -145,6 +145,8 @@ pub struct CheckpointMeta {
 /// What a valid checkpoint holds, read without a learner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CheckpointInfo {
+    /// The file's format version ([`OLDEST_VERSION`] to [`FORMAT_VERSION`]).
+    pub version: u16,
     /// The preset the file was written for.
     pub preset: PresetShape,
     /// Session counters.
@@ -539,6 +541,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
         return Err(CheckpointError::BadPayload);
     }
     Ok(CheckpointInfo {
+        version,
         preset,
         meta,
         config,

@@ -69,7 +69,8 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
     let mut p = vec![0f32; i.preset.params()];
     checkpoint::read_policy(bytes, &mut p).map_err(|e| e.to_string())?;
     println!(
-        "dcoach checkpoint, format {} (valid, CRC checked)",
+        "dcoach checkpoint, format {} (valid, CRC checked; this build writes {})",
+        i.version,
         checkpoint::FORMAT_VERSION
     );
     println!(
@@ -84,9 +85,10 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
         if i.meta.learning { "on" } else { "paused" }, i.meta.unix_ms
     );
     println!(
-        "  learner: {:?} lr {}, optimiser steps {}, corrections {}, single updates {}, batch updates {}",
+        "  learner: {:?} lr {}, optimiser steps {}, corrections {}, single updates {}, batch updates {}, weight average over {} steps, twins in the immediate step from step {}",
         i.config.optimizer.kind, i.config.optimizer.lr, i.optimizer.steps, i.stats.corrections,
-        i.stats.single_updates, i.stats.batch_updates
+        i.stats.single_updates, i.stats.batch_updates, i.config.average_ticks,
+        i.config.twin_immediate_after
     );
     let cap = match i.config.buffer_capacity as usize {
         0 => i.preset.k as usize,

@@ -61,6 +61,11 @@ fn replay_inspect_export_and_plot_a_desk_session() {
     );
     assert!(out.contains("tick 4050"), "{out}");
     assert!(
+        out.contains("dcoach checkpoint, format 5 (valid")
+            && out.contains("twins in the immediate step from step 0"),
+        "{out}"
+    );
+    assert!(
         out.contains(&format!("params_sha256 {}", r.weights_sha256)),
         "{out}"
     );
