@@ -38,7 +38,7 @@
 //! tail (a uniform average of the weights from this minute on, scored too:
 //! off), mirror (each correction also teaches its left–right mirror: the
 //! mirrored view with the steering label negated: 0|1; 2: the mirror joins
-//! the buffer only, not the immediate step), m2until (with mirror 1: the
+//! the buffer only, never the immediate step), m2until (with mirror 1: the
 //! twins join the immediate step from this minute on, the buffer only
 //! before, `LearnerConfig::twin_immediate_after`; `--settings refined`: 6;
 //! here 0), symeval (also score
@@ -89,8 +89,13 @@ fn run<const K: usize>(a: &Args) {
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
     cfg.single_step = a.num("single", 1.0) as f32;
     cfg.average_ticks = a.num("ema", 0.0) as u32;
-    // The refined settings' schedule is m2until=6.
-    cfg.twin_immediate_after = (a.num("m2until", 0.0) * 60.0 * car_racing::RATE_HZ).round() as u32;
+    // The refined settings' schedule is m2until=6; mirror=2 never lets the
+    // twin into the immediate step.
+    cfg.twin_immediate_after = if a.num("mirror", 0.0) == 2.0 {
+        u32::MAX
+    } else {
+        (a.num("m2until", 0.0) * 60.0 * car_racing::RATE_HZ).round() as u32
+    };
     let e = a.list("e", "1,1,1");
     let dz = a.list("dz", "0,0,0");
     let settings = FeedbackSettings {
@@ -335,19 +340,9 @@ fn run<const K: usize>(a: &Args) {
                 // (symact has mirrored this tick's view already.)
                 pipe.encode_mirrored(&mut z_m);
             }
-            if mirror == 2.0 {
-                // The twin in the buffer only, not in the immediate step.
-                let y = learner.label(&act, &h);
-                learner.learn(t, &z, &act, &h);
-                learner.buffer.push(dcoach_agent::Correction {
-                    state: z_m,
-                    label: core::array::from_fn(|d| sign[d] * y[d]),
-                });
-            } else {
-                learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
-                if let Some(l2) = second.as_mut() {
-                    l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
-                }
+            learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
+            if let Some(l2) = second.as_mut() {
+                l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
             }
         } else {
             learner.learn(t, &z, &act, &h);
@@ -429,11 +424,16 @@ fn run<const K: usize>(a: &Args) {
                 );
             }
             if symeval {
-                let s: Vec<f64> =
-                    score_tracks_with(&weights, learner.deployed(), &seeds, threads, true)
-                        .iter()
-                        .map(|s| s.score)
-                        .collect();
+                let s: Vec<f64> = score_tracks_with(
+                    &weights,
+                    learner.deployed(),
+                    &seeds,
+                    threads,
+                    dcoach_agent::model::Deployment::Symmetric,
+                )
+                .iter()
+                .map(|s| s.score)
+                .collect();
                 println!("SYM  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
             for (k, m) in extra.iter().enumerate() {

@@ -273,7 +273,6 @@ type Blob = (
 
 /// Format 4's learner settings: [`LearnerConfig`] before `twin_immediate_after`.
 #[derive(Deserialize)]
-#[cfg_attr(test, derive(Serialize))]
 struct LearnerConfigV4 {
     optimizer: crate::optim::OptimizerConfig,
     error_magnitude: f32,
@@ -687,21 +686,15 @@ mod tests {
         let (meta, c, opt, stats, rng): Blob =
             postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
         assert_eq!(c.twin_immediate_after, 0);
-        let old = LearnerConfigV4 {
-            optimizer: c.optimizer,
-            error_magnitude: c.error_magnitude,
-            batch_size: c.batch_size,
-            buffer_update_interval: c.buffer_update_interval,
-            min_replay: c.min_replay,
-            buffer_capacity: c.buffer_capacity,
-            use_buffer: c.use_buffer,
-            action_low: c.action_low,
-            action_high: c.action_high,
-            single_step: c.single_step,
-            average_ticks: c.average_ticks,
-        };
+        // Postcard writes a tuple's fields one after another, and the
+        // config's last field, a varint 0, as one zero byte: leave it out.
         let mut tmp = [0u8; BLOB_MAX];
-        let blob = postcard::to_slice(&(meta, old, opt, stats, rng), &mut tmp).unwrap();
+        let head = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len() - 1;
+        assert_eq!(tmp[head], 0);
+        let tail = postcard::to_slice(&(opt, stats, rng), &mut tmp[head..])
+            .unwrap()
+            .len();
+        let blob = &tmp[..head + tail];
         let mut out = bytes[..HEADER_LEN].to_vec();
         out[8..10].copy_from_slice(&4u16.to_le_bytes());
         out.extend_from_slice(&(blob.len() as u32).to_le_bytes());

@@ -166,25 +166,24 @@ pub fn score_tracks(
     seeds: &[u64],
     threads: usize,
 ) -> Vec<TrackScore> {
-    score_tracks_with(encoder, policy, seeds, threads, false)
+    score_tracks_with(encoder, policy, seeds, threads, Deployment::Alone)
 }
 
-/// [`score_tracks`], with the policy made left–right symmetric if
-/// `symmetric` ([`PixelDriver::symmetric`]).
+/// [`score_tracks`], with the policy driven as `deployment` says
+/// ([`PixelDriver::deployed`]).
 pub fn score_tracks_with(
     encoder: &EncoderWeights,
     policy: &car_racing::Policy,
     seeds: &[u64],
     threads: usize,
-    symmetric: bool,
+    deployment: Deployment,
 ) -> Vec<TrackScore> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let out = std::sync::Mutex::new(vec![None; seeds.len()]);
     std::thread::scope(|scope| {
         for _ in 0..threads.max(1).min(seeds.len().max(1)) {
             scope.spawn(|| {
-                let mut driver = PixelDriver::new(*encoder);
-                driver.symmetric = symmetric;
+                let mut driver = PixelDriver::deployed(*encoder, deployment);
                 let mut world = CarRacing::new(world_config(None), 0);
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -321,26 +320,25 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
         .map(|k| EVAL_SEED_BASE + k)
         .collect();
-    // A policy taught with mirror twins is deployed made symmetric.
+    // A policy taught with mirror twins is deployed made symmetric: scored
+    // so here, and its bundle records it so `dcoach eval` drives it alike.
+    let deployment = if mirror {
+        Deployment::Symmetric
+    } else {
+        Deployment::Alone
+    };
     let scores = score_tracks_with(
         &weights,
         learner.deployed(),
         &seeds,
         opts.eval_threads.max(1),
-        mirror,
+        deployment,
     );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
     let sha = desk::params_sha256(learner.policy.params());
     if let Some(path) = &opts.save {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape();
-        // The bundle records the symmetric deployment, so `dcoach eval`
-        // drives the policy as it was scored here.
-        let deployment = if mirror {
-            Deployment::Symmetric
-        } else {
-            Deployment::Alone
-        };
         let mut buf = vec![
             0u8;
             model::bundle_len(
@@ -384,7 +382,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     summary["config"]["teacher_gas_gain"] = json!(teacher_params.gas_gain);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     summary["config"]["mirror"] = json!(mirror);
-    summary["deployed_symmetric"] = json!(mirror);
+    summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {
         summary,

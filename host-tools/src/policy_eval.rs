@@ -31,9 +31,8 @@ pub fn run(
         .spawn(move || -> Result<_, String> {
             let (enc, policy, recorded) = load_policy(&path)?;
             let deployment = drive.unwrap_or(recorded);
-            let symmetric = deployment == Deployment::Symmetric;
             Ok((
-                score_tracks_with(&enc, &policy, &seeds2, threads, symmetric),
+                score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
                 deployment,
                 recorded,
             ))
