@@ -46,8 +46,11 @@
 //! mirrored action on the mirrored view: 0|1), symact (the policy made
 //! symmetric drives while teaching: 0|1), heads (2: a second head of
 //! another seed learns the same corrections; the mean of both is scored,
-//! also made symmetric: 1) and dump (ticks at
-//! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm).
+//! also made symmetric: 1), dump (ticks at
+//! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm),
+//! zscale (multiply the latent by this, through the encoder's last layer: 1)
+//! and zstats (print the latent's mean, max, non-zero count and L2 norm every
+//! 200 of the first 2000 ticks: 0|1).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -220,8 +223,9 @@ fn run<const K: usize>(a: &Args) {
             let m = z.iter().sum::<f32>() / LATENT as f32;
             let mx = z.iter().cloned().fold(0.0f32, f32::max);
             let nz = z.iter().filter(|v| **v > 0.0).count();
+            let l2 = z.iter().map(|v| v * v).sum::<f32>().sqrt();
             if t % 200 == 0 {
-                println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz}");
+                println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz} l2 {l2:.2}");
             }
         }
         if act_avg {

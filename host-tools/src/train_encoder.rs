@@ -51,6 +51,11 @@ pub struct Args {
     /// Use at most this many frames of the database (0: all).
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
+    /// Weight of an L1 penalty on the latent added to the MSE (this times the
+    /// mean latent value; 1e-4 makes an unlucky seed teach far better, see
+    /// models/README.md); 0: the authors' MSE alone.
+    #[arg(long, default_value_t = 0.0)]
+    pub latent_l1: f64,
 }
 
 /// The autoencoder's parameters (candle layouts: conv kernels (out, in, kh,
@@ -190,14 +195,16 @@ fn ce(e: candle_core::Error) -> String {
     format!("candle: {e}")
 }
 
-/// Trains the autoencoder on `data` (frames × 4096); returns it and the mean
-/// loss of each epoch.
+/// Trains the autoencoder on `data` (frames × 4096) to the MSE plus
+/// `latent_l1` times the mean latent value; returns it and the mean loss of
+/// each epoch.
 pub fn train(
     data: &[f32],
     epochs: usize,
     batch_size: usize,
     lr: f64,
     seed: u64,
+    latent_l1: f64,
     progress: bool,
 ) -> Result<(Autoencoder, Vec<f32>), String> {
     let n = data.len() / INPUT;
@@ -238,13 +245,18 @@ pub fn train(
         let mut sum = 0.0f64;
         for b in 0..per_epoch {
             let x = batch(data, &order[b * bs..(b + 1) * bs]).map_err(ce)?;
-            let y = ae.decode(&ae.encode(&x).map_err(ce)?).map_err(ce)?;
-            let loss = (y - &x)
+            let z = ae.encode(&x).map_err(ce)?;
+            let y = ae.decode(&z).map_err(ce)?;
+            let mut loss = (y - &x)
                 .map_err(ce)?
                 .sqr()
                 .map_err(ce)?
                 .mean_all()
                 .map_err(ce)?;
+            if latent_l1 > 0.0 {
+                let l1 = (z.mean_all().map_err(ce)? * latent_l1).map_err(ce)?;
+                loss = (loss + l1).map_err(ce)?;
+            }
             opt.backward_step(&loss).map_err(ce)?;
             let l = loss.to_scalar::<f32>().map_err(ce)?;
             sum += l as f64;
@@ -255,6 +267,49 @@ pub fn train(
     }
     bar.finish();
     Ok((ae, epoch_loss))
+}
+
+/// Checks a weight for `--latent-l1`: zero (the MSE alone) or positive and finite.
+pub fn check_latent_l1(w: f64) -> Result<f64, String> {
+    if w >= 0.0 && w.is_finite() {
+        Ok(w)
+    } else {
+        Err(format!(
+            "--latent-l1 {w} is not zero or positive; give e.g. 1e-4 (0: the MSE alone)"
+        ))
+    }
+}
+
+/// How sparse the latent is on the frames `probe` of `data`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatentSparsity {
+    /// Latent units non-zero on at least one probe frame.
+    pub live: usize,
+    /// Share of all the probe frames' latent values that are non-zero, in [0, 1].
+    pub nonzero: f64,
+    /// Mean latent value (what the L1 penalty weighs).
+    pub mean: f64,
+}
+
+/// Measures [`LatentSparsity`] on the frames `probe` of `data`.
+pub fn latent_sparsity(
+    ae: &Autoencoder,
+    data: &[f32],
+    probe: &[usize],
+) -> Result<LatentSparsity, String> {
+    let z = ae
+        .latent_hwc(&batch(data, probe).map_err(ce)?)
+        .map_err(ce)?;
+    let z = z.flatten_all().map_err(ce)?.to_vec1::<f32>().map_err(ce)?;
+    let live = (0..LATENT)
+        .filter(|&j| (0..probe.len()).any(|i| z[i * LATENT + j] > 0.0))
+        .count();
+    let n = z.len().max(1) as f64;
+    Ok(LatentSparsity {
+        live,
+        nonzero: z.iter().filter(|v| **v > 0.0).count() as f64 / n,
+        mean: z.iter().map(|v| *v as f64).sum::<f64>() / n,
+    })
 }
 
 /// Mean squared reconstruction error over all of `data`.
@@ -330,6 +385,7 @@ pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderW
 
 /// Runs `dcoach train-encoder`.
 pub fn run(a: Args) -> Result<(), String> {
+    check_latent_l1(a.latent_l1)?;
     let (shape, mut data) = dcoach_agent::npy::read_f32(&a.data)?;
     if shape.len() != 3 || shape[1] != 64 || shape[2] != 64 {
         return Err(format!(
@@ -358,28 +414,28 @@ pub fn run(a: Args) -> Result<(), String> {
         a.seed,
         candle_core::utils::get_num_threads()
     );
+    if a.latent_l1 > 0.0 {
+        println!(
+            "loss: MSE + {} x mean latent value (L1 on the latent)",
+            a.latent_l1
+        );
+    }
     let t0 = std::time::Instant::now();
-    let (ae, losses) = train(&data, a.epochs, a.batch, a.lr, a.seed, true)?;
+    let (ae, losses) = train(&data, a.epochs, a.batch, a.lr, a.seed, a.latent_l1, true)?;
     let secs = t0.elapsed().as_secs_f64();
     for (i, l) in losses.iter().enumerate() {
         println!("epoch {:2}: mean batch loss {l:.6}", i + 1);
     }
     let full = dataset_loss(&ae, &data)?;
     let probe: Vec<usize> = (0..n).step_by((n / 500).max(1)).collect();
-    let z = ae
-        .latent_hwc(&batch(&data, &probe).map_err(ce)?)
-        .map_err(ce)?;
-    let z = z.flatten_all().map_err(ce)?.to_vec1::<f32>().map_err(ce)?;
-    let live = (0..LATENT)
-        .filter(|&j| {
-            probe
-                .iter()
-                .enumerate()
-                .any(|(i, _)| z[i * LATENT + j] > 0.0)
-        })
-        .count();
-    let nz = z.iter().filter(|v| **v > 0.0).count() as f64 / z.len() as f64;
-    println!("latent: {live} of {LATENT} units ever non-zero on {} probe frames; {:.1} % of values non-zero", probe.len(), 100.0 * nz);
+    let sp = latent_sparsity(&ae, &data, &probe)?;
+    println!(
+        "latent: {} of {LATENT} units ever non-zero on {} probe frames; {:.1} % of values non-zero, mean value {:.3}",
+        sp.live,
+        probe.len(),
+        100.0 * sp.nonzero,
+        sp.mean
+    );
     let w = save_encoder(&ae, &a.out)?;
     println!("final MSE over all {n} frames: {full:.6}  (training {secs:.1} s)");
     println!(
@@ -441,7 +497,7 @@ mod tests {
         let n = 120;
         let data = car_racing_frames(n);
         // A few training steps so biases and kernels are not at their init.
-        let (ae, losses) = train(&data, 3, 10, 0.001, 3, false).unwrap();
+        let (ae, losses) = train(&data, 3, 10, 0.001, 3, 0.0, false).unwrap();
         assert!(
             losses[2] < losses[0],
             "training must reduce the loss: {losses:?}"
@@ -486,7 +542,7 @@ mod tests {
     fn training_is_reproducible_and_seed_dependent() {
         let data = car_racing_frames(40);
         let run = |seed| {
-            let (ae, l) = train(&data, 1, 10, 0.001, seed, false).unwrap();
+            let (ae, l) = train(&data, 1, 10, 0.001, seed, 0.0, false).unwrap();
             (ae.export().unwrap(), l)
         };
         let (a, la) = run(5);
@@ -495,6 +551,38 @@ mod tests {
         assert_eq!(a.params(), b.params(), "same seed, same weights");
         assert_eq!(la, lb);
         assert_ne!(a.params(), c.params());
+    }
+
+    #[test]
+    fn a_negative_or_non_finite_l1_weight_is_refused_by_name() {
+        assert_eq!(check_latent_l1(0.0), Ok(0.0));
+        assert_eq!(check_latent_l1(1e-4), Ok(1e-4));
+        for w in [-1e-4, f64::NAN, f64::INFINITY] {
+            let e = check_latent_l1(w).unwrap_err();
+            assert!(e.contains("--latent-l1") && e.contains("1e-4"), "{e}");
+        }
+    }
+
+    #[test]
+    fn an_l1_penalty_on_the_latent_shrinks_it_and_leaves_it_alive() {
+        let data = car_racing_frames(100);
+        let probe: Vec<usize> = (0..100).collect();
+        let measure = |l1| {
+            let (ae, _) = train(&data, 8, 10, 0.001, 1, l1, false).unwrap();
+            latent_sparsity(&ae, &data, &probe).unwrap()
+        };
+        let (plain, l1) = (measure(0.0), measure(1e-4));
+        println!("latent: MSE alone {plain:?}; with L1 1e-4 {l1:?}");
+        assert!(
+            l1.mean < 0.96 * plain.mean,
+            "L1 1e-4 must lower the mean latent value: {} against {}",
+            l1.mean,
+            plain.mean
+        );
+        assert!(
+            l1.nonzero > 0.3 && l1.live > 100,
+            "the latent must stay alive: {l1:?}"
+        );
     }
 
     #[test]
