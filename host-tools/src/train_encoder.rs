@@ -52,8 +52,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
     /// Weight of an L1 penalty on the latent added to the MSE (this times the
-    /// mean latent value; 1e-4 makes an unlucky seed teach far better, see
-    /// models/README.md); 0: the authors' MSE alone.
+    /// mean latent value; what 1e-4 does to teaching: models/README.md); 0:
+    /// the authors' MSE alone.
     #[arg(long, default_value_t = 0.0)]
     pub latent_l1: f64,
 }
