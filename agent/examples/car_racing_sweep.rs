@@ -219,14 +219,12 @@ fn run<const K: usize>(a: &Args) {
         for d in 0..LATENT {
             z[d] = (z[d] - zm[d]) / zs[d];
         }
-        if t < 2000 && zstats {
+        if zstats && t < 2000 && t % 200 == 0 {
             let m = z.iter().sum::<f32>() / LATENT as f32;
             let mx = z.iter().cloned().fold(0.0f32, f32::max);
             let nz = z.iter().filter(|v| **v > 0.0).count();
             let l2 = z.iter().map(|v| v * v).sum::<f32>().sqrt();
-            if t % 200 == 0 {
-                println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz} l2 {l2:.2}");
-            }
+            println!("z t={t}: mean {m:.3} max {mx:.3} nonzero {nz} l2 {l2:.2}");
         }
         if act_avg {
             learner.act_deployed(&z, &mut act);

@@ -678,6 +678,23 @@ mod tests {
         l
     }
 
+    /// Both learners act and learn on the same states and corrections for
+    /// the ticks `ticks`; every step's outcome must be the same.
+    fn learn_in_step(
+        a: &mut cartpole::Learner,
+        b: &mut cartpole::Learner,
+        ticks: core::ops::Range<u64>,
+    ) {
+        for t in ticks {
+            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
+            let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
+            let (mut xa, mut xb) = ([0.0], [0.0]);
+            a.act(&s, &mut xa);
+            b.act(&s, &mut xb);
+            assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
+        }
+    }
+
     /// `bytes` (a format 5 file) rewritten as format 4 wrote it: the config
     /// without `twin_immediate_after`, version 4, lengths and CRC redone.
     #[cfg(feature = "std")]
@@ -727,14 +744,7 @@ mod tests {
         let mut b = cartpole::Learner::new(cartpole::config(), 99);
         assert_eq!(restore(&old, "cartpole", &mut b).unwrap(), meta);
         assert_eq!(b.cfg.twin_immediate_after, 0);
-        for t in 400..500u64 {
-            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
-            let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
-            let (mut xa, mut xb) = ([0.0], [0.0]);
-            a.act(&s, &mut xa);
-            b.act(&s, &mut xb);
-            assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
-        }
+        learn_in_step(&mut a, &mut b, 400..500);
         assert_eq!(a.policy.params(), b.policy.params());
         // Versions before 4 are refused by name.
         let mut older = old.clone();
@@ -761,14 +771,7 @@ mod tests {
         assert_eq!(a.policy.params(), b.policy.params());
         assert_eq!(a.average.params(), b.average.params());
         assert_ne!(a.average.params(), a.policy.params());
-        for t in 700..900u64 {
-            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
-            let h = [if t % 2 == 0 { -1.0 } else { 0.0 }];
-            let (mut xa, mut xb) = ([0.0], [0.0]);
-            a.act(&s, &mut xa);
-            b.act(&s, &mut xb);
-            assert_eq!(a.learn(t, &s, &xa, &h), b.learn(t, &s, &xb, &h));
-        }
+        learn_in_step(&mut a, &mut b, 700..900);
         assert_eq!(a.policy.params(), b.policy.params());
         assert_eq!(a.deployed().params(), b.deployed().params());
         assert_eq!(a.stats, b.stats);

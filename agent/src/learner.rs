@@ -242,16 +242,13 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 state: *s,
                 label: self.label(a, h),
             };
-            let twin = twin.map(|(ts, m)| Correction {
+            let mut twin = twin.map(|(ts, m)| Correction {
                 state: *ts,
                 label: core::array::from_fn(|d| m[d] * pair.label[d]),
             });
-            let (twin, held) = if t < self.cfg.twin_immediate_after as u64 {
-                (None, twin)
-            } else {
-                (twin, None)
-            };
-            late_twin = held;
+            if t < self.cfg.twin_immediate_after as u64 {
+                late_twin = twin.take();
+            }
             if self.cfg.single_step > 0.0 {
                 self.train_single(&pair, twin.as_ref());
                 rep.updates += 1;
@@ -283,7 +280,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 *m += beta * (*w - *m);
             }
         }
-        if let (Some(tw), true) = (late_twin, use_buffer) {
+        if let Some(tw) = late_twin.filter(|_| use_buffer) {
             self.buffer.push(tw);
         }
         rep
