@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 5;
+pub const FORMAT_VERSION: u16 = 6;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 4;
 /// Bytes before the payload.
@@ -271,7 +271,8 @@ type Blob = (
     u128,
 );
 
-/// Format 4's learner settings: [`LearnerConfig`] before `twin_immediate_after`.
+/// Format 4's learner settings: [`LearnerConfig`] before `twin_immediate_after`
+/// (and format 5's, before `label_low_slack`, without its last field).
 #[derive(Deserialize)]
 struct LearnerConfigV4 {
     optimizer: crate::optim::OptimizerConfig,
@@ -292,15 +293,32 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
     if version == FORMAT_VERSION {
         return postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload);
     }
-    type BlobV4 = (
-        CheckpointMeta,
-        LearnerConfigV4,
-        OptimizerState,
-        LearnerStats,
-        u128,
-    );
-    let (meta, c, opt, stats, rng): BlobV4 =
-        postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+    // Postcard writes a struct's fields one after another, so format 5's
+    // config reads as format 4's followed by `twin_immediate_after`.
+    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 5 {
+        type BlobV5 = (
+            CheckpointMeta,
+            (LearnerConfigV4, u32),
+            OptimizerState,
+            LearnerStats,
+            u128,
+        );
+        let (meta, (c, twin), opt, stats, rng): BlobV5 =
+            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+        (meta, c, twin, opt, stats, rng)
+    } else {
+        type BlobV4 = (
+            CheckpointMeta,
+            LearnerConfigV4,
+            OptimizerState,
+            LearnerStats,
+            u128,
+        );
+        let (meta, c, opt, stats, rng): BlobV4 =
+            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+        // Written before the schedule existed: twins in the immediate step from the start.
+        (meta, c, 0, opt, stats, rng)
+    };
     let config = LearnerConfig {
         optimizer: c.optimizer,
         error_magnitude: c.error_magnitude,
@@ -313,8 +331,9 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         action_high: c.action_high,
         single_step: c.single_step,
         average_ticks: c.average_ticks,
-        // Written before the schedule existed: twins in the immediate step from the start.
-        twin_immediate_after: 0,
+        twin_immediate_after,
+        // Written before the slack existed: labels clipped to the bounds.
+        label_low_slack: [0.0; crate::mapping::MAX_DIMS],
     };
     Ok((meta, config, opt, stats, rng))
 }
@@ -666,7 +685,11 @@ mod tests {
     }
 
     fn taught(seed: u64, steps: u64) -> cartpole::Learner {
-        let mut l = cartpole::Learner::new(averaged(), seed);
+        taught_with(averaged(), seed, steps)
+    }
+
+    fn taught_with(cfg: LearnerConfig, seed: u64, steps: u64) -> cartpole::Learner {
+        let mut l = cartpole::Learner::new(cfg, seed);
         let mut s = [0.1f32, -0.2, 0.05, 0.3];
         for t in 0..steps {
             let mut a = [0.0];
@@ -695,25 +718,32 @@ mod tests {
         }
     }
 
-    /// `bytes` (a format 5 file) rewritten as format 4 wrote it: the config
-    /// without `twin_immediate_after`, version 4, lengths and CRC redone.
+    /// `bytes` (a format 6 file) rewritten as format `version` (4 or 5)
+    /// wrote it: the config without `label_low_slack` (and, for 4, without
+    /// `twin_immediate_after`), that version, lengths and CRC redone.
     #[cfg(feature = "std")]
-    fn as_format_4(bytes: &[u8]) -> std::vec::Vec<u8> {
+    fn as_format(bytes: &[u8], version: u16) -> std::vec::Vec<u8> {
         let n = u32::from_le_bytes(bytes[HEADER_LEN..HEADER_LEN + 4].try_into().unwrap()) as usize;
         let (meta, c, opt, stats, rng): Blob =
             postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
-        assert_eq!(c.twin_immediate_after, 0);
-        // Postcard writes a tuple's fields one after another, and the
-        // config's last field, a varint 0, as one zero byte: leave it out.
+        assert_eq!(c.label_low_slack, [0.0; crate::mapping::MAX_DIMS]);
+        // Postcard writes a tuple's fields one after another: the config's
+        // last field, eight f32 zeros, is 32 zero bytes, and before it
+        // `twin_immediate_after`, a varint (0: one zero byte).
+        let mut drop = 32;
+        if version == 4 {
+            assert_eq!(c.twin_immediate_after, 0);
+            drop += 1;
+        }
         let mut tmp = [0u8; BLOB_MAX];
-        let head = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len() - 1;
-        assert_eq!(tmp[head], 0);
+        let head = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len() - drop;
+        assert!(tmp[head..head + drop].iter().all(|b| *b == 0));
         let tail = postcard::to_slice(&(opt, stats, rng), &mut tmp[head..])
             .unwrap()
             .len();
         let blob = &tmp[..head + tail];
         let mut out = bytes[..HEADER_LEN].to_vec();
-        out[8..10].copy_from_slice(&4u16.to_le_bytes());
+        out[8..10].copy_from_slice(&version.to_le_bytes());
         out.extend_from_slice(&(blob.len() as u32).to_le_bytes());
         out.extend_from_slice(blob);
         out.resize(out.len().next_multiple_of(4), 0);
@@ -727,31 +757,37 @@ mod tests {
 
     #[cfg(feature = "std")]
     #[test]
-    fn a_format_4_checkpoint_still_loads_and_continues_alike() {
-        let mut a = taught(3, 400);
-        let meta = CheckpointMeta {
-            tick: 400,
-            seed: 3,
-            ..Default::default()
-        };
-        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
-        let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
-        let old = as_format_4(&buf[..n]);
-        assert_eq!(u16::from_le_bytes([old[8], old[9]]), 4);
-        assert!(old.len() <= n, "one field fewer");
-        let info = inspect(&old).unwrap();
-        assert_eq!(info.config, a.cfg);
-        let mut b = cartpole::Learner::new(cartpole::config(), 99);
-        assert_eq!(restore(&old, "cartpole", &mut b).unwrap(), meta);
-        assert_eq!(b.cfg.twin_immediate_after, 0);
-        learn_in_step(&mut a, &mut b, 400..500);
-        assert_eq!(a.policy.params(), b.policy.params());
-        // Versions before 4 are refused by name.
-        let mut older = old.clone();
-        older[8..10].copy_from_slice(&3u16.to_le_bytes());
-        let e = inspect(&older).unwrap_err();
-        assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
-        assert!(e.to_string().contains("versions 4 to 5"), "{e}");
+    fn format_4_and_5_checkpoints_still_load_and_continue_alike() {
+        for (version, twin) in [(4u16, 0u32), (5, 7)] {
+            let mut a = taught(3, 400);
+            let mut c = a.cfg;
+            c.twin_immediate_after = twin;
+            a.set_config(c);
+            let meta = CheckpointMeta {
+                tick: 400,
+                seed: 3,
+                ..Default::default()
+            };
+            let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+            let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
+            let old = as_format(&buf[..n], version);
+            assert_eq!(u16::from_le_bytes([old[8], old[9]]), version);
+            assert!(old.len() <= n, "fields fewer");
+            let info = inspect(&old).unwrap();
+            assert_eq!(info.config, a.cfg, "version {version}");
+            let mut b = cartpole::Learner::new(cartpole::config(), 99);
+            assert_eq!(restore(&old, "cartpole", &mut b).unwrap(), meta);
+            assert_eq!(b.cfg.twin_immediate_after, twin);
+            assert_eq!(b.cfg.label_low_slack, [0.0; crate::mapping::MAX_DIMS]);
+            learn_in_step(&mut a, &mut b, 400..500);
+            assert_eq!(a.policy.params(), b.policy.params());
+            // Versions before 4 are refused by name.
+            let mut older = old.clone();
+            older[8..10].copy_from_slice(&3u16.to_le_bytes());
+            let e = inspect(&older).unwrap_err();
+            assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
+            assert!(e.to_string().contains("versions 4 to 6"), "{e}");
+        }
     }
 
     #[test]
@@ -768,6 +804,7 @@ mod tests {
         let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
         let mut b = cartpole::Learner::new(cartpole::config(), 99);
         assert_eq!(restore(&buf[..n], "cartpole", &mut b).unwrap(), meta);
+        assert_eq!(b.cfg, a.cfg);
         assert_eq!(a.policy.params(), b.policy.params());
         assert_eq!(a.average.params(), b.average.params());
         assert_ne!(a.average.params(), a.policy.params());
@@ -775,6 +812,22 @@ mod tests {
         assert_eq!(a.policy.params(), b.policy.params());
         assert_eq!(a.deployed().params(), b.deployed().params());
         assert_eq!(a.stats, b.stats);
+    }
+
+    #[test]
+    fn the_label_slack_is_carried() {
+        let mut c = averaged();
+        c.label_low_slack[0] = 0.25;
+        let mut a = taught_with(c, 4, 300);
+        let meta = CheckpointMeta::default();
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
+        assert_eq!(inspect(&buf[..n]).unwrap().config.label_low_slack[0], 0.25);
+        let mut b = cartpole::Learner::new(cartpole::config(), 99);
+        restore(&buf[..n], "cartpole", &mut b).unwrap();
+        assert_eq!(b.cfg, a.cfg);
+        learn_in_step(&mut a, &mut b, 300..400);
+        assert_eq!(a.policy.params(), b.policy.params());
     }
 
     #[test]

@@ -106,6 +106,10 @@ pub struct DeskOptions {
     pub average_ticks: Option<u32>,
     /// Control steps before mirror twins join the immediate step (None: the preset's).
     pub twin_immediate_after: Option<u32>,
+    /// How far below the lower action bound a label may go, action units;
+    /// one value for every dimension or one per dimension (None: the
+    /// preset's; the paper's is 0).
+    pub label_low_slack: Option<Vec<f32>>,
     /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
     /// most this, action units; one value for every dimension or one per
     /// dimension (None: the preset's; the paper's is 0).
@@ -159,6 +163,7 @@ impl Default for DeskOptions {
             single_step: None,
             average_ticks: None,
             twin_immediate_after: None,
+            label_low_slack: None,
             dead_zone: None,
             teacher_lateral_accel: None,
             teacher_gas_gain: None,
@@ -325,7 +330,8 @@ impl Clock for DeskClock {
 
 /// Applies the learner flags every world shares (`--no-buffer`, `--adam`, `--sgd`,
 /// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
-/// `--single-step`) to a preset's settings.
+/// `--single-step`, `--average-ticks`, `--twin-immediate-after`,
+/// `--label-low-slack`) to a preset's settings.
 pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     cfg.use_buffer = opts.use_buffer;
     if let Some(kind) = opts.optimizer {
@@ -351,6 +357,16 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(n) = opts.twin_immediate_after {
         cfg.twin_immediate_after = n;
+    }
+    match opts.label_low_slack.as_deref() {
+        None => {}
+        Some([all]) => cfg.label_low_slack = [*all; crate::mapping::MAX_DIMS],
+        Some(per_dim) => {
+            cfg.label_low_slack = [0.0; crate::mapping::MAX_DIMS];
+            for (z, d) in cfg.label_low_slack.iter_mut().zip(per_dim) {
+                *z = *d;
+            }
+        }
     }
 }
 
@@ -625,6 +641,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "single_step": l.single_step,
             "average_ticks": l.average_ticks,
             "twin_immediate_after": l.twin_immediate_after,
+            "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,

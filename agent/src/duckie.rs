@@ -59,6 +59,7 @@ pub const fn config() -> LearnerConfig {
         single_step: 1.0,
         average_ticks: 0,
         twin_immediate_after: 0,
+        label_low_slack: [0.0; MAX_DIMS],
     }
 }
 

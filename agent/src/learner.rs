@@ -49,6 +49,13 @@ pub struct LearnerConfig {
     /// (0: from the first step; logs written before this field read as 0).
     #[serde(default)]
     pub twin_immediate_after: u32,
+    /// How far below [`LearnerConfig::action_low`] a label may go, per
+    /// dimension, in action units (0: labels clipped to the bounds, the
+    /// paper's); the action itself stays within the bounds, so "less brake"
+    /// on a light brake teaches the output to go below 0, not to rest on it
+    /// (logs written before this field read as 0).
+    #[serde(default)]
+    pub label_low_slack: [f32; MAX_DIMS],
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -196,13 +203,14 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         }
     }
 
-    /// The label `y = clip(a + e*h)` per dimension.
+    /// The label `y = clip(a + e*h)` per dimension, to the bounds widened
+    /// below by [`LearnerConfig::label_low_slack`].
     pub fn label(&self, a: &[f32; A], h: &[f32; A]) -> [f32; A] {
         let e = self.cfg.error_magnitude;
         core::array::from_fn(|d| {
             clamp(
                 a[d] + e * h[d],
-                self.cfg.action_low[d],
+                self.cfg.action_low[d] - self.cfg.label_low_slack[d],
                 self.cfg.action_high[d],
             )
         })
@@ -397,6 +405,36 @@ mod tests {
         let mut after = [0.0];
         fresh.act(&tw, &mut after);
         assert!(after[0] < before[0], "{before:?} -> {after:?}");
+    }
+
+    #[test]
+    fn the_label_slack_lets_labels_below_the_lower_bound_and_not_the_action() {
+        let mut c = cartpole::config();
+        c.label_low_slack[0] = 0.5;
+        let mut l = cartpole::Learner::new(c, 5);
+        let plain = cartpole::Learner::new(cartpole::config(), 5);
+        let s = [0.3, -0.2, 0.1, 0.05];
+        // e 1: a -0.8 asked lower labels -1.8, clipped to -1 - 0.5.
+        assert_eq!(l.label(&[-0.8], &[-1.0]), [-1.5]);
+        assert_eq!(plain.label(&[-0.8], &[-1.0]), [-1.0]);
+        // Upper bound as before.
+        assert_eq!(l.label(&[0.8], &[1.0]), [1.0]);
+        // Corrected down on every step: the action never leaves the bounds,
+        // and with labels below the bound it falls further than without.
+        let mut plain = plain;
+        let (mut a, mut b) = ([0.0], [0.0]);
+        for t in 0..300 {
+            l.act(&s, &mut a);
+            plain.act(&s, &mut b);
+            assert!((-1.0..=1.0).contains(&a[0]), "{a:?}");
+            l.learn(t, &s, &a, &[-1.0]);
+            plain.learn(t, &s, &b, &[-1.0]);
+        }
+        l.act(&s, &mut a);
+        plain.act(&s, &mut b);
+        assert!(a[0] < b[0] - 0.01, "slack {a:?}, none {b:?}");
+        assert!(l.buffer.iter_oldest_first().all(|p| p.label[0] >= -1.5));
+        assert!(l.buffer.iter_oldest_first().any(|p| p.label[0] < -1.0));
     }
 
     #[test]

@@ -48,6 +48,7 @@ pub mod cartpole {
             single_step: 1.0,
             average_ticks: 0,
             twin_immediate_after: 0,
+            label_low_slack: [0.0; MAX_DIMS],
         }
     }
 
@@ -117,6 +118,7 @@ pub mod car_racing {
             single_step: 1.0,
             average_ticks: 0,
             twin_immediate_after: 0,
+            label_low_slack: [0.0; MAX_DIMS],
         }
     }
 

@@ -90,6 +90,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
         .args(["--dead-zone", "0.05", "--eval-episodes", "0"])
         .args(["--replay-interval", "3", "--single-step", "0"])
         .args(["--average-ticks", "100", "--adam", "--lr", "0.0001"])
+        .args(["--label-low-slack", "0.25"])
         .arg("--summary")
         .arg(&summary)
         .output()
@@ -107,6 +108,7 @@ fn learner_and_teacher_flags_reach_the_run_and_its_summary() {
     assert_eq!(s["config"]["single_step"], 0.0);
     assert_eq!(s["config"]["average_ticks"], 100);
     assert_eq!(s["config"]["optimizer"], "Adam");
+    assert_eq!(s["config"]["label_low_slack"], serde_json::json!([0.25]));
     // Corrections were learnt through replay only.
     assert!(s["updates"]["batch"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["updates"]["single"], 0, "{s}");
@@ -134,6 +136,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             "give 1 or more",
         ),
         (&["--sim", "cartpole", "--single-step", "2"][..], "[0, 1]"),
+        (
+            &["--sim", "cartpole", "--label-low-slack", "1.5"][..],
+            "--label-low-slack: 1.5 is outside [0, 1]",
+        ),
+        (
+            &["--sim", "car-racing", "--label-low-slack", "0,0.1"][..],
+            "--label-low-slack: 2 values, but --sim car-racing has 3 action dimensions",
+        ),
         (
             &["--sim", "cartpole", "--average-ticks", "-5"][..],
             "--average-ticks",

@@ -96,6 +96,11 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["twin_immediate_after"],
             car_racing::REFINED_TWIN_IMMEDIATE_AFTER
         );
+        assert_eq!(
+            r.summary["config"]["label_low_slack"],
+            serde_json::json!([0.0, 0.0, 0.0]),
+            "labels clipped to the bounds, as the paper's"
+        );
         taught.extend(r.final_returns.iter().copied());
     }
     let (mu, _) = mean_std(&untrained);
@@ -140,7 +145,11 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
         );
         assert_eq!(
             r.summary["config"]["average_ticks"],
-            if refined { 2000 } else { 0 }
+            if refined {
+                car_racing::REFINED_AVERAGE_TICKS
+            } else {
+                0
+            }
         );
         assert_eq!(r.report.allocations_during_ticks, 0, "refined {refined}");
         assert_eq!(r.report.frees_during_ticks, 0, "refined {refined}");

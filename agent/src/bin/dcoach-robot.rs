@@ -99,6 +99,14 @@ OPTIONS:
                        not the immediate step, for the first N control steps
                        (default: the preset's; --settings refined 7380 = 6
                        simulated minutes of Car Racing)
+    --label-low-slack S
+                       labels may go up to S below an action's lower
+                       bound (the action itself stays within it), so a
+                       correction down on an action near its bound
+                       teaches the output below it;
+                       S1,S2,.. gives one per action dimension (default 0,
+                       the paper's, also with --settings refined; car-racing
+                       0,0,0.1 lets brake labels go to -0.1: docs/results.md)
     --dead-zone D      simulated teacher: no correction on a dimension while
                        |a_teacher - a| <= D (default 0, the paper's teacher);
                        D1,D2,.. gives one per action dimension
@@ -241,6 +249,17 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 o.twin_immediate_after =
                     Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
             }
+            "--label-low-slack" => {
+                let mut slack = Vec::new();
+                for v in value(args, &mut i, a)?.split(',') {
+                    let d: f32 = number(v, a, "a number or a comma-separated list of numbers")?;
+                    if !(0.0..=1.0).contains(&d) {
+                        return Err(format!("--label-low-slack: {d} is outside [0, 1]"));
+                    }
+                    slack.push(d);
+                }
+                o.label_low_slack = Some(slack);
+            }
             "--dead-zone" => {
                 let mut zones = Vec::new();
                 for v in value(args, &mut i, a)?.split(',') {
@@ -331,11 +350,17 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     if o.minutes.is_nan() || o.minutes <= 0.0 {
         return Err("--minutes must be positive".into());
     }
-    if let Some(z) = o.dead_zone.as_ref().filter(|z| z.len() > 1) {
-        if z.len() != o.sim.action_dim() {
+    let lens = [
+        (o.dead_zone.as_ref().map(Vec::len), "--dead-zone"),
+        (
+            o.label_low_slack.as_ref().map(Vec::len),
+            "--label-low-slack",
+        ),
+    ];
+    for (len, flag) in lens {
+        if let Some(n) = len.filter(|n| *n > 1 && *n != o.sim.action_dim()) {
             return Err(format!(
-                "--dead-zone: {} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
-                z.len(),
+                "{flag}: {n} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
                 o.sim.name(),
                 o.sim.action_dim()
             ));
