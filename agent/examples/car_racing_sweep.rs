@@ -11,7 +11,8 @@
 //! tracks (20), tbase (first scoring track: 1000000), threads (1), single (weight of Algorithm 1's immediate step: 1),
 //! vband (m/s: pedal feedback only while the speed is off the teacher's
 //! target by more than this; 0 = off), consolidate (replay-only steps after
-//! teaching, then a last score: 0), norm (standardise the latent per
+//! teaching, then a last score of the deployed policy, made symmetric with
+//! symeval: 0), norm (standardise the latent per
 //! dimension with statistics of five teacher tracks: 0|1), smin (0.05: the
 //! smallest s.d. used by norm), lrend and lrfrom (lr falls linearly from
 //! minute lrfrom to lrend at the end; lrend 0 = constant), ema (the learner's
@@ -48,6 +49,8 @@
 //! another seed learns the same corrections; the mean of both is scored,
 //! also made symmetric: 1), dump (ticks at
 //! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm),
+//! lowm (per dimension, how far a label may go below the action's lower
+//! bound, `LearnerConfig::label_low_slack`, `--label-low-slack`: 0,0,0),
 //! zscale (multiply the latent by this, through the encoder's last layer: 1)
 //! and zstats (print the latent's mean, max, non-zero count and L2 norm every
 //! 200 of the first 2000 ticks: 0|1).
@@ -92,6 +95,11 @@ fn run<const K: usize>(a: &Args) {
     cfg.buffer_capacity = a.num("k", 1000.0) as u32;
     cfg.single_step = a.num("single", 1.0) as f32;
     cfg.average_ticks = a.num("ema", 0.0) as u32;
+    // Labels may go this far below each dimension's lower bound (the
+    // executed action stays within the bounds).
+    for (d, m) in a.list("lowm", "0,0,0").iter().enumerate() {
+        cfg.label_low_slack[d] = *m as f32;
+    }
     // The refined settings' schedule is m2until=6; mirror=2 never lets the
     // twin into the immediate step.
     cfg.twin_immediate_after = if a.num("mirror", 0.0) == 2.0 {
@@ -467,13 +475,19 @@ fn run<const K: usize>(a: &Args) {
         for i in 0..consolidate {
             learner.learn(i * b, &z, &act, &[0.0; 3]);
         }
-        let seeds: Vec<u64> = (0..tracks).map(|k| EVAL_SEED_BASE + k).collect();
-        let s: Vec<f64> = score_tracks(&weights, &learner.policy, &seeds, threads)
-            .iter()
-            .map(|s| s.score)
-            .collect();
+        let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
+        let deployment = if symeval {
+            dcoach_agent::model::Deployment::Symmetric
+        } else {
+            dcoach_agent::model::Deployment::Alone
+        };
+        let s: Vec<f64> =
+            score_tracks_with(&weights, learner.deployed(), &seeds, threads, deployment)
+                .iter()
+                .map(|s| s.score)
+                .collect();
         println!(
-            "CONSOLIDATED ({consolidate} replay steps): {}",
+            "CONSOLIDATED ({consolidate} replay steps, deployed {deployment:?}): {}",
             score_line(&s).0
         );
     }
