@@ -25,7 +25,7 @@ use dcoach_agent::pixel_desk::{
 };
 use dcoach_agent::preset::car_racing;
 use dcoach_sims::car_racing::teacher::{evaluate_teacher, PathFollower, PursuitParams};
-use dcoach_sims::car_racing::CarRacing;
+use dcoach_sims::car_racing::{CarRacing, CarRacingConfig};
 
 type Loaded = (EncoderWeights, Box<car_racing::Policy>, Deployment);
 
@@ -68,7 +68,7 @@ fn main() {
         let names: Vec<&str> = g.iter().map(|&i| paths[i].as_str()).collect();
         println!("{mode} beta {beta}: {m:.2} ± {sd:.2} ({n900} ≥ 900) {names:?}");
         if std::env::var("PER").is_ok() {
-            let t = evaluate_teacher(params, seeds.iter().copied(), true);
+            let t = evaluate_teacher(params, seeds.iter().copied(), false);
             let mut loss = 0.0;
             for (i, r) in t.iter().enumerate() {
                 let d = r.score - v[i];
@@ -138,15 +138,23 @@ fn drive(
 /// The `speed` mode: the teacher alone, then each policy's pedals against it.
 fn speed(loaded: &[Loaded], params: PursuitParams, seeds: &[u64]) {
     let mut world = CarRacing::new(world_config(None), 0);
+    // The teacher alone needs no frames.
+    let mut physics = CarRacing::new(
+        CarRacingConfig {
+            render: false,
+            ..world_config(None)
+        },
+        0,
+    );
     for &track in seeds {
-        world.reset(track);
+        physics.reset(track);
         let mut f = PathFollower::new(params);
         let (mut vs, mut n, mut sc) = (0.0, 0u32, 0.0);
         loop {
-            let a = f.action(&world.track, &world.car);
-            vs += world.car.speed();
+            let a = f.action(&physics.track, &physics.car);
+            vs += physics.car.speed();
             n += 1;
-            let st = world.step(a);
+            let st = physics.step(a);
             sc += st.reward;
             if st.end.is_some() {
                 break;

@@ -13,7 +13,7 @@ use dcoach_hw::Clock;
 use dcoach_sims::cartpole::{
     CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor, CartPoleTeacher,
 };
-use dcoach_sims::{FeedbackSettings, SimClock, MAX_DIMS};
+use dcoach_sims::{FeedbackSettings, SimClock};
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::cell::RefCell;
@@ -358,15 +358,17 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     if let Some(n) = opts.twin_immediate_after {
         cfg.twin_immediate_after = n;
     }
-    match opts.label_low_slack.as_deref() {
-        None => {}
-        Some([all]) => cfg.label_low_slack = [*all; crate::mapping::MAX_DIMS],
-        Some(per_dim) => {
-            cfg.label_low_slack = [0.0; crate::mapping::MAX_DIMS];
-            for (z, d) in cfg.label_low_slack.iter_mut().zip(per_dim) {
-                *z = *d;
-            }
-        }
+    if let Some(slack) = opts.label_low_slack.as_deref() {
+        cfg.label_low_slack = per_dimension(slack);
+    }
+}
+
+/// A flag's values as one per action dimension: a single value for every
+/// dimension, or one each (the rest 0).
+fn per_dimension<T: Copy + Default, const N: usize>(values: &[T]) -> [T; N] {
+    match values {
+        [all] => [*all; N],
+        per_dim => core::array::from_fn(|d| per_dim.get(d).copied().unwrap_or_default()),
     }
 }
 
@@ -387,17 +389,10 @@ pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> Feedba
         alpha: opts.alpha.unwrap_or(preset.alpha),
         tau: opts.tau.unwrap_or(preset.tau),
         p_err: opts.p_err,
-        dead_zone: match opts.dead_zone.as_deref() {
-            None => preset.dead_zone,
-            Some([all]) => [*all; MAX_DIMS],
-            Some(per_dim) => {
-                let mut z = [0.0; MAX_DIMS];
-                for (z, d) in z.iter_mut().zip(per_dim) {
-                    *z = *d;
-                }
-                z
-            }
-        },
+        dead_zone: opts
+            .dead_zone
+            .as_deref()
+            .map_or(preset.dead_zone, per_dimension),
     }
 }
 

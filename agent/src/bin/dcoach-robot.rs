@@ -160,6 +160,26 @@ fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T, St
         .map_err(|_| format!("{flag}: \"{s}\" is not {what}"))
 }
 
+/// A comma-separated list of numbers for `flag`, each refused unless `ok`
+/// (`range` names the allowed values in the message).
+fn number_list<T: std::str::FromStr + Copy + std::fmt::Display>(
+    s: &str,
+    flag: &str,
+    range: &str,
+    ok: impl Fn(T) -> bool,
+) -> Result<Vec<T>, String> {
+    s.split(',')
+        .map(|v| {
+            let d: T = number(v, flag, "a number or a comma-separated list of numbers")?;
+            if ok(d) {
+                Ok(d)
+            } else {
+                Err(format!("{flag}: {d} is outside {range}"))
+            }
+        })
+        .collect()
+}
+
 fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     let mut o = DeskOptions {
         sim: SimKind::Duckie,
@@ -250,26 +270,14 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
             }
             "--label-low-slack" => {
-                let mut slack = Vec::new();
-                for v in value(args, &mut i, a)?.split(',') {
-                    let d: f32 = number(v, a, "a number or a comma-separated list of numbers")?;
-                    if !(0.0..=1.0).contains(&d) {
-                        return Err(format!("--label-low-slack: {d} is outside [0, 1]"));
-                    }
-                    slack.push(d);
-                }
-                o.label_low_slack = Some(slack);
+                o.label_low_slack = Some(number_list(value(args, &mut i, a)?, a, "[0, 1]", |d| {
+                    (0.0..=1.0).contains(&d)
+                })?)
             }
             "--dead-zone" => {
-                let mut zones = Vec::new();
-                for v in value(args, &mut i, a)?.split(',') {
-                    let d: f64 = number(v, a, "a number or a comma-separated list of numbers")?;
-                    if !(0.0..2.0).contains(&d) {
-                        return Err(format!("--dead-zone: {d} is outside [0, 2)"));
-                    }
-                    zones.push(d);
-                }
-                o.dead_zone = Some(zones);
+                o.dead_zone = Some(number_list(value(args, &mut i, a)?, a, "[0, 2)", |d| {
+                    (0.0..2.0).contains(&d)
+                })?)
             }
             "--teacher-lateral-accel" => {
                 let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
