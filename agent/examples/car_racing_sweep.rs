@@ -21,8 +21,9 @@
 //! 1, 6), alat and hk (the teacher's lateral acceleration in bends, m/s², and
 //! its curvature preview, s: 230, 0.45), gg (the teacher's gas per m/s below
 //! its speed target, 0 = full gas: 0), bg (its brake per m/s above the
-//! target: 0.05) and teacher_only (score the teacher
-//! alone on the unseen tracks and stop: 0|1), pert (probability per step
+//! target: 0.05), hmax (its longest curvature preview, m, 0 = none: 0),
+//! decel (its braking-distance profile, m/s², 0 = off: 0) and teacher_only
+//! (score the teacher alone on the tracks from tbase and stop: 0|1), pert (probability per step
 //! that the teacher pushes the car: a burst of plen (30) steps of random
 //! actions, a new one every 10, during which the teacher gives no
 //! corrections; 0 = never) and pstop (share of pushes that are a full brake
@@ -137,10 +138,12 @@ fn run<const K: usize>(a: &Args) {
         horizon_k: a.num("hk", PursuitParams::default().horizon_k),
         gas_gain: a.num("gg", 0.0),
         brake_gain: a.num("bg", PursuitParams::default().brake_gain),
+        decel: a.num("decel", 0.0),
+        horizon_max: a.num("hmax", 0.0),
         ..PursuitParams::default()
     };
     if a.num("teacher_only", 0.0) != 0.0 {
-        teacher_alone(pp, tracks);
+        teacher_alone(pp, tbase, tracks);
         return;
     }
     let mut follower = PathFollower::new(pp);
@@ -499,8 +502,8 @@ fn run<const K: usize>(a: &Args) {
 }
 
 /// The teacher alone on the unseen tracks: mean score, steps and runs >= 900.
-fn teacher_alone(pp: PursuitParams, tracks: u64) {
-    let runs = evaluate_teacher(pp, (0..tracks).map(|k| EVAL_SEED_BASE + k), false);
+fn teacher_alone(pp: PursuitParams, tbase: u64, tracks: u64) {
+    let runs = evaluate_teacher(pp, (0..tracks).map(|k| tbase + k), false);
     let s: Vec<f64> = runs.iter().map(|r| r.score).collect();
     let steps = runs.iter().map(|r| r.steps as f64).sum::<f64>() / tracks.max(1) as f64;
     println!(

@@ -198,6 +198,47 @@ fn a_gas_gain_eases_off_near_the_speed_target_and_still_drives() {
 }
 
 #[test]
+fn a_horizon_cap_ignores_far_bends_and_a_braking_profile_heeds_them() {
+    let mut world = CarRacing::new(CarRacingConfig::default(), 0);
+    world.reset(0);
+    let base = PursuitParams {
+        gas_gain: 0.1,
+        a_lat: 150.0,
+        ..Default::default()
+    };
+    let mut plain = PathFollower::new(base);
+    let mut capped = PathFollower::new(PursuitParams {
+        horizon_max: 20.0,
+        ..base
+    });
+    let mut profile = PathFollower::new(PursuitParams {
+        decel: 60.0,
+        ..base
+    });
+    let (mut faster, mut slower) = (0, 0);
+    for _ in 0..600 {
+        let a = plain.action(&world.track, &world.car);
+        capped.action(&world.track, &world.car);
+        profile.action(&world.track, &world.car);
+        // Fewer bends count with the cap, more with the profile.
+        assert!(capped.v_target >= plain.v_target, "cap");
+        assert!(profile.v_target <= plain.v_target, "profile");
+        faster += (capped.v_target > plain.v_target) as u32;
+        slower += (profile.v_target < plain.v_target) as u32;
+        world.step(a);
+    }
+    assert!(
+        faster > 20 && slower > 20,
+        "{faster} faster, {slower} slower"
+    );
+    // The cap brakes only for bends in view and still drives well.
+    let r = evaluate_teacher(capped.params, 0..10, false);
+    let mean = r.iter().map(|e| e.score).sum::<f64>() / 10.0;
+    println!("horizon at most 20 m, seeds 0..9: mean {mean:.2}");
+    assert!(mean >= 900.0, "mean {mean}");
+}
+
+#[test]
 fn hal_handles_drive_episodes_and_the_teacher_corrects() {
     let world = RefCell::new(CarRacing::with_run_seed(CarRacingConfig::default(), 42));
     let first_seed = world.borrow().seed;

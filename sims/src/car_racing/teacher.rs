@@ -36,6 +36,14 @@ pub struct PursuitParams {
     /// Gas per m/s below the speed target, 1/(m/s), at most [`PursuitParams::gas`]
     /// (0: [`PursuitParams::gas`] whenever below the target).
     pub gas_gain: f64,
+    /// Braking-distance speed profile: a bend beyond the preview horizon
+    /// also caps the speed, at `sqrt(v_bend² + 2·decel·d)` for a bend `d`
+    /// metres past the horizon, so the car slows gradually before it, m/s²
+    /// (0: only bends within the horizon count).
+    pub decel: f64,
+    /// Longest curvature preview, metres (0: no limit), e.g. to keep the
+    /// teacher's braking to bends that are in the camera's view.
+    pub horizon_max: f64,
 }
 
 impl Default for PursuitParams {
@@ -60,16 +68,26 @@ pub fn check_lateral_accel(a_lat: f64) -> Result<f64, String> {
     }
 }
 
+/// `v` if it is zero or positive and finite, else an error naming it in
+/// `unit` with an `example` of a good value.
+fn zero_or_positive(v: f64, unit: &str, example: &str) -> Result<f64, String> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{v} {unit} is not zero or positive; give e.g. {example}"))
+    }
+}
+
 /// Checks a gas gain for [`PursuitParams::gas_gain`], 1/(m/s): it must be
 /// zero (full gas whenever below the speed target) or positive and finite.
 pub fn check_gas_gain(gain: f64) -> Result<f64, String> {
-    if gain >= 0.0 && gain.is_finite() {
-        Ok(gain)
-    } else {
-        Err(format!(
-            "{gain} per m/s is not zero or positive; give e.g. 0.1 (0: full gas below the target)"
-        ))
-    }
+    zero_or_positive(gain, "per m/s", "0.1 (0: full gas below the target)")
+}
+
+/// Checks a preview limit for [`PursuitParams::horizon_max`], metres: it
+/// must be zero (no limit) or positive and finite.
+pub fn check_horizon_max(m: f64) -> Result<f64, String> {
+    zero_or_positive(m, "m", "20 (0: no limit)")
 }
 
 impl PursuitParams {
@@ -86,6 +104,8 @@ impl PursuitParams {
             gas: 1.0,
             slip_max: 6.0,
             gas_gain: 0.0,
+            decel: 0.0,
+            horizon_max: 0.0,
         }
     }
 }
@@ -180,15 +200,32 @@ impl PathFollower {
         let kappa = 2.0 * lx / l2;
         let steer = (WHEELBASE * kappa).atan().clamp(-1.0, 1.0);
         // Speed target from the sharpest curvature within the preview horizon.
-        let horizon = (pr.horizon_k * v).max(5.0);
+        let mut horizon = (pr.horizon_k * v).max(5.0);
+        if pr.horizon_max > 0.0 {
+            horizon = horizon.min(pr.horizon_max);
+        }
         let mut v_target = pr.v_max;
         let steps = (horizon / 3.5).ceil() as usize + 1;
-        for k in 0..steps {
+        // With a braking profile, bends up to the distance needed to brake
+        // from v_max count too (points are 3.5 m apart).
+        let far = if pr.decel > 0.0 {
+            steps + ((pr.v_max * pr.v_max / (2.0 * pr.decel)) / 3.5).ceil() as usize
+        } else {
+            steps
+        };
+        for k in 0..far.min(n) {
             let a = track.points[(i0 + k + n - 1) % n].beta;
             let b = track.points[(i0 + k + 1) % n].beta;
             let curv = wrap(b - a).abs() / 7.0;
             if curv > 1e-6 {
-                v_target = v_target.min((pr.a_lat / curv).sqrt());
+                let v_bend = (pr.a_lat / curv).sqrt();
+                let past = 3.5 * k.saturating_sub(steps - 1) as f64;
+                let cap = if past > 0.0 {
+                    (v_bend * v_bend + 2.0 * pr.decel * past).sqrt()
+                } else {
+                    v_bend
+                };
+                v_target = v_target.min(cap);
             }
         }
         self.v_target = v_target;
