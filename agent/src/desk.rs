@@ -120,6 +120,9 @@ pub struct DeskOptions {
     /// Car Racing: the simulated teacher's gas per m/s below its speed
     /// target, 1/(m/s), 0 = full gas (None: the settings' own).
     pub teacher_gas_gain: Option<f64>,
+    /// Car Racing: the farthest bend the simulated teacher slows down for,
+    /// metres, 0 = no limit (None: the settings' own).
+    pub teacher_horizon_max: Option<f64>,
     /// Car Racing: this project's refined settings instead of the paper's
     /// (see `preset::car_racing::refined`).
     pub refined: bool,
@@ -167,6 +170,7 @@ impl Default for DeskOptions {
             dead_zone: None,
             teacher_lateral_accel: None,
             teacher_gas_gain: None,
+            teacher_horizon_max: None,
             refined: false,
             mirror: None,
             no_progress_steps: None,

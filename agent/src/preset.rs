@@ -148,6 +148,11 @@ pub mod car_racing {
     /// teacher, 1/(m/s): full gas from 10 m/s below, easing off as it gets
     /// there (the default teacher floors it until the target).
     pub const REFINED_TEACHER_GAS_GAIN: f64 = 0.1;
+    /// Farthest bend the refined settings' simulated teacher slows down for,
+    /// metres (its curvature preview is `horizon_k·v`, at most this): at
+    /// speed it brakes for bends in the camera's view, not for ones beyond
+    /// it (the default teacher's preview has no limit).
+    pub const REFINED_TEACHER_HORIZON_MAX: f64 = 20.0;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
@@ -156,7 +161,8 @@ pub mod car_racing {
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
     /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
-    /// takes bends at [`REFINED_TEACHER_A_LAT`] and eases off the gas near
+    /// takes bends at [`REFINED_TEACHER_A_LAT`], slows for bends at most
+    /// [`REFINED_TEACHER_HORIZON_MAX`] ahead and eases off the gas near
     /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]); the runs with these
     /// settings also teach each correction's left–right mirror
     /// (`pixels::PixelObserver::mirror`, `--mirror`), in the immediate step

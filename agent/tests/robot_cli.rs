@@ -192,6 +192,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "duckie", "--teacher-gas-gain", "0.1"][..],
             "--teacher-gas-gain is for --sim car-racing only",
         ),
+        (
+            &["--sim", "car-racing", "--teacher-horizon-max", "-5"][..],
+            "--teacher-horizon-max: -5 m is not zero or positive",
+        ),
+        (
+            &["--sim", "duckie", "--teacher-horizon-max", "20"][..],
+            "--teacher-horizon-max is for --sim car-racing only",
+        ),
     ] {
         let out = robot().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} must be refused");

@@ -4,7 +4,8 @@ use crate::envs::{Driver, Env};
 use dcoach_agent::model::Deployment;
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
 use dcoach_sims::car_racing::{
-    check_gas_gain, check_lateral_accel, CarRacing, CarRacingConfig, PathFollower, PursuitParams,
+    check_gas_gain, check_horizon_max, check_lateral_accel, CarRacing, CarRacingConfig,
+    PathFollower, PursuitParams,
 };
 use serde_json::json;
 
@@ -40,6 +41,10 @@ pub struct Args {
     /// gas until the target; `--settings refined` teaches with 0.1).
     #[arg(long, value_name = "G")]
     pub teacher_gas_gain: Option<f64>,
+    /// The farthest bend the teacher slows down for, metres (0: no limit;
+    /// `--settings refined` teaches with 20).
+    #[arg(long, value_name = "M")]
+    pub teacher_horizon_max: Option<f64>,
     /// Print one line per episode.
     #[arg(long)]
     pub verbose: bool,
@@ -92,6 +97,10 @@ pub fn run(a: Args) -> Result<(), String> {
     }
     if let Some(g) = a.teacher_gas_gain {
         params.gas_gain = check_gas_gain(g).map_err(|e| format!("--teacher-gas-gain: {e}"))?;
+    }
+    if let Some(m) = a.teacher_horizon_max {
+        params.horizon_max =
+            check_horizon_max(m).map_err(|e| format!("--teacher-horizon-max: {e}"))?;
     }
     let mut world = CarRacing::new(cfg, a.seed_start);
     let mut follower = PathFollower::new(params);

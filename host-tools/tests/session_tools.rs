@@ -326,6 +326,22 @@ fn eval_scores_slower_and_easing_teachers_and_refuses_bad_values() {
     );
     let (ok, _, err) = run(&["eval", "--env", "car-racing", "--teacher-gas-gain=-1"]);
     assert!(!ok && err.contains("is not zero or positive"), "{err}");
+    // Slowing only for bends within 20 m: faster laps.
+    let near = mean(
+        &[
+            "--teacher-lateral-accel",
+            "150",
+            "--teacher-horizon-max",
+            "20",
+        ],
+        "near.json",
+    );
+    assert!(near > slow, "{slow} {near}");
+    let (ok, _, err) = run(&["eval", "--env", "car-racing", "--teacher-horizon-max=-1"]);
+    assert!(
+        !ok && err.contains("--teacher-horizon-max: -1 m is not zero or positive"),
+        "{err}"
+    );
     let (ok, _, err) = run(&[
         "eval",
         "--env",

@@ -91,6 +91,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["teacher_gas_gain"],
             car_racing::REFINED_TEACHER_GAS_GAIN
         );
+        assert_eq!(
+            r.summary["config"]["teacher_horizon_max"],
+            car_racing::REFINED_TEACHER_HORIZON_MAX
+        );
         assert_eq!(r.summary["config"]["mirror"], true);
         assert_eq!(
             r.summary["config"]["twin_immediate_after"],

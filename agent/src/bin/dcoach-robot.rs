@@ -118,6 +118,10 @@ OPTIONS:
                        car-racing: the simulated teacher's gas per m/s
                        below its speed target, 1/(m/s) (default 0: full
                        gas until the target; refined 0.1)
+    --teacher-horizon-max M
+                       car-racing: the farthest bend the simulated teacher
+                       slows down for, metres (default 0: no limit;
+                       refined 20, about what the camera shows ahead)
     --mirror on|off    car-racing: each correction also teaches the
                        left-right mirrored view with the steering label
                        negated (default: on with --settings refined, off
@@ -289,6 +293,11 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 let g = dcoach_sims::car_racing::check_gas_gain(g).map_err(|e| format!("{a}: {e}"))?;
                 o.teacher_gas_gain = Some(g);
             }
+            "--teacher-horizon-max" => {
+                let m: f64 = number(value(args, &mut i, a)?, a, "a number")?;
+                let m = dcoach_sims::car_racing::check_horizon_max(m).map_err(|e| format!("{a}: {e}"))?;
+                o.teacher_horizon_max = Some(m);
+            }
             "--settings" => match value(args, &mut i, a)? {
                 "paper" => o.refined = false,
                 "refined" => o.refined = true,
@@ -377,6 +386,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
     for (set, flag) in [
         (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
         (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
+        (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
         (o.mirror.is_some(), "--mirror"),
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
     ] {

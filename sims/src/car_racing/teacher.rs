@@ -74,7 +74,9 @@ fn zero_or_positive(v: f64, unit: &str, example: &str) -> Result<f64, String> {
     if v >= 0.0 && v.is_finite() {
         Ok(v)
     } else {
-        Err(format!("{v} {unit} is not zero or positive; give e.g. {example}"))
+        Err(format!(
+            "{v} {unit} is not zero or positive; give e.g. {example}"
+        ))
     }
 }
 
