@@ -22,7 +22,8 @@
 //! its curvature preview, s: 230, 0.45), gg (the teacher's gas per m/s below
 //! its speed target, 0 = full gas: 0), bg (its brake per m/s above the
 //! target: 0.05), hmax (its longest curvature preview, m, 0 = none: 0),
-//! decel (its braking-distance profile, m/s², 0 = off: 0) and teacher_only
+//! decel (its braking-distance profile, m/s², 0 = off: 0), lak and lamax
+//! (its steering lookahead per unit speed, s, and longest, m: 0.4, 30) and teacher_only
 //! (score the teacher alone on the tracks from tbase and stop: 0|1), pert (probability per step
 //! that the teacher pushes the car: a burst of plen (30) steps of random
 //! actions, a new one every 10, during which the teacher gives no
@@ -140,6 +141,8 @@ fn run<const K: usize>(a: &Args) {
         brake_gain: a.num("bg", PursuitParams::default().brake_gain),
         decel: a.num("decel", 0.0),
         horizon_max: a.num("hmax", 0.0),
+        la_max: a.num("lamax", PursuitParams::default().la_max),
+        la_k: a.num("lak", PursuitParams::default().la_k),
         ..PursuitParams::default()
     };
     if a.num("teacher_only", 0.0) != 0.0 {

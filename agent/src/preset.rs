@@ -143,7 +143,7 @@ pub mod car_racing {
     /// Lateral acceleration the refined settings' simulated teacher allows
     /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
     /// default teacher's is 230).
-    pub const REFINED_TEACHER_A_LAT: f64 = 150.0;
+    pub const REFINED_TEACHER_A_LAT: f64 = 140.0;
     /// Gas per m/s below its speed target of the refined settings' simulated
     /// teacher, 1/(m/s): full gas from 10 m/s below, easing off as it gets
     /// there (the default teacher floors it until the target).

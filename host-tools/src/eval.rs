@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long)]
     pub reference_params: bool,
     /// The teacher's allowed lateral acceleration in bends, m/s² (its speed
-    /// target is sqrt(A / curvature); `--settings refined` teaches with 150).
+    /// target is sqrt(A / curvature); `--settings refined` teaches with 140).
     #[arg(long, value_name = "A")]
     pub teacher_lateral_accel: Option<f64>,
     /// The teacher's gas per m/s below its speed target, 1/(m/s) (0: full

@@ -111,9 +111,9 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 910.8 (the averaged policy made symmetric, as the refined
-    // settings deploy it: tracks 907.5..914.2; 911.0 with the twins in the
-    // immediate step from the start).
+    // taught 912.6 (the averaged policy made symmetric, as the refined
+    // settings deploy it: 912.4 / 912.7 per seed, every track above 900;
+    // 910.8 with the teacher before its 20 m preview limit and a_lat 140).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(

@@ -113,7 +113,7 @@ OPTIONS:
     --teacher-lateral-accel A
                        car-racing: lateral acceleration the simulated
                        teacher allows in bends, m/s² (its speed target is
-                       sqrt(A / curvature); default 230, refined 150)
+                       sqrt(A / curvature); default 230, refined 140)
     --teacher-gas-gain G
                        car-racing: the simulated teacher's gas per m/s
                        below its speed target, 1/(m/s) (default 0: full
