@@ -123,9 +123,6 @@ pub struct DeskOptions {
     /// Car Racing: the farthest bend the simulated teacher slows down for,
     /// metres, 0 = no limit (None: the settings' own).
     pub teacher_horizon_max: Option<f64>,
-    /// Car Racing: the simulated teacher's longest steering lookahead,
-    /// metres (None: the settings' own).
-    pub teacher_lookahead_max: Option<f64>,
     /// Car Racing: this project's refined settings instead of the paper's
     /// (see `preset::car_racing::refined`).
     pub refined: bool,
@@ -174,7 +171,6 @@ impl Default for DeskOptions {
             teacher_lateral_accel: None,
             teacher_gas_gain: None,
             teacher_horizon_max: None,
-            teacher_lookahead_max: None,
             refined: false,
             mirror: None,
             no_progress_steps: None,

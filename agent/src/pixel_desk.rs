@@ -49,27 +49,24 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
 
 /// The simulated teacher's path follower for these options: the default
 /// one, or with the refined settings slower in bends, slowing only for
-/// bends near enough to see, steering for the road near the car and easing
-/// off the gas near its speed target; `--teacher-lateral-accel`,
-/// `--teacher-gas-gain`, `--teacher-horizon-max` and
-/// `--teacher-lookahead-max` override either.
+/// bends near enough to see and easing off the gas near its speed target;
+/// `--teacher-lateral-accel`, `--teacher-gas-gain` and
+/// `--teacher-horizon-max` override either.
 pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
     let base = PursuitParams::default();
-    let (a_lat, gas_gain, horizon_max, la_max) = if opts.refined {
+    let (a_lat, gas_gain, horizon_max) = if opts.refined {
         (
             car_racing::REFINED_TEACHER_A_LAT,
             car_racing::REFINED_TEACHER_GAS_GAIN,
             car_racing::REFINED_TEACHER_HORIZON_MAX,
-            car_racing::REFINED_TEACHER_LOOKAHEAD_MAX,
         )
     } else {
-        (base.a_lat, base.gas_gain, base.horizon_max, base.la_max)
+        (base.a_lat, base.gas_gain, base.horizon_max)
     };
     PursuitParams {
         a_lat: opts.teacher_lateral_accel.unwrap_or(a_lat),
         gas_gain: opts.teacher_gas_gain.unwrap_or(gas_gain),
         horizon_max: opts.teacher_horizon_max.unwrap_or(horizon_max),
-        la_max: opts.teacher_lookahead_max.unwrap_or(la_max),
         ..base
     }
 }
@@ -288,7 +285,6 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
                 record["teacher_gas_gain"] = json!(teacher_params.gas_gain);
                 record["teacher_horizon_max"] = json!(teacher_params.horizon_max);
-                record["teacher_lookahead_max"] = json!(teacher_params.la_max);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher =
@@ -389,7 +385,6 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     summary["config"]["teacher_lateral_accel"] = json!(teacher_params.a_lat);
     summary["config"]["teacher_gas_gain"] = json!(teacher_params.gas_gain);
     summary["config"]["teacher_horizon_max"] = json!(teacher_params.horizon_max);
-    summary["config"]["teacher_lookahead_max"] = json!(teacher_params.la_max);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     summary["config"]["mirror"] = json!(mirror);
     summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
@@ -422,21 +417,15 @@ mod tests {
         assert_eq!(default.gas_gain, 0.0, "the default teacher floors it");
         assert_eq!(r.horizon_max, car_racing::REFINED_TEACHER_HORIZON_MAX);
         assert_eq!(default.horizon_max, 0.0, "no preview limit by default");
-        assert_eq!(r.la_max, car_racing::REFINED_TEACHER_LOOKAHEAD_MAX);
-        assert!(r.la_max < default.la_max);
         assert_eq!(
             PursuitParams {
                 a_lat: default.a_lat,
                 gas_gain: default.gas_gain,
                 horizon_max: default.horizon_max,
-                la_max: default.la_max,
                 ..r
             },
             default
         );
-        o.teacher_lookahead_max = Some(30.0);
-        assert_eq!(car_racing_teacher_params(&o).la_max, 30.0);
-        o.teacher_lookahead_max = None;
         o.teacher_horizon_max = Some(0.0);
         assert_eq!(car_racing_teacher_params(&o).horizon_max, 0.0);
         o.teacher_horizon_max = None;

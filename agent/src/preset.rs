@@ -153,11 +153,6 @@ pub mod car_racing {
     /// speed it brakes for bends in the camera's view, not for ones beyond
     /// it (the default teacher's preview has no limit).
     pub const REFINED_TEACHER_HORIZON_MAX: f64 = 20.0;
-    /// Longest steering lookahead of the refined settings' simulated
-    /// teacher, metres (pure pursuit aims `la_k·v` ahead, at most this; the
-    /// default teacher's is 30): it steers for the road near the car, not
-    /// for a stretch at the edge of the view that may be another road.
-    pub const REFINED_TEACHER_LOOKAHEAD_MAX: f64 = 20.0;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,

@@ -200,10 +200,6 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "duckie", "--teacher-horizon-max", "20"][..],
             "--teacher-horizon-max is for --sim car-racing only",
         ),
-        (
-            &["--sim", "car-racing", "--teacher-lookahead-max", "3"][..],
-            "--teacher-lookahead-max: 3 m is below the shortest lookahead, 6 m",
-        ),
     ] {
         let out = robot().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} must be refused");

@@ -4,8 +4,8 @@ use crate::envs::{Driver, Env};
 use dcoach_agent::model::Deployment;
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
 use dcoach_sims::car_racing::{
-    check_gas_gain, check_horizon_max, check_lateral_accel, check_lookahead_max, CarRacing,
-    CarRacingConfig, PathFollower, PursuitParams,
+    check_gas_gain, check_horizon_max, check_lateral_accel, CarRacing, CarRacingConfig,
+    PathFollower, PursuitParams,
 };
 use serde_json::json;
 
@@ -45,10 +45,6 @@ pub struct Args {
     /// `--settings refined` teaches with 20).
     #[arg(long, value_name = "M")]
     pub teacher_horizon_max: Option<f64>,
-    /// The teacher's longest steering lookahead, metres, at least 6
-    /// (default 30; `--settings refined` teaches with 20).
-    #[arg(long, value_name = "M")]
-    pub teacher_lookahead_max: Option<f64>,
     /// Print one line per episode.
     #[arg(long)]
     pub verbose: bool,
@@ -105,10 +101,6 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(m) = a.teacher_horizon_max {
         params.horizon_max =
             check_horizon_max(m).map_err(|e| format!("--teacher-horizon-max: {e}"))?;
-    }
-    if let Some(m) = a.teacher_lookahead_max {
-        params.la_max =
-            check_lookahead_max(m).map_err(|e| format!("--teacher-lookahead-max: {e}"))?;
     }
     let mut world = CarRacing::new(cfg, a.seed_start);
     let mut follower = PathFollower::new(params);

@@ -25,10 +25,9 @@ fn encoder_path() -> PathBuf {
 const MARGIN: f64 = 850.0;
 /// A track scoring above this counts as driven well.
 const GOOD_TRACK: f64 = 800.0;
-/// Tracks of the eight that must score above [`GOOD_TRACK`] (seven do: with
-/// the teacher's 20 m steering lookahead seed 1 loses one track at 10
-/// minutes, 593.5, the others score 908.5..914.4).
-const GOOD_TRACKS: usize = 7;
+/// Tracks of the eight that must score above [`GOOD_TRACK`] (all do, the
+/// lowest by 108).
+const GOOD_TRACKS: usize = 8;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
@@ -96,10 +95,6 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["teacher_horizon_max"],
             car_racing::REFINED_TEACHER_HORIZON_MAX
         );
-        assert_eq!(
-            r.summary["config"]["teacher_lookahead_max"],
-            car_racing::REFINED_TEACHER_LOOKAHEAD_MAX
-        );
         assert_eq!(r.summary["config"]["mirror"], true);
         assert_eq!(
             r.summary["config"]["twin_immediate_after"],
@@ -116,10 +111,9 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 871.4 (the averaged policy made symmetric, as the refined
-    // settings deploy it: one track 593.5, seven 908.5..914.4; 912.6 with
-    // the teacher's lookahead up to 30 m, 910.8 also without its 20 m
-    // preview limit and at a_lat 150).
+    // taught 912.6 (the averaged policy made symmetric, as the refined
+    // settings deploy it: 912.4 / 912.7 per seed, every track above 900;
+    // 910.8 with the teacher before its 20 m preview limit and a_lat 140).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(

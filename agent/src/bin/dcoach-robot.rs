@@ -122,9 +122,6 @@ OPTIONS:
                        car-racing: the farthest bend the simulated teacher
                        slows down for, metres (default 0: no limit;
                        refined 20, about what the camera shows ahead)
-    --teacher-lookahead-max M
-                       car-racing: the simulated teacher's longest steering
-                       lookahead, metres, at least 6 (default 30, refined 20)
     --mirror on|off    car-racing: each correction also teaches the
                        left-right mirrored view with the steering label
                        negated (default: on with --settings refined, off
@@ -301,11 +298,6 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 let m = dcoach_sims::car_racing::check_horizon_max(m).map_err(|e| format!("{a}: {e}"))?;
                 o.teacher_horizon_max = Some(m);
             }
-            "--teacher-lookahead-max" => {
-                let m: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                let m = dcoach_sims::car_racing::check_lookahead_max(m).map_err(|e| format!("{a}: {e}"))?;
-                o.teacher_lookahead_max = Some(m);
-            }
             "--settings" => match value(args, &mut i, a)? {
                 "paper" => o.refined = false,
                 "refined" => o.refined = true,
@@ -395,7 +387,6 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
         (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
         (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
-        (o.teacher_lookahead_max.is_some(), "--teacher-lookahead-max"),
         (o.mirror.is_some(), "--mirror"),
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
     ] {

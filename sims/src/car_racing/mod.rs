@@ -22,7 +22,7 @@ pub use hal::{
     CarRacingActuator, CarRacingCamera, CarRacingMonitor, CarRacingPrivileged, CarRacingTeacher,
 };
 pub use teacher::{
-    check_gas_gain, check_horizon_max, check_lateral_accel, check_lookahead_max, evaluate_teacher,
-    PathFollower, PursuitParams,
+    check_gas_gain, check_horizon_max, check_lateral_accel, evaluate_teacher, PathFollower,
+    PursuitParams,
 };
 pub use world::episode_seed;

@@ -92,20 +92,6 @@ pub fn check_horizon_max(m: f64) -> Result<f64, String> {
     zero_or_positive(m, "m", "20 (0: no limit)")
 }
 
-/// Checks a longest steering lookahead for [`PursuitParams::la_max`],
-/// metres: finite and at least the shortest, `la_min` (6 m for every
-/// teacher here).
-pub fn check_lookahead_max(m: f64) -> Result<f64, String> {
-    let min = PursuitParams::reference().la_min;
-    if m >= min && m.is_finite() {
-        Ok(m)
-    } else {
-        Err(format!(
-            "{m} m is below the shortest lookahead, {min} m; give e.g. 20"
-        ))
-    }
-}
-
 impl PursuitParams {
     /// The golden reference controller's parameters (`controller_params`).
     pub fn reference() -> Self {
