@@ -53,22 +53,26 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
 /// `--teacher-lateral-accel`, `--teacher-gas-gain` and
 /// `--teacher-horizon-max` override either.
 pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
-    let base = PursuitParams::default();
-    let (a_lat, gas_gain, horizon_max) = if opts.refined {
-        (
-            car_racing::REFINED_TEACHER_A_LAT,
-            car_racing::REFINED_TEACHER_GAS_GAIN,
-            car_racing::REFINED_TEACHER_HORIZON_MAX,
-        )
-    } else {
-        (base.a_lat, base.gas_gain, base.horizon_max)
-    };
-    PursuitParams {
-        a_lat: opts.teacher_lateral_accel.unwrap_or(a_lat),
-        gas_gain: opts.teacher_gas_gain.unwrap_or(gas_gain),
-        horizon_max: opts.teacher_horizon_max.unwrap_or(horizon_max),
-        ..base
+    let mut p = PursuitParams::default();
+    if opts.refined {
+        p.a_lat = car_racing::REFINED_TEACHER_A_LAT;
+        p.gas_gain = car_racing::REFINED_TEACHER_GAS_GAIN;
+        p.horizon_max = car_racing::REFINED_TEACHER_HORIZON_MAX;
     }
+    PursuitParams {
+        a_lat: opts.teacher_lateral_accel.unwrap_or(p.a_lat),
+        gas_gain: opts.teacher_gas_gain.unwrap_or(p.gas_gain),
+        horizon_max: opts.teacher_horizon_max.unwrap_or(p.horizon_max),
+        ..p
+    }
+}
+
+/// Writes the simulated teacher's settings into a session record or a
+/// summary's `config`, under the same keys in both.
+fn put_teacher_params(v: &mut serde_json::Value, p: &PursuitParams) {
+    v["teacher_lateral_accel"] = json!(p.a_lat);
+    v["teacher_gas_gain"] = json!(p.gas_gain);
+    v["teacher_horizon_max"] = json!(p.horizon_max);
 }
 
 /// Whether each correction also teaches its left–right mirror: `--mirror`,
@@ -282,9 +286,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
                 record["mirror"] = json!(mirror);
-                record["teacher_lateral_accel"] = json!(teacher_params.a_lat);
-                record["teacher_gas_gain"] = json!(teacher_params.gas_gain);
-                record["teacher_horizon_max"] = json!(teacher_params.horizon_max);
+                put_teacher_params(&mut record, &teacher_params);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
                 let mut teacher =
@@ -382,9 +384,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
     summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
-    summary["config"]["teacher_lateral_accel"] = json!(teacher_params.a_lat);
-    summary["config"]["teacher_gas_gain"] = json!(teacher_params.gas_gain);
-    summary["config"]["teacher_horizon_max"] = json!(teacher_params.horizon_max);
+    put_teacher_params(&mut summary["config"], &teacher_params);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     summary["config"]["mirror"] = json!(mirror);
     summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);

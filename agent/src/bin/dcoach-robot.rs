@@ -164,6 +164,13 @@ fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T, St
         .map_err(|_| format!("{flag}: \"{s}\" is not {what}"))
 }
 
+/// A number for `flag` that `check` accepts (its message, after the flag's
+/// name, when it does not).
+fn checked(s: &str, flag: &str, check: fn(f64) -> Result<f64, String>) -> Result<f64, String> {
+    let v: f64 = number(s, flag, "a number")?;
+    check(v).map_err(|e| format!("{flag}: {e}"))
+}
+
 /// A comma-separated list of numbers for `flag`, each refused unless `ok`
 /// (`range` names the allowed values in the message).
 fn number_list<T: std::str::FromStr + Copy + std::fmt::Display>(
@@ -284,19 +291,25 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 })?)
             }
             "--teacher-lateral-accel" => {
-                let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                let g = dcoach_sims::car_racing::check_lateral_accel(g).map_err(|e| format!("{a}: {e}"))?;
-                o.teacher_lateral_accel = Some(g);
+                o.teacher_lateral_accel = Some(checked(
+                    value(args, &mut i, a)?,
+                    a,
+                    dcoach_sims::car_racing::check_lateral_accel,
+                )?)
             }
             "--teacher-gas-gain" => {
-                let g: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                let g = dcoach_sims::car_racing::check_gas_gain(g).map_err(|e| format!("{a}: {e}"))?;
-                o.teacher_gas_gain = Some(g);
+                o.teacher_gas_gain = Some(checked(
+                    value(args, &mut i, a)?,
+                    a,
+                    dcoach_sims::car_racing::check_gas_gain,
+                )?)
             }
             "--teacher-horizon-max" => {
-                let m: f64 = number(value(args, &mut i, a)?, a, "a number")?;
-                let m = dcoach_sims::car_racing::check_horizon_max(m).map_err(|e| format!("{a}: {e}"))?;
-                o.teacher_horizon_max = Some(m);
+                o.teacher_horizon_max = Some(checked(
+                    value(args, &mut i, a)?,
+                    a,
+                    dcoach_sims::car_racing::check_horizon_max,
+                )?)
             }
             "--settings" => match value(args, &mut i, a)? {
                 "paper" => o.refined = false,

@@ -221,11 +221,13 @@ impl PathFollower {
             let curv = wrap(b - a).abs() / 7.0;
             if curv > 1e-6 {
                 let v_bend = (pr.a_lat / curv).sqrt();
-                let past = 3.5 * k.saturating_sub(steps - 1) as f64;
-                let cap = if past > 0.0 {
-                    (v_bend * v_bend + 2.0 * pr.decel * past).sqrt()
-                } else {
+                // Past the horizon: the speed from which the car brakes to
+                // v_bend over the metres between.
+                let cap = if k < steps {
                     v_bend
+                } else {
+                    let past = 3.5 * (k + 1 - steps) as f64;
+                    (v_bend * v_bend + 2.0 * pr.decel * past).sqrt()
                 };
                 v_target = v_target.min(cap);
             }
