@@ -20,7 +20,7 @@ fn measure<const S: usize, const H1: usize, const H2: usize, const A: usize, con
         l.buffer
             .push(dcoach_agent::Correction { state: s, label: a });
     }
-    let mut buf = vec![0u8; checkpoint::capacity::<S, H1, H2, A, K>()];
+    let mut buf = vec![0u8; checkpoint::capacity::<S, H1, H2, A, K, 0>()];
     let meta = CheckpointMeta::default();
     let reps = 30;
     let (mut best, mut total) = (u128::MAX, 0u128);

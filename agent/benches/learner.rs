@@ -50,7 +50,7 @@ fn main() {
     println!("cartpole train step (mini-batch of 50, SGD): {batch:.1} us");
     // The learner is ~3.7 MB: build it on a thread with a large stack.
     std::thread::Builder::new()
-        .stack_size(64 << 20)
+        .stack_size(dcoach_agent::learner::LEARNER_STACK)
         .spawn(car_racing)
         .unwrap()
         .join()
@@ -137,7 +137,10 @@ fn car_racing() {
     println!("car-racing tick inference (preprocess + encode + head): {tick:.1} us");
     println!("car-racing train step (mini-batch of 100, SGD): {batch:.1} us");
     // The refined settings: Adam, and the weight average moved on every tick.
-    let mut l = filled(cr::refined());
+    // One head here; the refined settings' two heads below.
+    let mut one = cr::refined();
+    one.heads = 1;
+    let mut l = filled(one);
     // t = 11: no replay is due, so only the average moves; t = 10: one step.
     let idle = learn_us(&mut l, 11, &z, &a, 200);
     let adam = learn_us(&mut l, 10, &z, &a, 20);
@@ -163,22 +166,28 @@ fn car_racing() {
         20,
         9,
     );
-    let corr_twin = median_us(
-        || {
-            black_box(l.learn_with_twin(
-                11,
-                black_box(&z),
-                &a,
-                &h,
-                Some((&zt, &dcoach_agent::pixels::mirror_sign())),
-            ));
-        },
-        20,
-        9,
-    );
+    // A corrected tick at t = 11 with the correction's mirror twin.
+    let twin_tick = |l: &mut cr::Learner| {
+        let sign = dcoach_agent::pixels::mirror_sign();
+        median_us(
+            || {
+                black_box(l.learn_with_twin(11, black_box(&z), &a, &h, Some((&zt, &sign))));
+            },
+            20,
+            9,
+        )
+    };
+    let corr_twin = twin_tick(&mut l);
     println!("car-racing mirror twin (mirror 64x64 gray + encode): {twin:.1} us");
     println!(
         "car-racing refined, corrected tick (immediate step + mini-batch + average): {corr:.1} us"
     );
     println!("car-racing refined, corrected tick with the mirror twin: {corr_twin:.1} us");
+    // The refined settings' two heads learning the same corrections: both take every step.
+    let mut l = filled(cr::refined());
+    assert_eq!(l.heads(), 2);
+    let adam2 = learn_us(&mut l, 10, &z, &a, 20);
+    let corr2 = twin_tick(&mut l);
+    println!("car-racing refined, 2 heads, train step (mini-batch of 100 each): {adam2:.1} us");
+    println!("car-racing refined, 2 heads, corrected tick with the mirror twin: {corr2:.1} us");
 }

@@ -27,7 +27,7 @@ use dcoach_agent::preset::car_racing;
 use dcoach_sims::car_racing::teacher::{evaluate_teacher, PathFollower, PursuitParams};
 use dcoach_sims::car_racing::{CarRacing, CarRacingConfig};
 
-type Loaded = (EncoderWeights, Box<car_racing::Policy>, Deployment);
+type Loaded = (EncoderWeights, Vec<Box<car_racing::Policy>>, Deployment);
 
 fn env_num(key: &str) -> f32 {
     std::env::var(key).map_or(0.0, |v| v.parse().expect(key))
@@ -110,7 +110,7 @@ fn drive(
         loop {
             let mut a = [0.0f32; 3];
             for (d, &k) in drivers.iter_mut().zip(g) {
-                let ak = d.act(&loaded[k].1, world.frame());
+                let ak = d.act_heads(&loaded[k].1, world.frame());
                 for (x, y) in a.iter_mut().zip(ak) {
                     *x += y / g.len() as f32;
                 }
@@ -171,7 +171,7 @@ fn speed(loaded: &[Loaded], params: PursuitParams, seeds: &[u64]) {
                 (0u32, 0u32, 0.0, 0.0, 0u32);
             loop {
                 let t = f.action(&world.track, &world.car);
-                let a = d.act(&l.1, world.frame());
+                let a = d.act_heads(&l.1, world.frame());
                 let v = world.car.speed();
                 vs += v;
                 // The ceiling (110 m/s) on straights, capped for the mean.

@@ -57,7 +57,7 @@ fn main() {
         let mut end;
         let (mut g, mut backwards) = (PathFollower::new(params), 0u32);
         loop {
-            let a = driver.act(&policy, world.frame());
+            let a = driver.act_heads(&policy, world.frame());
             let t = f.action(&world.track, &world.car);
             for d in 0..3 {
                 dsum[d] += (a[d] - t[d]).abs() as f64;

@@ -8,8 +8,9 @@
 //! `cargo run --release -p dcoach-agent --example car_racing_rescue -- POLICY [TRACKS [FIRST [RESCUE [off]]]]`
 //! (100 tracks from 0, rescues of 60 steps).
 use dcoach_agent::desk::DeskOptions;
+use dcoach_agent::model::Deployment;
 use dcoach_agent::pixel_desk::{
-    car_racing_teacher_params, load_policy, mean_std, score_tracks, world_config, PixelDriver,
+    car_racing_teacher_params, load_policy, mean_std, score_tracks_with, world_config, PixelDriver,
 };
 use dcoach_sims::car_racing::teacher::PathFollower;
 use dcoach_sims::car_racing::CarRacing;
@@ -30,7 +31,7 @@ fn main() {
     // Driven as the bundle says (made symmetric if it records so).
     let mut driver = PixelDriver::deployed(enc, deployment);
     let seeds: Vec<u64> = (first..first + tracks).collect();
-    let alone: Vec<f64> = score_tracks(&enc, &policy, &seeds, 2)
+    let alone: Vec<f64> = score_tracks_with(&enc, &policy, &seeds, 2, Deployment::Alone)
         .iter()
         .map(|s| s.score)
         .collect();
@@ -42,7 +43,7 @@ fn main() {
         let (mut slow, mut left, mut n) = (0u32, 0u32, 0u32);
         let mut score = 0.0;
         loop {
-            let own = driver.act(&policy, world.frame());
+            let own = driver.act_heads(&policy, world.frame());
             // Every step, so the follower's nearest-point hint keeps up.
             let t = teacher.action(&world.track, &world.car);
             let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());

@@ -47,9 +47,9 @@
 //! here 0), symeval (also score
 //! the deployed policy made symmetric: the mean of its action and the
 //! mirrored action on the mirrored view: 0|1), symact (the policy made
-//! symmetric drives while teaching: 0|1), heads (2: a second head of
-//! another seed learns the same corrections; the mean of both is scored,
-//! also made symmetric: 1), dump (ticks at
+//! symmetric drives while teaching: 0|1), heads (up to 3: more heads of
+//! other seeds learn the same corrections, `LearnerConfig::heads`,
+//! `--heads`; the mean of all is scored, also made symmetric: 1), dump (ticks at
 //! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm),
 //! lowm (per dimension, how far a label may go below the action's lower
 //! bound, `LearnerConfig::label_low_slack`, `--label-low-slack`: 0,0,0),
@@ -62,7 +62,7 @@ use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::optim::OptimizerKind;
 use dcoach_agent::pixel_desk::{score_tracks, score_tracks_with, world_config, EVAL_SEED_BASE};
-use dcoach_agent::pixels::{load_encoder, mirror_sign, symmetric_mean, PixelPipeline, MIRROR_SIGN};
+use dcoach_agent::pixels::{load_encoder, mirror_sign, symmetric_mean, PixelPipeline};
 use dcoach_agent::preprocess::mirror_gray;
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
@@ -124,12 +124,11 @@ fn run<const K: usize>(a: &Args) {
     let rate = car_racing::RATE_HZ;
     let ticks = (minutes * 60.0 * rate).round() as u64;
 
-    let mut learner: Box<Learner<LATENT, 300, 300, 3, K>> = Box::new(Learner::new(cfg, seed));
-    // heads=2: a second head of another seed learns the same corrections
-    // (labels around the first head's action, which drives); scored as the
-    // mean of both heads' outputs.
-    let mut second: Option<Box<Learner<LATENT, 300, 300, 3, K>>> =
-        (a.num("heads", 1.0) >= 2.0).then(|| Box::new(Learner::new(cfg, seed + 1_000_003)));
+    // heads=N (up to 3): N heads learn the same corrections
+    // (`LearnerConfig::heads`, `--heads`; labels around the first head's
+    // action, which drives); the mean of all is scored too.
+    cfg.heads = a.num("heads", 1.0) as u8;
+    let mut learner: Box<Learner<LATENT, 300, 300, 3, K, 2>> = Box::new(Learner::new(cfg, seed));
     let mut pipe = PixelPipeline::boxed(weights);
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
     let pp = PursuitParams {
@@ -357,14 +356,8 @@ fn run<const K: usize>(a: &Args) {
                 pipe.encode_mirrored(&mut z_m);
             }
             learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
-            if let Some(l2) = second.as_mut() {
-                l2.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
-            }
         } else {
             learner.learn(t, &z, &act, &h);
-            if let Some(l2) = second.as_mut() {
-                l2.learn(t, &z, &act, &h);
-            }
         }
         for (k, m) in extra.iter_mut().enumerate() {
             // Uniform (Polyak–Ruppert) average from minute `tail` for the
@@ -428,11 +421,17 @@ fn run<const K: usize>(a: &Args) {
                     .collect();
                 println!("EMA  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
-            if let Some(l2) = second.as_ref() {
-                let heads = [learner.deployed(), l2.deployed()];
-                let s = score_heads(&weights, &heads, &seeds, false);
+            if learner.heads() > 1 {
+                let heads: Vec<_> = learner.deployed_heads().collect();
+                let by = |d| -> Vec<f64> {
+                    score_tracks_with(&weights, &heads, &seeds, threads, d)
+                        .iter()
+                        .map(|s| s.score)
+                        .collect()
+                };
+                let s = by(dcoach_agent::model::Deployment::Alone);
                 println!("HEADS minute {:.1}: {}", evals[next_eval], score_line(&s).0);
-                let s = score_heads(&weights, &heads, &seeds, true);
+                let s = by(dcoach_agent::model::Deployment::Symmetric);
                 println!(
                     "HEADS SYM minute {:.1}: {}",
                     evals[next_eval],
@@ -442,7 +441,7 @@ fn run<const K: usize>(a: &Args) {
             if symeval {
                 let s: Vec<f64> = score_tracks_with(
                     &weights,
-                    learner.deployed(),
+                    &[learner.deployed()],
                     &seeds,
                     threads,
                     dcoach_agent::model::Deployment::Symmetric,
@@ -488,7 +487,7 @@ fn run<const K: usize>(a: &Args) {
             dcoach_agent::model::Deployment::Alone
         };
         let s: Vec<f64> =
-            score_tracks_with(&weights, learner.deployed(), &seeds, threads, deployment)
+            score_tracks_with(&weights, &[learner.deployed()], &seeds, threads, deployment)
                 .iter()
                 .map(|s| s.score)
                 .collect();
@@ -589,42 +588,6 @@ fn score_ensemble(
             p.forward(&z, &mut acts);
             for (yd, pd) in y.iter_mut().zip(acts.y) {
                 *yd += pd / policies.len() as f32;
-            }
-        }
-        car_racing::clip_action(&y)
-    });
-    scores.iter().map(|s| s.score).collect()
-}
-
-/// Teacher-free scores of the mean output of `heads` (made symmetric too
-/// if `symmetric`), then clipped.
-fn score_heads(
-    encoder: &dcoach_agent::encoder::EncoderWeights,
-    heads: &[&car_racing::Policy],
-    seeds: &[u64],
-    symmetric: bool,
-) -> Vec<f64> {
-    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
-        Box::new(bytemuck::Zeroable::zeroed());
-    let mut pipe = PixelPipeline::boxed(*encoder);
-    let (mut z, mut zm) = ([0.0f32; LATENT], [0.0f32; LATENT]);
-    let scores = score_by(seeds, |frame| {
-        pipe.encode_rgb(frame, &mut z);
-        if symmetric {
-            pipe.encode_mirrored(&mut zm);
-        }
-        let mut y = [0.0f32; 3];
-        let k = heads.len() as f32 * if symmetric { 2.0 } else { 1.0 };
-        for p in heads {
-            p.forward(&z, &mut acts);
-            for (yd, pd) in y.iter_mut().zip(acts.y) {
-                *yd += pd / k;
-            }
-            if symmetric {
-                p.forward(&zm, &mut acts);
-                for (d, yd) in y.iter_mut().enumerate() {
-                    *yd += MIRROR_SIGN[d] * acts.y[d] / k;
-                }
             }
         }
         car_racing::clip_action(&y)

@@ -29,7 +29,7 @@ fn main() {
     let mut g = PathFollower::new(params);
     let mut n = 0u32;
     loop {
-        let a = driver.act(&policy, world.frame());
+        let a = driver.act_heads(&policy, world.frame());
         let t = f.action(&world.track, &world.car);
         let i = g.nearest(&world.track, world.car.position());
         let q = world.track.points[i];

@@ -7,10 +7,11 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 5; 2 added the buffer capacity to the
+//! 8      2     format version (currently 7; 2 added the buffer capacity to the
 //!              config, 3 its immediate-update switch, 4 the weight average,
-//!              5 the step the mirror twins join the immediate step; version
-//!              4 files still load, as twins in the immediate step throughout)
+//!              5 the step the mirror twins join the immediate step, 6 the
+//!              labels' slack below the bounds, 7 the extra heads; versions
+//!              4 to 6 still load, as one head without those settings)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -20,7 +21,10 @@
 //!                stats, RNG), zero padded to a multiple of 4;
 //!                u32 P, then P f32 policy, P f32 Adam m, P f32 Adam v,
 //!                P f32 weight average;
-//!                u32 len, u64 appended, len pairs of S + A f32 (oldest first)
+//!                u32 len, u64 appended, len pairs of S + A f32 (oldest first);
+//!                per extra head in use (config.heads - 1): u64 optimiser
+//!                steps, f32 beta1^t, f32 beta2^t, u128 sampler state, then
+//!                P f32 policy, Adam m, Adam v, weight average
 //! 64+L   4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
 //! ```
 //! Writing is split so the control thread only copies: [`snapshot`] fills
@@ -39,7 +43,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 6;
+pub const FORMAT_VERSION: u16 = 7;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 4;
 /// Bytes before the payload.
@@ -211,6 +215,13 @@ pub enum CheckpointError {
     /// The payload does not parse although the checksum matches (written by
     /// an incompatible build).
     BadPayload,
+    /// The file holds more heads than this build's preset has room for.
+    TooManyHeads {
+        /// Heads in the file.
+        found: u8,
+        /// Most heads this preset holds.
+        max: usize,
+    },
 }
 
 impl fmt::Display for CheckpointError {
@@ -246,20 +257,30 @@ impl fmt::Display for CheckpointError {
                 f,
                 "checkpoint payload is invalid although its checksum matches (written by an incompatible build)"
             ),
+            CheckpointError::TooManyHeads { found, max } => write!(
+                f,
+                "checkpoint holds {found} heads but this preset has room for at most {max}; use the dcoach build that wrote it"
+            ),
         }
     }
 }
 
-/// Bytes a checkpoint of `Learner<S, H1, H2, A, K>` occupies at most.
+/// Bytes a checkpoint of `Learner<S, H1, H2, A, K, X>` occupies at most.
 pub const fn capacity<
     const S: usize,
     const H1: usize,
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 >() -> usize {
     let p = Mlp::<S, H1, H2, A>::PARAMS;
-    HEADER_LEN + 4 + BLOB_MAX + 4 + 16 * p + 4 + 8 + 4 * K * (S + A) + 4
+    HEADER_LEN + 4 + BLOB_MAX + 4 + 16 * p + 4 + 8 + 4 * K * (S + A) + X * head_len(p) + 4
+}
+
+/// Payload bytes of one extra head with `p` parameters.
+const fn head_len(p: usize) -> usize {
+    8 + 4 + 4 + 16 + 16 * p
 }
 
 type Blob = (
@@ -294,8 +315,22 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         return postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload);
     }
     // Postcard writes a struct's fields one after another, so format 5's
-    // config reads as format 4's followed by `twin_immediate_after`.
-    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 5 {
+    // config reads as format 4's followed by `twin_immediate_after`, and
+    // format 6's as that followed by `label_low_slack`.
+    let mut label_low_slack = [0.0; crate::mapping::MAX_DIMS];
+    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 6 {
+        type BlobV6 = (
+            CheckpointMeta,
+            (LearnerConfigV4, u32, [f32; crate::mapping::MAX_DIMS]),
+            OptimizerState,
+            LearnerStats,
+            u128,
+        );
+        let (meta, (c, twin, slack), opt, stats, rng): BlobV6 =
+            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+        label_low_slack = slack;
+        (meta, c, twin, opt, stats, rng)
+    } else if version == 5 {
         type BlobV5 = (
             CheckpointMeta,
             (LearnerConfigV4, u32),
@@ -332,8 +367,10 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         single_step: c.single_step,
         average_ticks: c.average_ticks,
         twin_immediate_after,
-        // Written before the slack existed: labels clipped to the bounds.
-        label_low_slack: [0.0; crate::mapping::MAX_DIMS],
+        // Before format 6 the slack did not exist: labels clipped to the bounds.
+        label_low_slack,
+        // Written before the extra heads existed: one head.
+        heads: 1,
     };
     Ok((meta, config, opt, stats, rng))
 }
@@ -406,14 +443,15 @@ pub fn snapshot<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 >(
-    learner: &Learner<S, H1, H2, A, K>,
+    learner: &Learner<S, H1, H2, A, K, X>,
     preset: &str,
     meta: &CheckpointMeta,
     out: &mut [u8],
 ) -> Result<usize, CheckpointError> {
     let shape = PresetShape::of::<S, H1, H2, A, K>(preset);
-    let needed = capacity::<S, H1, H2, A, K>();
+    let needed = capacity::<S, H1, H2, A, K, X>();
     if out.len() < needed {
         return Err(CheckpointError::BufferTooSmall { needed });
     }
@@ -456,6 +494,15 @@ pub fn snapshot<
         w.f32s(&p.state);
         w.f32s(&p.label);
     }
+    for h in &learner.extra[..learner.heads() - 1] {
+        w.u64(h.opt_state.steps);
+        w.f32s(&[h.opt_state.beta1_pow, h.opt_state.beta2_pow]);
+        w.bytes(&h.rng.state().to_le_bytes());
+        w.f32s(h.policy.params());
+        w.f32s(h.adam_m.params());
+        w.f32s(h.adam_v.params());
+        w.f32s(h.average.params());
+    }
     let payload = (w.at - HEADER_LEN) as u64;
     w.out[56..64].copy_from_slice(&payload.to_le_bytes());
     Ok(w.at)
@@ -473,8 +520,15 @@ pub fn seal(buf: &mut [u8], len: usize) -> Result<usize, CheckpointError> {
 }
 
 /// [`snapshot`] then [`seal`]: a complete checkpoint file in `out`.
-pub fn write<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
-    learner: &Learner<S, H1, H2, A, K>,
+pub fn write<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    learner: &Learner<S, H1, H2, A, K, X>,
     preset: &str,
     meta: &CheckpointMeta,
     out: &mut [u8],
@@ -555,7 +609,9 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     let buffer_len = r.u32()? as usize;
     let buffer_appended = r.u64()?;
     let pair = 4 * (preset.s as usize + preset.a as usize);
-    if buffer_len > preset.k as usize || r.b.len() - r.at != buffer_len * pair {
+    let extra = config.heads.max(1) as usize - 1;
+    if buffer_len > preset.k as usize || r.b.len() - r.at != buffer_len * pair + extra * head_len(p)
+    {
         return Err(CheckpointError::BadPayload);
     }
     Ok(CheckpointInfo {
@@ -599,10 +655,17 @@ pub fn read_policy(bytes: &[u8], out: &mut [f32]) -> Result<(), CheckpointError>
 /// Restores `learner` from a checkpoint of preset `preset`; returns the
 /// session counters. The learner is only changed when the file is valid and
 /// of this preset.
-pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+pub fn restore<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
     bytes: &[u8],
     preset: &str,
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
 ) -> Result<CheckpointMeta, CheckpointError> {
     let info = inspect(bytes)?;
     let expected = PresetShape::of::<S, H1, H2, A, K>(preset);
@@ -610,6 +673,12 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
         return Err(CheckpointError::PresetMismatch {
             file: info.preset,
             expected,
+        });
+    }
+    if info.config.heads as usize > Learner::<S, H1, H2, A, K, X>::MAX_HEADS {
+        return Err(CheckpointError::TooManyHeads {
+            found: info.config.heads,
+            max: Learner::<S, H1, H2, A, K, X>::MAX_HEADS,
         });
     }
     let n = u32::from_le_bytes([
@@ -669,6 +738,23 @@ pub fn restore<const S: usize, const H1: usize, const H2: usize, const A: usize,
         },
         appended,
     );
+    for h in learner.extra[..info.config.heads.max(1) as usize - 1].iter_mut() {
+        let steps = r.u64()?;
+        let mut pows = [0.0f32; 2];
+        r.f32s(&mut pows)?;
+        let mut st = [0u8; 16];
+        st.copy_from_slice(r.take(16)?);
+        h.opt_state = OptimizerState {
+            steps,
+            beta1_pow: pows[0],
+            beta2_pow: pows[1],
+        };
+        h.rng = Pcg64Mcg::new(u128::from_le_bytes(st));
+        r.f32s(h.policy.params_mut())?;
+        r.f32s(h.adam_m.params_mut())?;
+        r.f32s(h.adam_v.params_mut())?;
+        r.f32s(h.average.params_mut())?;
+    }
     Ok(info.meta)
 }
 
@@ -718,26 +804,34 @@ mod tests {
         }
     }
 
-    /// `bytes` (a format 6 file) rewritten as format `version` (4 or 5)
-    /// wrote it: the config without `label_low_slack` (and, for 4, without
-    /// `twin_immediate_after`), that version, lengths and CRC redone.
+    /// `bytes` (a format 7 file of one head) rewritten as format `version`
+    /// (4, 5 or 6) wrote it: the config without `heads` (and, before 6,
+    /// without `label_low_slack`; for 4, without `twin_immediate_after`),
+    /// that version, lengths and CRC redone.
     #[cfg(feature = "std")]
     fn as_format(bytes: &[u8], version: u16) -> std::vec::Vec<u8> {
         let n = u32::from_le_bytes(bytes[HEADER_LEN..HEADER_LEN + 4].try_into().unwrap()) as usize;
         let (meta, c, opt, stats, rng): Blob =
             postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
-        assert_eq!(c.label_low_slack, [0.0; crate::mapping::MAX_DIMS]);
+        assert_eq!(c.heads, 1);
         // Postcard writes a tuple's fields one after another: the config's
-        // last field, eight f32 zeros, is 32 zero bytes, and before it
+        // last field, `heads`, is one byte (1); before it `label_low_slack`,
+        // eight f32 zeros, 32 zero bytes; before that
         // `twin_immediate_after`, a varint (0: one zero byte).
-        let mut drop = 32;
+        let mut zeros = 0;
+        if version <= 5 {
+            assert_eq!(c.label_low_slack, [0.0; crate::mapping::MAX_DIMS]);
+            zeros += 32;
+        }
         if version == 4 {
             assert_eq!(c.twin_immediate_after, 0);
-            drop += 1;
+            zeros += 1;
         }
         let mut tmp = [0u8; BLOB_MAX];
-        let head = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len() - drop;
-        assert!(tmp[head..head + drop].iter().all(|b| *b == 0));
+        let full = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len();
+        assert_eq!(tmp[full - 1], 1, "heads");
+        let head = full - 1 - zeros;
+        assert!(tmp[head..full - 1].iter().all(|b| *b == 0));
         let tail = postcard::to_slice(&(opt, stats, rng), &mut tmp[head..])
             .unwrap()
             .len();
@@ -757,8 +851,8 @@ mod tests {
 
     #[cfg(feature = "std")]
     #[test]
-    fn format_4_and_5_checkpoints_still_load_and_continue_alike() {
-        for (version, twin) in [(4u16, 0u32), (5, 7)] {
+    fn format_4_to_6_checkpoints_still_load_and_continue_alike() {
+        for (version, twin) in [(4u16, 0u32), (5, 7), (6, 7)] {
             let mut a = taught(3, 400);
             let mut c = a.cfg;
             c.twin_immediate_after = twin;
@@ -768,7 +862,7 @@ mod tests {
                 seed: 3,
                 ..Default::default()
             };
-            let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+            let mut buf = [0u8; capacity::<4, 64, 64, 1, 200, 0>()];
             let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
             let old = as_format(&buf[..n], version);
             assert_eq!(u16::from_le_bytes([old[8], old[9]]), version);
@@ -786,8 +880,65 @@ mod tests {
             older[8..10].copy_from_slice(&3u16.to_le_bytes());
             let e = inspect(&older).unwrap_err();
             assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
-            assert!(e.to_string().contains("versions 4 to 6"), "{e}");
+            assert!(e.to_string().contains("versions 4 to 7"), "{e}");
         }
+    }
+
+    #[test]
+    fn the_extra_heads_are_carried_and_a_learner_without_room_refuses_them() {
+        type Three = Learner<4, 64, 64, 1, 200, 2>;
+        let mut c = averaged();
+        c.heads = 2;
+        let mut a = Box::new(Three::new(c, 3));
+        let step = |l: &mut Three, t: u64| {
+            let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
+            let h = [if t.is_multiple_of(2) { -1.0 } else { 0.0 }];
+            let mut x = [0.0];
+            l.act(&s, &mut x);
+            l.learn(t, &s, &x, &h)
+        };
+        for t in 0..300 {
+            step(&mut a, t);
+        }
+        let meta = CheckpointMeta {
+            tick: 300,
+            seed: 3,
+            ..Default::default()
+        };
+        let mut buf = std::vec![0u8; capacity::<4, 64, 64, 1, 200, 2>()];
+        let n = write(&*a, "cartpole", &meta, &mut buf).unwrap();
+        // One head more than a one-head file: its state and four arrays.
+        let mut one = Box::new(Three::new(averaged(), 3));
+        for t in 0..300 {
+            step(&mut one, t);
+        }
+        let mut b1 = std::vec![0u8; capacity::<4, 64, 64, 1, 200, 2>()];
+        let n1 = write(&*one, "cartpole", &meta, &mut b1).unwrap();
+        assert_eq!(n - n1, head_len(cartpole::Policy::PARAMS));
+        assert_eq!(inspect(&buf[..n]).unwrap().config.heads, 2);
+        let mut b = Box::new(Three::new(averaged(), 99));
+        assert_eq!(restore(&buf[..n], "cartpole", &mut *b).unwrap(), meta);
+        assert_eq!(b.heads(), 2);
+        assert_eq!(a.extra[0].policy.params(), b.extra[0].policy.params());
+        for t in 300..500 {
+            assert_eq!(step(&mut a, t), step(&mut b, t));
+        }
+        assert_eq!(a.policy.params(), b.policy.params());
+        assert_eq!(a.extra[0].policy.params(), b.extra[0].policy.params());
+        assert_eq!(a.extra[0].average.params(), b.extra[0].average.params());
+        assert_ne!(a.extra[0].policy.params(), a.policy.params());
+        // A damaged extra head is caught by the checksum.
+        let mut bad = buf[..n].to_vec();
+        bad[n - 100] ^= 1;
+        assert!(matches!(
+            inspect(&bad),
+            Err(CheckpointError::Checksum { .. })
+        ));
+        // A learner with room for one head refuses the file by name.
+        let mut plain = cartpole::Learner::new(cartpole::config(), 1);
+        let e = restore(&buf[..n], "cartpole", &mut plain).unwrap_err();
+        assert_eq!(e, CheckpointError::TooManyHeads { found: 2, max: 1 });
+        assert!(e.to_string().contains("2 heads"), "{e}");
     }
 
     #[test]
@@ -800,7 +951,7 @@ mod tests {
             seed: 3,
             ..Default::default()
         };
-        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200, 0>()];
         let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
         let mut b = cartpole::Learner::new(cartpole::config(), 99);
         assert_eq!(restore(&buf[..n], "cartpole", &mut b).unwrap(), meta);
@@ -820,7 +971,7 @@ mod tests {
         c.label_low_slack[0] = 0.25;
         let mut a = taught_with(c, 4, 300);
         let meta = CheckpointMeta::default();
-        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200, 0>()];
         let n = write(&a, "cartpole", &meta, &mut buf).unwrap();
         assert_eq!(inspect(&buf[..n]).unwrap().config.label_low_slack[0], 0.25);
         let mut b = cartpole::Learner::new(cartpole::config(), 99);
@@ -833,7 +984,7 @@ mod tests {
     #[test]
     fn damage_and_other_presets_are_refused() {
         let l = taught(1, 50);
-        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200>()];
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200, 0>()];
         let n = write(&l, "cartpole", &CheckpointMeta::default(), &mut buf).unwrap();
         let mut fresh = cartpole::Learner::new(cartpole::config(), 5);
         let before = *fresh.policy.params().first().unwrap();

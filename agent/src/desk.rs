@@ -106,6 +106,9 @@ pub struct DeskOptions {
     pub average_ticks: Option<u32>,
     /// Control steps before mirror twins join the immediate step (None: the preset's).
     pub twin_immediate_after: Option<u32>,
+    /// Heads learning the same corrections, deployed as the mean of their
+    /// outputs (None: the preset's; Car Racing holds up to 3).
+    pub heads: Option<u8>,
     /// How far below the lower action bound a label may go, action units;
     /// one value for every dimension or one per dimension (None: the
     /// preset's; the paper's is 0).
@@ -166,6 +169,7 @@ impl Default for DeskOptions {
             single_step: None,
             average_ticks: None,
             twin_immediate_after: None,
+            heads: None,
             label_low_slack: None,
             dead_zone: None,
             teacher_lateral_accel: None,
@@ -200,6 +204,30 @@ pub fn params_sha256(params: &[f32]) -> String {
     let mut h = Sha256::new();
     for p in params {
         h.update(p.to_le_bytes());
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of the weights of every head in use, the learner's own first
+/// (for one head, [`params_sha256`] of its policy).
+pub fn learner_sha256<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    learner: &crate::learner::Learner<S, H1, H2, A, K, X>,
+) -> String {
+    let mut h = Sha256::new();
+    let extra = learner.extra[..learner.heads() - 1]
+        .iter()
+        .map(|e| &e.policy);
+    for net in core::iter::once(&learner.policy).chain(extra) {
+        for p in net.params() {
+            h.update(p.to_le_bytes());
+        }
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -361,6 +389,9 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(n) = opts.twin_immediate_after {
         cfg.twin_immediate_after = n;
+    }
+    if let Some(n) = opts.heads {
+        cfg.heads = n;
     }
     if let Some(slack) = opts.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);
@@ -640,6 +671,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "single_step": l.single_step,
             "average_ticks": l.average_ticks,
             "twin_immediate_after": l.twin_immediate_after,
+            "heads": l.heads.max(1),
             "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
             "alpha": f.alpha,
             "tau": f.tau,

@@ -60,6 +60,7 @@ pub const fn config() -> LearnerConfig {
         average_ticks: 0,
         twin_immediate_after: 0,
         label_low_slack: [0.0; MAX_DIMS],
+        heads: 1,
     }
 }
 

@@ -113,7 +113,7 @@ pub fn policy_bytes(
                 &es,
                 w.params(),
                 &ps,
-                learner.deployed().params(),
+                &[learner.deployed().params()],
                 model::Deployment::Alone,
                 &mut buf,
             )

@@ -56,6 +56,12 @@ pub struct LearnerConfig {
     /// (logs written before this field read as 0).
     #[serde(default)]
     pub label_low_slack: [f32; MAX_DIMS],
+    /// Heads learning the same corrections, each from its own initial
+    /// weights and mini-batch draws; the deployed policy is the mean of
+    /// their outputs (0 or 1: one head, the paper's; at most
+    /// [`Learner::MAX_HEADS`]; logs written before this field read as 0).
+    #[serde(default)]
+    pub heads: u8,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -78,33 +84,88 @@ pub struct LearnerStats {
     pub batch_updates: u64,
 }
 
+/// One more head of an ensemble ([`LearnerConfig::heads`]): its own weights,
+/// weight average, Adam moments and mini-batch draws from the shared buffer.
+pub struct Head<const S: usize, const H1: usize, const H2: usize, const A: usize> {
+    /// The head's policy.
+    pub policy: Mlp<S, H1, H2, A>,
+    /// The Polyak average of its weights.
+    pub average: Mlp<S, H1, H2, A>,
+    pub(crate) adam_m: Mlp<S, H1, H2, A>,
+    pub(crate) adam_v: Mlp<S, H1, H2, A>,
+    pub(crate) opt_state: OptimizerState,
+    pub(crate) rng: Pcg64Mcg,
+}
+
+/// Stack size for a thread that builds a large learner on its stack (Car
+/// Racing's with room for three heads is about 17 MB, and an unoptimised
+/// build copies it a few times on the way into its box), bytes.
+pub const LEARNER_STACK: usize = 256 << 20;
+
+/// Seed offset of extra head `j` (1, 2, ...): head `j` of seed `s` starts as
+/// a one-head learner of seed `s + j * HEAD_SEED_STEP` would.
+pub const HEAD_SEED_STEP: u64 = 1_000_003;
+
+/// Mutable borrows of one head's training state.
+struct HeadMut<'a, const S: usize, const H1: usize, const H2: usize, const A: usize> {
+    policy: &'a mut Mlp<S, H1, H2, A>,
+    average: &'a mut Mlp<S, H1, H2, A>,
+    adam_m: &'a mut Mlp<S, H1, H2, A>,
+    adam_v: &'a mut Mlp<S, H1, H2, A>,
+    opt_state: &'a mut OptimizerState,
+    rng: &'a mut Pcg64Mcg,
+}
+
+/// Scratch space the heads share: gradient, activations, backprop buffers.
+struct Work<const S: usize, const H1: usize, const H2: usize, const A: usize> {
+    grad: Mlp<S, H1, H2, A>,
+    act: Activations<S, H1, H2, A>,
+    scratch: Scratch<H1, H2, A>,
+}
+
 /// The D-COACH learner: policy network, optimiser state, correction buffer and
-/// its own seeded random stream. Every array is sized by the type; nothing
-/// allocates.
-pub struct Learner<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
-{
+/// its own seeded random stream, and room for `X` more heads learning the
+/// same corrections ([`LearnerConfig::heads`]). Every array is sized by the
+/// type; nothing allocates.
+pub struct Learner<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize = 0,
+> {
     /// The policy `pi`.
     pub policy: Mlp<S, H1, H2, A>,
     /// The Polyak average of `pi`'s weights (equal to `pi` while
     /// `average_ticks` is 0).
     pub average: Mlp<S, H1, H2, A>,
-    grad: Mlp<S, H1, H2, A>,
     pub(crate) adam_m: Mlp<S, H1, H2, A>,
     pub(crate) adam_v: Mlp<S, H1, H2, A>,
     pub(crate) opt_state: OptimizerState,
-    act: Activations<S, H1, H2, A>,
-    scratch: Scratch<H1, H2, A>,
+    work: Work<S, H1, H2, A>,
     /// The correction buffer `B`.
     pub buffer: CorrectionBuffer<S, A, K>,
     pub(crate) rng: Pcg64Mcg,
     pub(crate) cfg: LearnerConfig,
     /// Counters.
     pub stats: LearnerStats,
+    /// The extra heads (those past `heads - 1` are kept but idle).
+    pub extra: [Head<S, H1, H2, A>; X],
 }
 
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
-    Learner<S, H1, H2, A, K>
+impl<
+        const S: usize,
+        const H1: usize,
+        const H2: usize,
+        const A: usize,
+        const K: usize,
+        const X: usize,
+    > Learner<S, H1, H2, A, K, X>
 {
+    /// Most heads this type holds (`1 + X`).
+    pub const MAX_HEADS: usize = 1 + X;
+
     /// A learner with Glorot-uniform weights drawn from `seed`. Large presets
     /// should be placed with [`Learner::new_boxed`]-style helpers of the std
     /// runtime or in a `static`.
@@ -113,16 +174,26 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         let mut l = Learner {
             policy: Mlp::zeroed(),
             average: Mlp::zeroed(),
-            grad: Mlp::zeroed(),
             adam_m: Mlp::zeroed(),
             adam_v: Mlp::zeroed(),
             opt_state: OptimizerState::default(),
-            act: Activations::zeroed(),
-            scratch: Scratch::zeroed(),
+            work: Work {
+                grad: Mlp::zeroed(),
+                act: Activations::zeroed(),
+                scratch: Scratch::zeroed(),
+            },
             buffer: CorrectionBuffer::new(),
             rng: Pcg64Mcg::seed_from_u64(0),
             cfg,
             stats: LearnerStats::default(),
+            extra: core::array::from_fn(|_| Head {
+                policy: Mlp::zeroed(),
+                average: Mlp::zeroed(),
+                adam_m: Mlp::zeroed(),
+                adam_v: Mlp::zeroed(),
+                opt_state: OptimizerState::default(),
+                rng: Pcg64Mcg::seed_from_u64(0),
+            }),
         };
         l.reset(seed);
         l
@@ -140,8 +211,64 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         self.opt_state = OptimizerState::default();
         self.buffer.clear();
         self.buffer.set_capacity(self.cfg.buffer_capacity as usize);
-        self.rng = Pcg64Mcg::seed_from_u64(seed ^ 0xB0FF_E85A_3917_0C4D);
+        self.rng = Pcg64Mcg::seed_from_u64(seed ^ RNG_SALT);
         self.stats = LearnerStats::default();
+        for (j, h) in self.extra.iter_mut().enumerate() {
+            let hs = seed.wrapping_add((j as u64 + 1).wrapping_mul(HEAD_SEED_STEP));
+            h.policy.init(&mut Pcg64Mcg::seed_from_u64(hs));
+            h.average.params_mut().copy_from_slice(h.policy.params());
+            h.adam_m.zero();
+            h.adam_v.zero();
+            h.opt_state = OptimizerState::default();
+            h.rng = Pcg64Mcg::seed_from_u64(hs ^ RNG_SALT);
+        }
+    }
+
+    /// Heads in use: `cfg.heads` within 1..=[`Self::MAX_HEADS`].
+    pub fn heads(&self) -> usize {
+        (self.cfg.heads as usize).clamp(1, Self::MAX_HEADS)
+    }
+
+    /// The deployed network of every head in use, the learner's own first;
+    /// the deployed policy is the mean of their outputs.
+    pub fn deployed_heads(&self) -> impl Iterator<Item = &Mlp<S, H1, H2, A>> {
+        let cfg = &self.cfg;
+        core::iter::once(self.deployed()).chain(
+            self.extra[..self.heads() - 1]
+                .iter()
+                .map(move |h| Self::pick_deployed(cfg, &h.policy, &h.average)),
+        )
+    }
+
+    /// Runs `f` on each head in use, the learner's own first, with the
+    /// shared scratch space, buffer and config.
+    fn each_head(
+        &mut self,
+        mut f: impl FnMut(
+            &mut Work<S, H1, H2, A>,
+            HeadMut<'_, S, H1, H2, A>,
+            &CorrectionBuffer<S, A, K>,
+            &LearnerConfig,
+        ),
+    ) {
+        let n = self.heads() - 1;
+        // The same fields of the learner (its own head) and of an extra head.
+        macro_rules! head_mut {
+            ($h:expr) => {
+                HeadMut {
+                    policy: &mut $h.policy,
+                    average: &mut $h.average,
+                    adam_m: &mut $h.adam_m,
+                    adam_v: &mut $h.adam_v,
+                    opt_state: &mut $h.opt_state,
+                    rng: &mut $h.rng,
+                }
+            };
+        }
+        f(&mut self.work, head_mut!(self), &self.buffer, &self.cfg);
+        for h in self.extra[..n].iter_mut() {
+            f(&mut self.work, head_mut!(h), &self.buffer, &self.cfg);
+        }
     }
 
     /// The configuration.
@@ -156,6 +283,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
             self.average
                 .params_mut()
                 .copy_from_slice(self.policy.params());
+            for h in self.extra.iter_mut() {
+                h.average.params_mut().copy_from_slice(h.policy.params());
+            }
         }
         self.cfg = cfg;
         self.buffer.set_capacity(cfg.buffer_capacity as usize);
@@ -180,26 +310,39 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         }
     }
 
-    /// `a = clip(pi(s))` per dimension to the action bounds.
+    /// `a = clip(pi(s))` per dimension to the action bounds (the learner's
+    /// own head: the one that drives while teaching).
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
-        self.policy.forward(s, &mut self.act);
-        self.clip_output(a);
+        self.policy.forward(s, &mut self.work.act);
+        let y = self.work.act.y;
+        self.clip_output(&y, a);
     }
 
-    /// [`Learner::act`] through the [`Learner::deployed`] policy.
+    /// [`Learner::act`] through the deployed policy: the mean of the
+    /// [`Learner::deployed_heads`]' outputs, clipped.
     pub fn act_deployed(&mut self, s: &[f32; S], a: &mut [f32; A]) {
-        Self::pick_deployed(&self.cfg, &self.policy, &self.average).forward(s, &mut self.act);
-        self.clip_output(a);
+        let n = self.heads();
+        let mut y = [0.0f32; A];
+        for i in 0..n {
+            let net = if i == 0 {
+                Self::pick_deployed(&self.cfg, &self.policy, &self.average)
+            } else {
+                let h = &self.extra[i - 1];
+                Self::pick_deployed(&self.cfg, &h.policy, &h.average)
+            };
+            net.forward(s, &mut self.work.act);
+            for (yd, o) in y.iter_mut().zip(self.work.act.y) {
+                *yd += o;
+            }
+        }
+        let y = y.map(|v| v / n as f32);
+        self.clip_output(&y, a);
     }
 
-    /// The last forward pass's output clipped to the action bounds.
-    fn clip_output(&self, a: &mut [f32; A]) {
+    /// `y` clipped to the action bounds.
+    fn clip_output(&self, y: &[f32; A], a: &mut [f32; A]) {
         for (d, ad) in a.iter_mut().enumerate() {
-            *ad = clamp(
-                self.act.y[d],
-                self.cfg.action_low[d],
-                self.cfg.action_high[d],
-            );
+            *ad = clamp(y[d], self.cfg.action_low[d], self.cfg.action_high[d]);
         }
     }
 
@@ -258,7 +401,8 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
                 late_twin = twin.take();
             }
             if self.cfg.single_step > 0.0 {
-                self.train_single(&pair, twin.as_ref());
+                self.each_head(|w, h, _, cfg| train_single(w, h, cfg, &pair, twin.as_ref()));
+                self.stats.single_updates += 1;
                 rep.updates += 1;
             }
             if use_buffer && self.buffer.len() >= min {
@@ -279,14 +423,11 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         }
         if self.cfg.average_ticks > 0 {
             let beta = 1.0 / self.cfg.average_ticks as f32;
-            for (m, w) in self
-                .average
-                .params_mut()
-                .iter_mut()
-                .zip(self.policy.params())
-            {
-                *m += beta * (*w - *m);
-            }
+            self.each_head(|_, h, _, _| {
+                for (m, w) in h.average.params_mut().iter_mut().zip(h.policy.params()) {
+                    *m += beta * (*w - *m);
+                }
+            });
         }
         if let Some(tw) = late_twin.filter(|_| use_buffer) {
             self.buffer.push(tw);
@@ -294,50 +435,10 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
         rep
     }
 
-    fn train_single(&mut self, pair: &Correction<S, A>, twin: Option<&Correction<S, A>>) {
-        self.grad.zero();
-        let n = 1 + twin.is_some() as usize;
-        let scale = self.cfg.single_step / (n * A) as f32;
-        self.accumulate(pair, scale);
-        if let Some(tw) = twin {
-            self.accumulate(tw, scale);
-        }
-        self.apply_grad();
-        self.stats.single_updates += 1;
-    }
-
+    /// One mini-batch step of every head, each drawing its own batch.
     fn train_batch(&mut self) {
-        let n = self.cfg.batch_size.max(1) as usize;
-        self.grad.zero();
-        let scale = 1.0 / (n * A) as f32;
-        for _ in 0..n {
-            let pair = match self.buffer.sample(&mut self.rng) {
-                Some(p) => *p,
-                None => return,
-            };
-            self.accumulate(&pair, scale);
-        }
-        self.apply_grad();
+        self.each_head(|w, h, buffer, cfg| train_batch(w, h, cfg, buffer));
         self.stats.batch_updates += 1;
-    }
-
-    /// Adds the gradient of `scale * 0.5 * sum_d (pi(s)_d - y_d)^2` to `grad`.
-    fn accumulate(&mut self, pair: &Correction<S, A>, scale: f32) {
-        self.policy.forward(&pair.state, &mut self.act);
-        let dy: [f32; A] = core::array::from_fn(|d| (self.act.y[d] - pair.label[d]) * scale);
-        self.policy
-            .backward(&self.act, &dy, &mut self.grad, &mut self.scratch);
-    }
-
-    fn apply_grad(&mut self) {
-        optim::apply(
-            &self.cfg.optimizer,
-            &mut self.opt_state,
-            self.policy.params_mut(),
-            self.grad.params(),
-            self.adam_m.params_mut(),
-            self.adam_v.params_mut(),
-        );
     }
 
     /// Mean of `0.5 * (pi(s) - y)^2` over the buffer's pairs (a diagnostic).
@@ -359,6 +460,75 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
             total / n as f32
         }
     }
+}
+
+/// Salt of the mini-batch sampler's seed.
+const RNG_SALT: u64 = 0xB0FF_E85A_3917_0C4D;
+
+/// Algorithm 1's immediate step of head `h` on a new pair (and its twin).
+fn train_single<const S: usize, const H1: usize, const H2: usize, const A: usize>(
+    w: &mut Work<S, H1, H2, A>,
+    mut h: HeadMut<'_, S, H1, H2, A>,
+    cfg: &LearnerConfig,
+    pair: &Correction<S, A>,
+    twin: Option<&Correction<S, A>>,
+) {
+    w.grad.zero();
+    let n = 1 + twin.is_some() as usize;
+    let scale = cfg.single_step / (n * A) as f32;
+    accumulate(w, &h, pair, scale);
+    if let Some(tw) = twin {
+        accumulate(w, &h, tw, scale);
+    }
+    apply_grad(w, &mut h, cfg);
+}
+
+/// One step of head `h` on a mini-batch of `N` pairs it draws from `buffer`.
+fn train_batch<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+    w: &mut Work<S, H1, H2, A>,
+    mut h: HeadMut<'_, S, H1, H2, A>,
+    cfg: &LearnerConfig,
+    buffer: &CorrectionBuffer<S, A, K>,
+) {
+    let n = cfg.batch_size.max(1) as usize;
+    w.grad.zero();
+    let scale = 1.0 / (n * A) as f32;
+    for _ in 0..n {
+        let pair = match buffer.sample(&mut *h.rng) {
+            Some(p) => *p,
+            None => return,
+        };
+        accumulate(w, &h, &pair, scale);
+    }
+    apply_grad(w, &mut h, cfg);
+}
+
+/// Adds the gradient of `scale * 0.5 * sum_d (pi(s)_d - y_d)^2` to `w.grad`.
+fn accumulate<const S: usize, const H1: usize, const H2: usize, const A: usize>(
+    w: &mut Work<S, H1, H2, A>,
+    h: &HeadMut<'_, S, H1, H2, A>,
+    pair: &Correction<S, A>,
+    scale: f32,
+) {
+    h.policy.forward(&pair.state, &mut w.act);
+    let dy: [f32; A] = core::array::from_fn(|d| (w.act.y[d] - pair.label[d]) * scale);
+    h.policy.backward(&w.act, &dy, &mut w.grad, &mut w.scratch);
+}
+
+/// The optimiser's step of head `h` along `w.grad`.
+fn apply_grad<const S: usize, const H1: usize, const H2: usize, const A: usize>(
+    w: &Work<S, H1, H2, A>,
+    h: &mut HeadMut<'_, S, H1, H2, A>,
+    cfg: &LearnerConfig,
+) {
+    optim::apply(
+        &cfg.optimizer,
+        h.opt_state,
+        h.policy.params_mut(),
+        w.grad.params(),
+        h.adam_m.params_mut(),
+        h.adam_v.params_mut(),
+    );
 }
 
 #[cfg(test)]
@@ -492,6 +662,71 @@ mod tests {
         }
         assert_ne!(early.policy.params(), late.policy.params());
         assert_eq!(late.policy.params(), sched.policy.params());
+    }
+
+    #[test]
+    fn extra_heads_learn_as_learners_of_offset_seeds_and_deploy_their_mean() {
+        use super::{Learner, HEAD_SEED_STEP};
+        type Two = Learner<4, 64, 64, 1, 200, 2>;
+        let mut c = cartpole::config();
+        c.average_ticks = 20;
+        c.heads = 2;
+        let mut two = Box::new(Two::new(c, 5));
+        assert_eq!(two.heads(), 2);
+        // The same corrections, on the first head's actions, to two
+        // one-head learners of seeds 5 and 5 + HEAD_SEED_STEP.
+        let mut one = cartpole::config();
+        one.average_ticks = 20;
+        let mut a = cartpole::Learner::new(one, 5);
+        let mut b = cartpole::Learner::new(one, 5 + HEAD_SEED_STEP);
+        // Room for a third head, left idle: it must not move.
+        let idle = two.extra[1].policy.params().to_vec();
+        for t in 0..400u64 {
+            let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+            let tw = [-s[0], -s[1], -s[2], -s[3]];
+            let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+            let (mut x, mut xa) = ([0.0], [0.0]);
+            two.act(&s, &mut x);
+            a.act(&s, &mut xa);
+            assert_eq!(x, xa, "the first head drives, step {t}");
+            let twin = Some((&tw, &[-1.0f32]));
+            let r = two.learn_with_twin(t, &s, &x, &h, twin);
+            assert_eq!(r, a.learn_with_twin(t, &s, &x, &h, twin));
+            b.learn_with_twin(t, &s, &x, &h, twin);
+        }
+        assert_eq!(two.policy.params(), a.policy.params());
+        assert_eq!(two.extra[0].policy.params(), b.policy.params());
+        assert_eq!(two.extra[0].average.params(), b.average.params());
+        assert_eq!(two.extra[1].policy.params(), &idle[..]);
+        assert_ne!(a.policy.params(), b.policy.params());
+        assert_eq!(two.stats, a.stats, "steps counted once per ensemble step");
+        let heads: Vec<_> = two.deployed_heads().collect();
+        assert_eq!(heads.len(), 2);
+        assert_eq!(heads[1].params(), b.deployed().params());
+        // Deployed: the mean of both heads' outputs.
+        let s = [0.1, -0.3, 0.05, 0.2];
+        let (mut m, mut ya, mut yb) = ([0.0], [0.0], [0.0]);
+        two.act_deployed(&s, &mut m);
+        a.act_deployed(&s, &mut ya);
+        b.act_deployed(&s, &mut yb);
+        assert!(
+            (m[0] - 0.5 * (ya[0] + yb[0])).abs() < 1e-6,
+            "{m:?} {ya:?} {yb:?}"
+        );
+        // heads 1 in a type with room for more: the one-head learner.
+        let mut solo = Box::new(Two::new(one, 5));
+        let mut plain = cartpole::Learner::new(one, 5);
+        for t in 0..200 {
+            step(&mut plain, t);
+            let s = [(t as f32 * 0.37).sin(), 0.2, -0.1, (t as f32 * 0.11).cos()];
+            let mut x = [0.0];
+            solo.act(&s, &mut x);
+            let h = [if t.is_multiple_of(3) { 1.0 } else { 0.0 }];
+            solo.learn(t, &s, &x, &h);
+        }
+        assert_eq!(solo.heads(), 1);
+        assert_eq!(solo.policy.params(), plain.policy.params());
+        assert_eq!(solo.deployed_heads().count(), 1);
     }
 
     #[test]

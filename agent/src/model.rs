@@ -22,11 +22,13 @@
 //! parameters layer by layer, kernel in HWIO order then biases (see
 //! [`crate::encoder`]). A *pixel policy* (what `--save` writes for a world
 //! seen through a camera) is a bundle: the encoder file immediately followed
-//! by the policy file, each complete with its own checksum, and for a policy
-//! to be driven made left–right symmetric a third file, a *deployment
-//! record* (kind 4, descriptor `1`, no parameters; see [`Deployment`]). A
-//! bundle without the record is driven as the network alone, so bundles
-//! written before the record existed read as they did.
+//! by the policy file, each complete with its own checksum, then one more
+//! policy file per extra head of an ensemble (driven as the mean of the
+//! heads' outputs), and for a policy to be driven made left–right symmetric
+//! a last file, a *deployment record* (kind 4, descriptor `1`, no
+//! parameters; see [`Deployment`]). A bundle without the record is driven as
+//! the network alone, so bundles written before the record existed read as
+//! they did.
 
 use core::fmt;
 
@@ -203,6 +205,13 @@ pub enum ModelError {
         /// Code in the record.
         code: u32,
     },
+    /// A bundle with another number of heads than the reader takes.
+    HeadCount {
+        /// Policy heads in the bundle.
+        found: usize,
+        /// Heads the reader takes.
+        expected: usize,
+    },
 }
 
 impl fmt::Display for ModelError {
@@ -234,6 +243,10 @@ impl fmt::Display for ModelError {
             ModelError::UnknownDeployment { code } => write!(
                 f,
                 "the bundle's deployment record has code {code}, which this build does not know (0 network alone, 1 symmetric); use a matching dcoach"
+            ),
+            ModelError::HeadCount { found, expected } => write!(
+                f,
+                "the bundle holds {found} policy heads but this reader takes {expected}; drive it with a tool that reads ensembles (dcoach eval)"
             ),
         }
     }
@@ -374,68 +387,106 @@ pub fn declared_len(bytes: &[u8]) -> Result<usize, ModelError> {
     Ok(head + 4 * count + 4)
 }
 
-/// Writes a pixel-policy bundle (encoder file, policy file, and the
-/// deployment record unless [`Deployment::Alone`]) into `out`; returns the
-/// bytes written.
+/// Writes a pixel-policy bundle (encoder file, one policy file per head,
+/// and the deployment record unless [`Deployment::Alone`]) into `out`;
+/// returns the bytes written.
 pub fn write_bundle(
     enc_shape: &Shape,
     enc_params: &[f32],
     pol_shape: &Shape,
-    pol_params: &[f32],
+    heads: &[&[f32]],
     deployment: Deployment,
     out: &mut [u8],
 ) -> Result<usize, ModelError> {
+    let per_head = heads.first().map_or(0, |h| h.len());
     let needed = bundle_len(
         enc_shape,
         enc_params.len(),
         pol_shape,
-        pol_params.len(),
+        per_head,
+        heads.len(),
         deployment,
     );
     if out.len() < needed {
         return Err(ModelError::BufferTooSmall { needed });
     }
-    let n = write_model(enc_shape, enc_params, out)?;
-    let m = write_model(pol_shape, pol_params, &mut out[n..])?;
-    let d = match deployment {
-        Deployment::Alone => 0,
-        _ => write_model(
+    let mut n = write_model(enc_shape, enc_params, out)?;
+    for h in heads {
+        n += write_model(pol_shape, h, &mut out[n..])?;
+    }
+    if deployment != Deployment::Alone {
+        n += write_model(
             &Shape::new(ModelKind::Deployment, &[deployment.code()]),
             &[],
-            &mut out[n + m..],
-        )?,
-    };
-    Ok(n + m + d)
+            &mut out[n..],
+        )?;
+    }
+    Ok(n)
 }
 
-/// Bytes of a pixel-policy bundle with these shapes, parameter counts and deployment.
+/// Bytes of a pixel-policy bundle with these shapes, parameter counts
+/// (`pol_params` per head), heads and deployment.
 pub fn bundle_len(
     enc_shape: &Shape,
     enc_params: usize,
     pol_shape: &Shape,
     pol_params: usize,
+    heads: usize,
     deployment: Deployment,
 ) -> usize {
-    enc_shape.file_len(enc_params) + pol_shape.file_len(pol_params) + deployment.record_len()
+    enc_shape.file_len(enc_params)
+        + heads * pol_shape.file_len(pol_params)
+        + deployment.record_len()
 }
 
-/// Reads a pixel-policy bundle into the encoder's and the policy's
-/// parameters, refusing damaged parts or parts of another shape; returns
-/// how the policy is to be driven (the network alone when the bundle has no
-/// deployment record).
+/// Policy heads in a pixel-policy bundle: the policy files after its
+/// encoder (headers checked; contents are checked by [`read_bundle`]).
+pub fn bundle_heads(bytes: &[u8]) -> Result<usize, ModelError> {
+    let mut at = declared_len(bytes)?.min(bytes.len());
+    let mut heads = 0;
+    while at < bytes.len() && check_prelude(&bytes[at..])? == ModelKind::Policy {
+        at += declared_len(&bytes[at..])?.min(bytes.len() - at);
+        heads += 1;
+    }
+    Ok(heads)
+}
+
+/// Reads a pixel-policy bundle into the encoder's parameters and one
+/// parameter slice per head (`heads.len()` must be the bundle's head count,
+/// [`bundle_heads`]), refusing damaged parts or parts of another shape;
+/// returns how the policy is to be driven (the network alone when the
+/// bundle has no deployment record).
 pub fn read_bundle(
     bytes: &[u8],
     enc_shape: &Shape,
     enc_params: &mut [f32],
     pol_shape: &Shape,
-    pol_params: &mut [f32],
+    heads: &mut [&mut [f32]],
 ) -> Result<Deployment, ModelError> {
+    let found = bundle_heads(bytes)?;
     let n = declared_len(bytes)?.min(bytes.len());
     read_model(&bytes[..n], enc_shape, enc_params)?;
-    let rest = &bytes[n..];
-    let m = declared_len(rest)?.min(rest.len());
-    read_model(&rest[..m], pol_shape, pol_params)?;
-    let record = &rest[m..];
+    let mut rest = &bytes[n..];
+    if found == 0 {
+        // No policy file after the encoder: say what is there instead.
+        let m = declared_len(rest)?.min(rest.len());
+        return Err(ModelError::ShapeMismatch {
+            file: read_shape(&rest[..m])?,
+            expected: *pol_shape,
+        });
+    }
+    if found != heads.len() {
+        return Err(ModelError::HeadCount {
+            found,
+            expected: heads.len(),
+        });
+    }
+    for h in heads.iter_mut() {
+        let m = declared_len(rest)?.min(rest.len());
+        read_model(&rest[..m], pol_shape, h)?;
+        rest = &rest[m..];
+    }
+    let record = rest;
     if record.is_empty() {
         return Ok(Deployment::Alone);
     }

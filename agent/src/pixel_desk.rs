@@ -19,6 +19,7 @@ use dcoach_sims::car_racing::{
 };
 use dcoach_sims::FeedbackSettings;
 use serde_json::json;
+use std::borrow::Borrow;
 use std::cell::RefCell;
 
 /// First track seed of the teacher-free evaluation at the end of a desk run
@@ -141,27 +142,70 @@ impl PixelDriver {
     /// `a = clip(pi(encode(frame)))` to the Car Racing bounds, for a 96×96
     /// RGB frame.
     pub fn act(&mut self, policy: &car_racing::Policy, frame: &[u8]) -> [f32; 3] {
+        self.act_heads(core::slice::from_ref(&policy), frame)
+    }
+
+    /// [`PixelDriver::act`] for an ensemble: the mean of the heads' outputs
+    /// (each made symmetric if [`PixelDriver::symmetric`]), clipped.
+    pub fn act_heads<P: Borrow<car_racing::Policy>>(
+        &mut self,
+        heads: &[P],
+        frame: &[u8],
+    ) -> [f32; 3] {
         self.pipe.encode_rgb(frame, &mut self.z);
-        policy.forward(&self.z, &mut self.acts);
-        if !self.symmetric {
-            return car_racing::clip_action(&self.acts.y);
+        if self.symmetric {
+            self.pipe.encode_mirrored(&mut self.zm);
         }
-        let y = self.acts.y;
-        self.pipe.encode_mirrored(&mut self.zm);
-        policy.forward(&self.zm, &mut self.acts);
-        car_racing::clip_action(&crate::pixels::symmetric_mean(&y, &self.acts.y))
+        let mut sum = [0.0f32; 3];
+        for h in heads {
+            let policy = h.borrow();
+            policy.forward(&self.z, &mut self.acts);
+            let mut y = self.acts.y;
+            if self.symmetric {
+                policy.forward(&self.zm, &mut self.acts);
+                y = crate::pixels::symmetric_mean(&y, &self.acts.y);
+            }
+            for (s, v) in sum.iter_mut().zip(y) {
+                *s += v;
+            }
+        }
+        let n = heads.len().max(1) as f32;
+        car_racing::clip_action(&sum.map(|v| v / n))
     }
 }
 
+/// The heads of an ensemble learner as [`PixelDriver::act_heads`] takes them.
+pub fn learner_heads(learner: &car_racing::Learner) -> Vec<&car_racing::Policy> {
+    learner.deployed_heads().collect()
+}
+
 /// Reads a Car Racing pixel policy written by `dcoach-robot --save`: its
-/// encoder, its head (boxed: 672 KB) and how it is to be driven.
+/// encoder, its heads (one, or more for an ensemble; boxed: 672 KB each) and
+/// how it is to be driven.
 pub fn load_policy(
     path: &std::path::Path,
-) -> Result<(EncoderWeights, Box<car_racing::Policy>, Deployment), String> {
-    let mut policy: Box<car_racing::Policy> = Box::new(Zeroable::zeroed());
-    let (enc, deployment) =
-        crate::pixels::load_pixel_policy(path, &car_racing::shape(), policy.params_mut())?;
-    Ok((enc, policy, deployment))
+) -> Result<(EncoderWeights, Vec<Box<car_racing::Policy>>, Deployment), String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))?;
+    let what = |e: model::ModelError| {
+        format!(
+            "policy {}: {e} (a pixel policy is an encoder file followed by one policy file per head and an optional deployment record, as `dcoach-robot --save` writes it)",
+            path.display()
+        )
+    };
+    let n = model::bundle_heads(&bytes).map_err(what)?.max(1);
+    let mut heads: Vec<Box<car_racing::Policy>> =
+        (0..n).map(|_| Box::new(Zeroable::zeroed())).collect();
+    let mut enc: EncoderWeights = Zeroable::zeroed();
+    let mut slices: Vec<&mut [f32]> = heads.iter_mut().map(|h| h.params_mut()).collect();
+    let deployment = model::read_bundle(
+        &bytes,
+        &EncoderWeights::shape(),
+        enc.params_mut(),
+        &car_racing::shape(),
+        &mut slices,
+    )
+    .map_err(what)?;
+    Ok((enc, heads, deployment))
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
@@ -173,14 +217,20 @@ pub fn score_tracks(
     seeds: &[u64],
     threads: usize,
 ) -> Vec<TrackScore> {
-    score_tracks_with(encoder, policy, seeds, threads, Deployment::Alone)
+    score_tracks_with(
+        encoder,
+        core::slice::from_ref(&policy),
+        seeds,
+        threads,
+        Deployment::Alone,
+    )
 }
 
-/// [`score_tracks`], with the policy driven as `deployment` says
-/// ([`PixelDriver::deployed`]).
-pub fn score_tracks_with(
+/// [`score_tracks`] for the mean of `heads` (one or more), driven as
+/// `deployment` says ([`PixelDriver::deployed`]).
+pub fn score_tracks_with<P: Borrow<car_racing::Policy> + Sync>(
     encoder: &EncoderWeights,
-    policy: &car_racing::Policy,
+    heads: &[P],
     seeds: &[u64],
     threads: usize,
     deployment: Deployment,
@@ -200,7 +250,7 @@ pub fn score_tracks_with(
                     world.reset(seeds[i]);
                     let mut score = 0.0;
                     loop {
-                        let a = driver.act(policy, world.frame());
+                        let a = driver.act_heads(heads, world.frame());
                         let st = world.step(a);
                         score += st.reward;
                         if st.end.is_some() {
@@ -254,11 +304,12 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
         learning: true,
         episode_capacity: ticks as usize + 1,
     };
-    // The learner (~3.7 MB) is built and run on a control thread with a large stack.
+    // The learner (about 17 MB with room for three heads) is built and run on a
+    // control thread with a large stack.
     let (learner, (report, session_stats), given, wrong, start) = std::thread::scope(|scope| {
         let handle = std::thread::Builder::new()
             .name("dcoach-tick".into())
-            .stack_size(64 << 20)
+            .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, move || {
                 let mut learner = Box::new(car_racing::Learner::new(lcfg, opts.seed));
                 // Checkpoints and the session log; simulated time waits for the I/O thread.
@@ -333,15 +384,16 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     } else {
         Deployment::Alone
     };
+    let heads = learner_heads(&learner);
     let scores = score_tracks_with(
         &weights,
-        learner.deployed(),
+        &heads,
         &seeds,
         opts.eval_threads.max(1),
         deployment,
     );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
-    let sha = desk::params_sha256(learner.policy.params());
+    let sha = desk::learner_sha256(&learner);
     if let Some(path) = &opts.save {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape();
@@ -352,18 +404,13 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 EncoderWeights::PARAMS,
                 &ps,
                 car_racing::Policy::PARAMS,
+                heads.len(),
                 deployment
             )
         ];
-        let n = model::write_bundle(
-            &es,
-            weights.params(),
-            &ps,
-            learner.deployed().params(),
-            deployment,
-            &mut buf,
-        )
-        .map_err(|e| e.to_string())?;
+        let params: Vec<&[f32]> = heads.iter().map(|h| h.params()).collect();
+        let n = model::write_bundle(&es, weights.params(), &ps, &params, deployment, &mut buf)
+            .map_err(|e| e.to_string())?;
         desk::write_atomic(path, &buf[..n])
             .map_err(|e| format!("--save {}: {e}", path.display()))?;
     }
@@ -437,5 +484,26 @@ mod tests {
         o.teacher_gas_gain = Some(0.2);
         assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
         assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.2);
+    }
+
+    #[test]
+    fn the_refined_settings_teach_two_heads_the_paper_one_and_the_flag_overrides_both() {
+        let mut o = DeskOptions {
+            sim: crate::desk::SimKind::CarRacing,
+            ..Default::default()
+        };
+        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        o.refined = true;
+        assert_eq!(
+            car_racing_learner_config(&o).heads,
+            car_racing::REFINED_HEADS
+        );
+        assert_eq!(car_racing::REFINED_HEADS, 2);
+        o.heads = Some(1);
+        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        o.refined = false;
+        o.heads = Some(3);
+        assert_eq!(car_racing_learner_config(&o).heads, 3);
+        assert_eq!(car_racing::Learner::MAX_HEADS, 3);
     }
 }

@@ -155,7 +155,7 @@ pub fn load_pixel_policy(
         &EncoderWeights::shape(),
         w.params_mut(),
         policy_shape,
-        policy,
+        &mut [policy],
     )
     .map_err(|e: ModelError| {
         format!(

@@ -49,6 +49,7 @@ pub mod cartpole {
             average_ticks: 0,
             twin_immediate_after: 0,
             label_low_slack: [0.0; MAX_DIMS],
+            heads: 1,
         }
     }
 
@@ -90,8 +91,11 @@ pub mod car_racing {
         core::array::from_fn(|d| crate::math::clamp(y[d], ACTION_LOW[d], ACTION_HIGH[d]))
     }
 
-    /// The learner type of this preset (about 3.7 MB: box it on a thread with a large stack).
-    pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
+    /// Heads beyond the first this preset's learner has room for
+    /// ([`LearnerConfig::heads`] up to `1 + EXTRA_HEADS`; 2.7 MB each).
+    pub const EXTRA_HEADS: usize = 2;
+    /// The learner type of this preset (box it on a thread with a large stack).
+    pub type Learner = crate::learner::Learner<S, H1, H2, A, K, EXTRA_HEADS>;
     /// The policy head type of this preset.
     pub type Policy = Mlp<S, H1, H2, A>;
 
@@ -119,6 +123,7 @@ pub mod car_racing {
             average_ticks: 0,
             twin_immediate_after: 0,
             label_low_slack: [0.0; MAX_DIMS],
+            heads: 1,
         }
     }
 
@@ -140,6 +145,10 @@ pub mod car_racing {
     /// only, so the pair's step is not halved and cancelled on the steering
     /// while the car first learns to drive.
     pub const REFINED_TWIN_IMMEDIATE_AFTER: u32 = (6.0 * 60.0 * RATE_HZ) as u32;
+    /// Heads of the refined settings: two learn the same corrections and
+    /// the mean of both is deployed (`LearnerConfig::heads`); a run's few
+    /// lost tracks are fewer when two heads vote.
+    pub const REFINED_HEADS: u8 = 2;
     /// Lateral acceleration the refined settings' simulated teacher allows
     /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
     /// default teacher's is 230).
@@ -159,7 +168,8 @@ pub mod car_racing {
     /// not at the bounds), K 8000 instead of 1000 (each correction and its
     /// mirror twin, about eight tracks of corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
-    /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s); used with a simulated
+    /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s), [`REFINED_HEADS`] heads
+    /// learning the same corrections, their mean deployed; used with a simulated
     /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
     /// takes bends at [`REFINED_TEACHER_A_LAT`], slows for bends at most
     /// [`REFINED_TEACHER_HORIZON_MAX`] ahead and eases off the gas near
@@ -174,6 +184,7 @@ pub mod car_racing {
         c.optimizer = OptimizerConfig::adam(REFINED_LR);
         c.average_ticks = REFINED_AVERAGE_TICKS;
         c.twin_immediate_after = REFINED_TWIN_IMMEDIATE_AFTER;
+        c.heads = REFINED_HEADS;
         c
     }
 

@@ -50,7 +50,14 @@ impl ReplayOutcome {
 /// Replays `log` with a learner of this preset. `from`: the checkpoint the
 /// session resumed from (required when it did). `check`: a checkpoint to
 /// compare with at its tick (e.g. the robot's last one).
-pub fn replay<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+pub fn replay<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
     log: &SessionLog,
     preset: &str,
     from: Option<&[u8]>,
@@ -61,9 +68,9 @@ pub fn replay<const S: usize, const H1: usize, const H2: usize, const A: usize, 
     std::thread::scope(|scope| {
         std::thread::Builder::new()
             .name("dcoach-replay".into())
-            .stack_size(64 << 20)
+            .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, || {
-                replay_on_this_thread::<S, H1, H2, A, K>(log, preset, from, check)
+                replay_on_this_thread::<S, H1, H2, A, K, X>(log, preset, from, check)
             })
             .map_err(|e| format!("cannot start the replay thread: {e}"))?
             .join()
@@ -77,6 +84,7 @@ fn replay_on_this_thread<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 >(
     log: &SessionLog,
     preset: &str,
@@ -102,7 +110,7 @@ fn replay_on_this_thread<
     let seed = start["seed"]
         .as_u64()
         .ok_or("the log's start record has no seed")?;
-    let mut learner = Box::new(Learner::<S, H1, H2, A, K>::new(cfg, seed));
+    let mut learner = Box::new(Learner::<S, H1, H2, A, K, X>::new(cfg, seed));
     let resumed = &start["start"]["resumed_from"];
     let started_from = if resumed.is_null() {
         format!("seed {seed}")
@@ -149,16 +157,17 @@ fn replay_on_this_thread<
         checkpoint: None,
         log_cut: log.segments.iter().find_map(|s| s.stopped_early.clone()),
     };
-    let compare = |learner: &Learner<S, H1, H2, A, K>, tick: u64| -> Result<(u64, bool), String> {
-        let bytes = check.unwrap_or(&[]);
-        let mut p = vec![0f32; learner.policy.params().len()];
-        checkpoint::read_policy(bytes, &mut p).map_err(|e| format!("--checkpoint: {e}"))?;
-        let same = p
-            .iter()
-            .zip(learner.policy.params())
-            .all(|(a, b)| a.to_bits() == b.to_bits());
-        Ok((tick, same))
-    };
+    let compare =
+        |learner: &Learner<S, H1, H2, A, K, X>, tick: u64| -> Result<(u64, bool), String> {
+            let bytes = check.unwrap_or(&[]);
+            let mut p = vec![0f32; learner.policy.params().len()];
+            checkpoint::read_policy(bytes, &mut p).map_err(|e| format!("--checkpoint: {e}"))?;
+            let same = p
+                .iter()
+                .zip(learner.policy.params())
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            Ok((tick, same))
+        };
     for e in log.entries() {
         match e {
             LogEntry::Dropped(n) => {
@@ -242,6 +251,6 @@ fn replay_on_this_thread<
             start["start"]["tick"]
         ));
     }
-    out.weights_sha256 = params_sha256(learner.policy.params());
+    out.weights_sha256 = crate::desk::learner_sha256(&learner);
     Ok(out)
 }

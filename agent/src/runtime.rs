@@ -159,16 +159,23 @@ pub trait LearnerHook<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 >
 {
     /// Called after the tick's record, with the learner as the next tick sees it.
-    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K>);
+    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>);
 }
 
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
-    LearnerHook<S, H1, H2, A, K> for ()
+impl<
+        const S: usize,
+        const H1: usize,
+        const H2: usize,
+        const A: usize,
+        const K: usize,
+        const X: usize,
+    > LearnerHook<S, H1, H2, A, K, X> for ()
 {
-    fn after_tick(&mut self, _end: &TickEnd, _learner: &Learner<S, H1, H2, A, K>) {}
+    fn after_tick(&mut self, _end: &TickEnd, _learner: &Learner<S, H1, H2, A, K, X>) {}
 }
 
 /// Where a run starts and how it can be stopped from outside.
@@ -352,13 +359,14 @@ pub fn run<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
     O,
     M,
     C,
     E,
     CK,
 >(
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
     hal: &mut Hal<O, M, C, E, CK>,
     cfg: &RunConfig,
     sink: &mut dyn TickSink,
@@ -381,18 +389,19 @@ pub fn run_with<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
     O,
     M,
     C,
     E,
     CK,
 >(
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
     hal: &mut Hal<O, M, C, E, CK>,
     cfg: &RunConfig,
     ctl: &RunControl<'_>,
     sink: &mut dyn TickSink,
-    hook: &mut dyn LearnerHook<S, H1, H2, A, K>,
+    hook: &mut dyn LearnerHook<S, H1, H2, A, K, X>,
 ) -> RunReport
 where
     O: Observer<S>,
@@ -417,18 +426,19 @@ fn run_loop<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
     O,
     M,
     C,
     E,
     CK,
 >(
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
     hal: &mut Hal<O, M, C, E, CK>,
     cfg: &RunConfig,
     ctl: &RunControl<'_>,
     sink: &mut dyn TickSink,
-    hook: &mut dyn LearnerHook<S, H1, H2, A, K>,
+    hook: &mut dyn LearnerHook<S, H1, H2, A, K, X>,
 ) -> RunReport
 where
     O: Observer<S>,

@@ -186,6 +186,7 @@ pub struct CheckpointHook<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 > {
     full: Option<Producer<'q, CkJob>>,
     empty: Option<Consumer<'q, Vec<u8>>>,
@@ -199,10 +200,16 @@ pub struct CheckpointHook<
     pub stats: SessionStats,
 }
 
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
-    CheckpointHook<'_, S, H1, H2, A, K>
+impl<
+        const S: usize,
+        const H1: usize,
+        const H2: usize,
+        const A: usize,
+        const K: usize,
+        const X: usize,
+    > CheckpointHook<'_, S, H1, H2, A, K, X>
 {
-    fn take(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K>, wait: bool) -> bool {
+    fn take(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>, wait: bool) -> bool {
         let (Some(full), Some(empty)) = (self.full.as_mut(), self.empty.as_mut()) else {
             return true;
         };
@@ -253,7 +260,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     pub fn checkpoint_now(
         &mut self,
         end: &TickEnd,
-        learner: &Learner<S, H1, H2, A, K>,
+        learner: &Learner<S, H1, H2, A, K, X>,
         reason: SaveReason,
     ) {
         self.pending = Some(reason);
@@ -261,10 +268,16 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: 
     }
 }
 
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>
-    LearnerHook<S, H1, H2, A, K> for CheckpointHook<'_, S, H1, H2, A, K>
+impl<
+        const S: usize,
+        const H1: usize,
+        const H2: usize,
+        const A: usize,
+        const K: usize,
+        const X: usize,
+    > LearnerHook<S, H1, H2, A, K, X> for CheckpointHook<'_, S, H1, H2, A, K, X>
 {
-    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K>) {
+    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>) {
         if self.full.is_none() {
             return;
         }
@@ -332,10 +345,11 @@ pub fn resume_newest<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
 >(
     dir: &Path,
     preset: &str,
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
 ) -> Result<Option<Resumed>, String> {
     let files = list_checkpoints(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     if files.is_empty() {
@@ -501,13 +515,14 @@ pub fn with_session<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
     R,
 >(
     opts: &SessionOptions,
     preset: &'static str,
     start: Value,
     meta: CheckpointMeta,
-    f: impl FnOnce(&mut LogSink<'_, S, A>, &mut CheckpointHook<'_, S, H1, H2, A, K>) -> R,
+    f: impl FnOnce(&mut LogSink<'_, S, A>, &mut CheckpointHook<'_, S, H1, H2, A, K, X>) -> R,
 ) -> Result<(R, SessionStats), String> {
     if let Some(d) = &opts.checkpoint_dir {
         std::fs::create_dir_all(d).map_err(|e| format!("--checkpoint-dir {}: {e}", d.display()))?;
@@ -569,7 +584,7 @@ pub fn with_session<
     let (mut empty_p, empty_c) = empty_q.split();
     let ck_dir = opts.checkpoint_dir.clone();
     if ck_dir.is_some() {
-        let cap = checkpoint::capacity::<S, H1, H2, A, K>();
+        let cap = checkpoint::capacity::<S, H1, H2, A, K, X>();
         for _ in 0..2 {
             // Touch every page now, so the first snapshot does not page-fault
             // megabytes inside a tick.
@@ -585,7 +600,7 @@ pub fn with_session<
         wait: opts.wait_when_full,
     };
     let every_ns = (opts.checkpoint_every_s.max(0.0) * 1e9) as u64;
-    let mut hook = CheckpointHook::<S, H1, H2, A, K> {
+    let mut hook = CheckpointHook::<S, H1, H2, A, K, X> {
         full: ck_dir.is_some().then_some(full_p),
         empty: ck_dir.is_some().then_some(empty_c),
         preset,
@@ -793,10 +808,17 @@ impl StartPoint {
 
 /// Restores `learner` as `sess.resume` says (printing which checkpoint and
 /// which damaged ones were skipped) and returns where the session starts.
-pub fn prepare<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
+pub fn prepare<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
     sess: &DeskSession,
     preset: &str,
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
     seed: u64,
 ) -> Result<StartPoint, String> {
     let dir = sess.opts.checkpoint_dir.as_deref();
@@ -865,13 +887,14 @@ pub fn run_session<
     const H2: usize,
     const A: usize,
     const K: usize,
+    const X: usize,
     O,
     M,
     C,
     E,
     CK,
 >(
-    learner: &mut Learner<S, H1, H2, A, K>,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
     hal: &mut crate::runtime::Hal<O, M, C, E, CK>,
     cfg: &crate::runtime::RunConfig,
     sess: &DeskSession,
@@ -895,7 +918,7 @@ where
     };
     let mut record = start_record;
     record["start"] = start.json();
-    with_session::<S, H1, H2, A, K, _>(&sess.opts, preset, record, start.meta, |log, hook| {
+    with_session::<S, H1, H2, A, K, X, _>(&sess.opts, preset, record, start.meta, |log, hook| {
         let report = {
             let mut tee = crate::runtime::Tee(printer, log);
             crate::runtime::run_with(learner, hal, cfg, &ctl, &mut tee, hook)
@@ -923,7 +946,7 @@ where
             "ticks": report.ticks,
             "final_tick": end.next_tick,
             "stop": format!("{:?}", report.stop),
-            "weights_sha256": crate::desk::params_sha256(learner.policy.params()),
+            "weights_sha256": crate::desk::learner_sha256(learner),
             "corrections": learner.stats.corrections,
         }));
         report

@@ -230,7 +230,7 @@ fn a_checkpoint_of_another_preset_is_refused_naming_both_shapes() {
         dcoach_agent::preset::cartpole::config(),
         1,
     ));
-    let mut buf = vec![0u8; checkpoint::capacity::<4, 32, 32, 1, 100>()];
+    let mut buf = vec![0u8; checkpoint::capacity::<4, 32, 32, 1, 100, 0>()];
     let n = checkpoint::write(&*other, "cartpole", &Default::default(), &mut buf).unwrap();
     std::fs::write(d.join("ck").join("ckpt-00000000.dck"), &buf[..n]).unwrap();
     let out = robot(&d, &["--minutes", "1"]).output().unwrap();

@@ -91,6 +91,7 @@ fn bundle(deployment: dcoach_agent::model::Deployment) -> (cartpole::Policy, Vec
         3,
         &cartpole::shape(),
         cartpole::Policy::PARAMS,
+        1,
         deployment,
     );
     let mut buf = vec![0u8; len];
@@ -98,7 +99,7 @@ fn bundle(deployment: dcoach_agent::model::Deployment) -> (cartpole::Policy, Vec
         &es,
         &[0.5, -1.0, 2.0],
         &cartpole::shape(),
-        p.params(),
+        &[p.params()],
         deployment,
         &mut buf,
     )
@@ -111,8 +112,13 @@ fn read(bytes: &[u8]) -> Result<(dcoach_agent::model::Deployment, cartpole::Poli
     let es = Shape::new(ModelKind::Encoder, &[3]);
     let mut e = [0f32; 3];
     let mut q: cartpole::Policy = bytemuck::Zeroable::zeroed();
-    let d =
-        dcoach_agent::model::read_bundle(bytes, &es, &mut e, &cartpole::shape(), q.params_mut())?;
+    let d = dcoach_agent::model::read_bundle(
+        bytes,
+        &es,
+        &mut e,
+        &cartpole::shape(),
+        &mut [q.params_mut()],
+    )?;
     assert_eq!(e, [0.5, -1.0, 2.0]);
     Ok((d, q))
 }
@@ -156,4 +162,76 @@ fn a_damaged_or_unknown_deployment_record_is_refused() {
         read(&sym[..sym.len() - 3]),
         Err(ModelError::Truncated { .. })
     ));
+}
+
+#[test]
+fn a_bundle_of_several_heads_reads_back_whole_and_a_one_head_reader_refuses_it() {
+    use dcoach_agent::model::{bundle_heads, bundle_len, read_bundle, write_bundle, Deployment};
+    let (p, one) = bundle(Deployment::Symmetric);
+    let mut q: cartpole::Policy = bytemuck::Zeroable::zeroed();
+    q.init(&mut rand_pcg::Pcg64Mcg::seed_from_u64(10));
+    let es = Shape::new(ModelKind::Encoder, &[3]);
+    let ps = cartpole::shape();
+    let len = bundle_len(
+        &es,
+        3,
+        &ps,
+        cartpole::Policy::PARAMS,
+        2,
+        Deployment::Symmetric,
+    );
+    let mut two = vec![0u8; len];
+    let n = write_bundle(
+        &es,
+        &[0.5, -1.0, 2.0],
+        &ps,
+        &[p.params(), q.params()],
+        Deployment::Symmetric,
+        &mut two,
+    )
+    .unwrap();
+    assert_eq!(n, len);
+    // One policy file more than the one-head bundle, before the record.
+    assert_eq!(two.len(), one.len() + ps.file_len(cartpole::Policy::PARAMS));
+    assert_eq!(bundle_heads(&one).unwrap(), 1);
+    assert_eq!(bundle_heads(&two).unwrap(), 2);
+    let mut e = [0f32; 3];
+    let (mut a, mut b): (cartpole::Policy, cartpole::Policy) =
+        (bytemuck::Zeroable::zeroed(), bytemuck::Zeroable::zeroed());
+    let d = read_bundle(
+        &two,
+        &es,
+        &mut e,
+        &ps,
+        &mut [a.params_mut(), b.params_mut()],
+    )
+    .unwrap();
+    assert_eq!((d, a, b), (Deployment::Symmetric, p, q));
+    // A reader of one head is told how many the bundle holds.
+    let err = read(&two).unwrap_err();
+    assert_eq!(
+        err,
+        ModelError::HeadCount {
+            found: 2,
+            expected: 1
+        }
+    );
+    assert!(err.to_string().contains("2 policy heads"), "{err}");
+    // The second head damaged: refused by its checksum.
+    let mut bad = two.clone();
+    let k = one.len() - 24 + 40; // inside the second policy file
+    bad[k] ^= 1;
+    assert!(matches!(
+        read_bundle(
+            &bad,
+            &es,
+            &mut e,
+            &ps,
+            &mut [a.params_mut(), b.params_mut()]
+        ),
+        Err(ModelError::Checksum { .. })
+    ));
+    // No policy file at all after the encoder.
+    let enc_only = &two[..es.file_len(3)];
+    assert!(matches!(read(enc_only), Err(ModelError::Truncated { .. })));
 }

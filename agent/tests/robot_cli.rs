@@ -200,6 +200,18 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "duckie", "--teacher-horizon-max", "20"][..],
             "--teacher-horizon-max is for --sim car-racing only",
         ),
+        (
+            &["--sim", "car-racing", "--heads", "4"][..],
+            "--heads: 4 heads; car-racing holds 1 to 3",
+        ),
+        (
+            &["--sim", "car-racing", "--heads", "0"][..],
+            "--heads: 0 heads",
+        ),
+        (
+            &["--sim", "cartpole", "--heads", "2"][..],
+            "--heads is for --sim car-racing only",
+        ),
     ] {
         let out = robot().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} must be refused");

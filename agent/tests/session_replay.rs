@@ -35,7 +35,7 @@ fn replay_cartpole(
     from: Option<&[u8]>,
     check: Option<&[u8]>,
 ) -> dcoach_agent::replay::ReplayOutcome {
-    replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(log, "cartpole", from, check)
+    replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(log, "cartpole", from, check)
         .unwrap()
 }
 
@@ -105,9 +105,10 @@ fn a_resumed_session_continues_the_count_and_replays_from_its_checkpoint() {
     assert!(out.exact(), "{out:?}");
     assert_eq!(out.weights_sha256, second.weights_sha256);
     // Without the checkpoint it resumed from, replay says what it needs.
-    let err =
-        replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(&log, "cartpole", None, None)
-            .unwrap_err();
+    let err = replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(
+        &log, "cartpole", None, None,
+    )
+    .unwrap_err();
     assert!(err.contains("--from"), "{err}");
     // A fresh session ignores the checkpoints but numbers its own after them.
     let mut o = opts(&d, 1.0, 5);
@@ -136,9 +137,10 @@ fn log_rotation_bounds_the_disk_and_keeps_every_segment_readable() {
     assert!(log.segments.iter().all(|s| s.stopped_early.is_none()));
     // Each segment describes itself; the rotated-away start is reported.
     assert!(log.start().is_some());
-    let err =
-        replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(&log, "cartpole", None, None)
-            .unwrap_err();
+    let err = replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(
+        &log, "cartpole", None, None,
+    )
+    .unwrap_err();
     assert!(err.contains("rotated away"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -173,7 +175,7 @@ fn car_racing_run_from_pixels_replays_bit_for_bit() {
         res.summary["corrections"].as_u64().unwrap().min(1000) as usize
     );
     let log = SessionLog::open(&d.join("log")).unwrap();
-    let out = replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }>(
+    let out = replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(
         &log,
         "car-racing",
         None,

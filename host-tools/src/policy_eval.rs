@@ -26,7 +26,7 @@ pub fn run(
     let t0 = std::time::Instant::now();
     let seeds2 = seeds.clone();
     // The head is 672 KB: load and run it on a thread with a large stack.
-    let (scores, deployment, recorded) = std::thread::Builder::new()
+    let (scores, deployment, recorded, heads) = std::thread::Builder::new()
         .stack_size(64 << 20)
         .spawn(move || -> Result<_, String> {
             let (enc, policy, recorded) = load_policy(&path)?;
@@ -35,6 +35,7 @@ pub fn run(
                 score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
                 deployment,
                 recorded,
+                policy.len(),
             ))
         })
         .map_err(|e| e.to_string())?
@@ -57,7 +58,12 @@ pub fn run(
     let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ge = v.iter().filter(|&&x| x >= 900.0).count();
     println!(
-        "car-racing, learned policy{}{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        "car-racing, learned policy{}{}{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        if heads > 1 {
+            format!(", mean of {heads} heads,")
+        } else {
+            String::new()
+        },
         if deployment == Deployment::Symmetric {
             " made symmetric"
         } else {
@@ -80,7 +86,7 @@ pub fn run(
         v.len()
     );
     if let Some(p) = json_out {
-        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge, "symmetric": deployment == Deployment::Symmetric, "recorded_symmetric": recorded == Deployment::Symmetric});
+        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge, "symmetric": deployment == Deployment::Symmetric, "recorded_symmetric": recorded == Deployment::Symmetric, "heads": heads});
         std::fs::write(p, j.to_string()).map_err(|e| format!("{}: {e}", p.display()))?;
     }
     Ok(())

@@ -39,13 +39,13 @@ pub fn replay_any(
     use dcoach_agent::preset::car_racing as r;
     match preset {
         "cartpole" => {
-            replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(log, preset, from, check)
+            replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(log, preset, from, check)
         }
         "car-racing" => {
-            replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }>(log, preset, from, check)
+            replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check)
         }
         "duckie" => {
-            replay::<{ d::S }, { d::H1 }, { d::H2 }, { d::A }, { d::K }>(log, preset, from, check)
+            replay::<{ d::S }, { d::H1 }, { d::H2 }, { d::A }, { d::K }, 0>(log, preset, from, check)
         }
         other => Err(format!(
             "the log is of preset \"{other}\", which this build cannot replay (known: cartpole, car-racing, duckie)"

@@ -61,9 +61,9 @@ fn replay_inspect_export_and_plot_a_desk_session() {
     );
     assert!(out.contains("tick 4050"), "{out}");
     assert!(
-        out.contains("dcoach checkpoint, format 6 (valid")
+        out.contains("dcoach checkpoint, format 7 (valid")
             && out.contains("twins in the immediate step from step 0")
-            && out.contains("labels down to [0.0] below the lower bounds"),
+            && out.contains("labels down to [0.0] below the lower bounds, 1 head(s)"),
         "{out}"
     );
     assert!(
@@ -369,7 +369,7 @@ fn eval_drives_a_pixel_policy_as_its_file_records() {
     // An untrained head biased to steer right at full gas: alone it circles,
     // made symmetric its steering cancels and it drives ahead.
     let mut head = std::thread::Builder::new()
-        .stack_size(64 << 20)
+        .stack_size(dcoach_agent::learner::LEARNER_STACK)
         .spawn(|| {
             car_racing::Learner::new(car_racing::refined(), 3)
                 .policy
@@ -384,8 +384,8 @@ fn eval_drives_a_pixel_policy_as_its_file_records() {
     let (es, ps) = (EncoderWeights::shape(), car_racing::shape());
     let write = |name: &str, dep: Deployment| {
         let mut buf =
-            vec![0u8; model::bundle_len(&es, EncoderWeights::PARAMS, &ps, head.len(), dep)];
-        let n = model::write_bundle(&es, enc.params(), &ps, &head, dep, &mut buf).unwrap();
+            vec![0u8; model::bundle_len(&es, EncoderWeights::PARAMS, &ps, head.len(), 1, dep)];
+        let n = model::write_bundle(&es, enc.params(), &ps, &[&head], dep, &mut buf).unwrap();
         let p = d.join(name);
         std::fs::write(&p, &buf[..n]).unwrap();
         p

@@ -59,7 +59,7 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     for seed in [1u64, 2] {
         // The untrained head of the same seed, same tracks.
         let fresh = std::thread::Builder::new()
-            .stack_size(64 << 20)
+            .stack_size(dcoach_agent::learner::LEARNER_STACK)
             .spawn(move || {
                 let l = Box::new(car_racing::Learner::new(car_racing::refined(), seed));
                 score_tracks(&weights, &l.policy, &seeds_of(EVAL), 2)
@@ -100,6 +100,7 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             r.summary["config"]["twin_immediate_after"],
             car_racing::REFINED_TWIN_IMMEDIATE_AFTER
         );
+        assert_eq!(r.summary["config"]["heads"], car_racing::REFINED_HEADS);
         assert_eq!(
             r.summary["config"]["label_low_slack"],
             serde_json::json!([0.0, 0.0, 0.0]),
@@ -111,9 +112,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 912.6 (the averaged policy made symmetric, as the refined
-    // settings deploy it: 912.4 / 912.7 per seed, every track above 900;
-    // 910.8 with the teacher before its 20 m preview limit and a_lat 140).
+    // taught 912.2 (the mean of the two averaged heads made symmetric, as
+    // the refined settings deploy it: 912.2 / 912.2 per seed, every track
+    // above 900; 912.4 / 912.7 with one head; 910.8 with the teacher before
+    // its 20 m preview limit and a_lat 140).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
@@ -160,10 +162,11 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
     }
 }
 
-/// The refined settings teach each correction's mirror too; the session log
-/// carries the twins, so the run replays bit for bit, the saved policy
-/// records its symmetric deployment, and without the mirror the weights
-/// differ and the policy is saved to be driven alone.
+/// The refined settings teach each correction's mirror too, to both heads;
+/// the session log carries the twins, so the run replays bit for bit (every
+/// head's weights), the saved policy holds both heads and records its
+/// symmetric deployment, and without the mirror the weights differ and the
+/// policy is saved to be driven alone.
 #[test]
 fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     use dcoach_agent::model::Deployment;
@@ -184,13 +187,22 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     let saved_as = |p: &std::path::Path| {
         let p = p.to_path_buf();
         std::thread::Builder::new()
-            .stack_size(64 << 20)
-            .spawn(move || dcoach_agent::pixel_desk::load_policy(&p).unwrap().2)
+            .stack_size(dcoach_agent::learner::LEARNER_STACK)
+            .spawn(move || {
+                let (_, heads, deployment) = dcoach_agent::pixel_desk::load_policy(&p).unwrap();
+                (deployment, heads.len())
+            })
             .unwrap()
             .join()
             .unwrap()
     };
-    assert_eq!(saved_as(&dir.join("policy.dcm")), Deployment::Symmetric);
+    let heads = car_racing::REFINED_HEADS as usize;
+    assert_eq!(r.summary["config"]["heads"], heads);
+    assert_eq!(
+        saved_as(&dir.join("policy.dcm")),
+        (Deployment::Symmetric, heads),
+        "the mean of {heads} heads, made symmetric"
+    );
     let log = SessionLog::open(&dir.join("log")).unwrap();
     let (mut corrected, mut twins) = (0, 0);
     for e in log.entries() {
@@ -209,12 +221,14 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     assert!(corrected > 60, "{corrected}");
     assert_eq!(twins, corrected, "every correction has its twin");
     use car_racing as c;
-    let out = dcoach_agent::replay::replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }>(
-        &log,
-        "car-racing",
-        None,
-        None,
-    )
+    let out = dcoach_agent::replay::replay::<
+        { c::S },
+        { c::H1 },
+        { c::H2 },
+        { c::A },
+        { c::K },
+        { c::EXTRA_HEADS },
+    >(&log, "car-racing", None, None)
     .unwrap();
     assert!(out.exact(), "{out:?}");
     assert_eq!(out.weights_sha256, r.weights_sha256);
@@ -223,7 +237,7 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     o.save = Some(dir.join("plain.dcm"));
     let plain = desk::run(&o).unwrap();
     assert_eq!(plain.summary["config"]["mirror"], false);
-    assert_eq!(saved_as(&dir.join("plain.dcm")), Deployment::Alone);
+    assert_eq!(saved_as(&dir.join("plain.dcm")), (Deployment::Alone, heads));
     assert_ne!(plain.weights_sha256, r.weights_sha256);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -287,6 +287,7 @@ impl
         { preset::H2 },
         { preset::A },
         { preset::K },
+        0,
     > for PanicAt
 {
     fn after_tick(&mut self, end: &TickEnd, _l: &preset::Learner) {

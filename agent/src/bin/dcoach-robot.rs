@@ -76,10 +76,12 @@ OPTIONS:
                        (SGD, Adam in car-racing --settings refined)
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
-                       (e 0.2, K 8000, Adam lr 3e-5, the policy averaged
-                       over 2000 steps, a teacher with dead zone 0.05 on
-                       steer and 0.1 on gas who takes bends at 150 m/s²
-                       and eases off the gas near its speed target, each
+                       (e 0.2, K 8000, Adam lr 3e-5, two heads learning
+                       the same corrections, each averaged over 2000
+                       steps, their mean deployed, a teacher with dead
+                       zone 0.05 on steer and 0.1 on gas who takes bends
+                       at 140 m/s², slows only for bends within 20 m and
+                       eases off the gas near its speed target, each
                        correction taught mirrored too; docs/results.md)
     --error-magnitude E
                        e in label = action + e*h (default: the preset's, 1)
@@ -94,6 +96,11 @@ OPTIONS:
                        policy's weights over about N control steps (the
                        policy itself still acts while teaching; default:
                        the preset's, 0 = off)
+    --heads N          car-racing: N policy heads (1 to 3) learn the same
+                       corrections, each from its own initial weights and
+                       mini-batches; the first drives while teaching, the
+                       mean of all is scored, saved and deployed (default 1,
+                       the paper's; --settings refined 2)
     --twin-immediate-after N
                        with --mirror on: mirror twins join only the buffer,
                        not the immediate step, for the first N control steps
@@ -276,6 +283,16 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             "--average-ticks" => {
                 o.average_ticks = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
+            "--heads" => {
+                let max = dcoach_agent::preset::car_racing::Learner::MAX_HEADS;
+                let n: u8 = number(value(args, &mut i, a)?, a, "a whole number")?;
+                if !(1..=max).contains(&(n as usize)) {
+                    return Err(format!(
+                        "--heads: {n} heads; car-racing holds 1 to {max} (1: the paper's one policy)"
+                    ));
+                }
+                o.heads = Some(n);
+            }
             "--twin-immediate-after" => {
                 o.twin_immediate_after =
                     Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
@@ -402,6 +419,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
         (o.mirror.is_some(), "--mirror"),
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
+        (o.heads.is_some(), "--heads"),
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(
