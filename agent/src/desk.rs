@@ -201,11 +201,7 @@ pub struct DeskResult {
 
 /// SHA-256 of a parameter slice (little-endian f32), hex.
 pub fn params_sha256(params: &[f32]) -> String {
-    let mut h = Sha256::new();
-    for p in params {
-        h.update(p.to_le_bytes());
-    }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    sha256_hex([params])
 }
 
 /// SHA-256 of the weights of every head in use, the learner's own first
@@ -220,14 +216,14 @@ pub fn learner_sha256<
 >(
     learner: &crate::learner::Learner<S, H1, H2, A, K, X>,
 ) -> String {
+    sha256_hex(learner.policies().map(|p| p.params()))
+}
+
+/// Lowercase hex SHA-256 of the little-endian bytes of `parts`, one after another.
+fn sha256_hex<'a>(parts: impl IntoIterator<Item = &'a [f32]>) -> String {
     let mut h = Sha256::new();
-    let extra = learner.extra[..learner.heads() - 1]
-        .iter()
-        .map(|e| &e.policy);
-    for net in core::iter::once(&learner.policy).chain(extra) {
-        for p in net.params() {
-            h.update(p.to_le_bytes());
-        }
+    for p in parts.into_iter().flatten() {
+        h.update(p.to_le_bytes());
     }
     h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }

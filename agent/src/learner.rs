@@ -167,8 +167,8 @@ impl<
     pub const MAX_HEADS: usize = 1 + X;
 
     /// A learner with Glorot-uniform weights drawn from `seed`. Large presets
-    /// should be placed with [`Learner::new_boxed`]-style helpers of the std
-    /// runtime or in a `static`.
+    /// are built on a thread with a [`LEARNER_STACK`] stack and boxed, or
+    /// placed in a `static`.
     pub fn new(cfg: LearnerConfig, seed: u64) -> Self {
         assert!(A <= MAX_DIMS, "at most MAX_DIMS action dimensions");
         let mut l = Learner {
@@ -232,9 +232,29 @@ impl<
     /// The deployed network of every head in use, the learner's own first;
     /// the deployed policy is the mean of their outputs.
     pub fn deployed_heads(&self) -> impl Iterator<Item = &Mlp<S, H1, H2, A>> {
-        let cfg = &self.cfg;
-        core::iter::once(self.deployed()).chain(
-            self.extra[..self.heads() - 1]
+        Self::deployed_in(&self.cfg, &self.policy, &self.average, self.extra_in_use())
+    }
+
+    /// The policy `pi` of every head in use, the learner's own first.
+    pub fn policies(&self) -> impl Iterator<Item = &Mlp<S, H1, H2, A>> {
+        core::iter::once(&self.policy).chain(self.extra_in_use().iter().map(|h| &h.policy))
+    }
+
+    /// The extra heads in use.
+    fn extra_in_use(&self) -> &[Head<S, H1, H2, A>] {
+        &self.extra[..self.heads() - 1]
+    }
+
+    /// The deployed networks of the learner's own head (`policy`, `average`)
+    /// and of `extra` (borrows only these).
+    fn deployed_in<'a>(
+        cfg: &'a LearnerConfig,
+        policy: &'a Mlp<S, H1, H2, A>,
+        average: &'a Mlp<S, H1, H2, A>,
+        extra: &'a [Head<S, H1, H2, A>],
+    ) -> impl Iterator<Item = &'a Mlp<S, H1, H2, A>> {
+        core::iter::once(Self::pick_deployed(cfg, policy, average)).chain(
+            extra
                 .iter()
                 .map(move |h| Self::pick_deployed(cfg, &h.policy, &h.average)),
         )
@@ -322,14 +342,9 @@ impl<
     /// [`Learner::deployed_heads`]' outputs, clipped.
     pub fn act_deployed(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         let n = self.heads();
+        let extra = &self.extra[..n - 1];
         let mut y = [0.0f32; A];
-        for i in 0..n {
-            let net = if i == 0 {
-                Self::pick_deployed(&self.cfg, &self.policy, &self.average)
-            } else {
-                let h = &self.extra[i - 1];
-                Self::pick_deployed(&self.cfg, &h.policy, &h.average)
-            };
+        for net in Self::deployed_in(&self.cfg, &self.policy, &self.average, extra) {
             net.forward(s, &mut self.work.act);
             for (yd, o) in y.iter_mut().zip(self.work.act.y) {
                 *yd += o;

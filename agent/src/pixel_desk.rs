@@ -174,11 +174,6 @@ impl PixelDriver {
     }
 }
 
-/// The heads of an ensemble learner as [`PixelDriver::act_heads`] takes them.
-pub fn learner_heads(learner: &car_racing::Learner) -> Vec<&car_racing::Policy> {
-    learner.deployed_heads().collect()
-}
-
 /// Reads a Car Racing pixel policy written by `dcoach-robot --save`: its
 /// encoder, its heads (one, or more for an ensemble; boxed: 672 KB each) and
 /// how it is to be driven.
@@ -384,7 +379,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     } else {
         Deployment::Alone
     };
-    let heads = learner_heads(&learner);
+    let heads: Vec<&car_racing::Policy> = learner.deployed_heads().collect();
     let scores = score_tracks_with(
         &weights,
         &heads,
