@@ -934,6 +934,21 @@ mod tests {
             inspect(&bad),
             Err(CheckpointError::Checksum { .. })
         ));
+        // More heads asked for than the type holds: it uses (and records)
+        // all it holds, and its checkpoint reads back.
+        let mut nine = averaged();
+        nine.heads = 9;
+        let mut all = Box::new(Three::new(nine, 3));
+        assert_eq!((all.heads(), all.config().heads), (3, 3));
+        for t in 0..50 {
+            step(&mut all, t);
+        }
+        let n3 = write(&*all, "cartpole", &meta, &mut b1).unwrap();
+        assert_eq!(inspect(&b1[..n3]).unwrap().config.heads, 3);
+        let mut back = Box::new(Three::new(averaged(), 99));
+        restore(&b1[..n3], "cartpole", &mut *back).unwrap();
+        assert_eq!(back.heads(), 3);
+        assert_eq!(back.extra[1].policy.params(), all.extra[1].policy.params());
         // A learner with room for one head refuses the file by name.
         let mut plain = cartpole::Learner::new(cartpole::config(), 1);
         let e = restore(&buf[..n], "cartpole", &mut plain).unwrap_err();

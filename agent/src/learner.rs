@@ -171,6 +171,7 @@ impl<
     /// placed in a `static`.
     pub fn new(cfg: LearnerConfig, seed: u64) -> Self {
         assert!(A <= MAX_DIMS, "at most MAX_DIMS action dimensions");
+        let cfg = Self::fitted(cfg);
         let mut l = Learner {
             policy: Mlp::zeroed(),
             average: Mlp::zeroed(),
@@ -222,6 +223,13 @@ impl<
             h.opt_state = OptimizerState::default();
             h.rng = Pcg64Mcg::seed_from_u64(hs ^ RNG_SALT);
         }
+    }
+
+    /// `cfg` with its head count within 1..=[`Self::MAX_HEADS`], so that the
+    /// config a checkpoint records says how many heads it holds.
+    fn fitted(mut cfg: LearnerConfig) -> LearnerConfig {
+        cfg.heads = (cfg.heads as usize).clamp(1, Self::MAX_HEADS) as u8;
+        cfg
     }
 
     /// Heads in use: `cfg.heads` within 1..=[`Self::MAX_HEADS`].
@@ -307,7 +315,7 @@ impl<
                 h.average.params_mut().copy_from_slice(h.policy.params());
             }
         }
-        self.cfg = cfg;
+        self.cfg = Self::fitted(cfg);
         self.buffer.set_capacity(cfg.buffer_capacity as usize);
     }
 
