@@ -49,7 +49,11 @@
 //! mirrored action on the mirrored view: 0|1), symact (the policy made
 //! symmetric drives while teaching: 0|1), heads (up to 3: more heads of
 //! other seeds learn the same corrections, `LearnerConfig::heads`,
-//! `--heads`; the mean of all is scored, also made symmetric: 1), dump (ticks at
+//! `--heads`; the mean of all is scored, also made symmetric: 1), drivemean
+//! (with heads 2 or more, their mean drives while teaching instead of the
+//! first head, `Learner::act_mean`: 0|1), alt (with heads 2 or more, they
+//! take turns driving, this many episodes each, `LearnerConfig::turn_episodes`,
+//! `--turn-episodes`; `--settings refined`: 1; here 0), dump (ticks at
 //! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm),
 //! lowm (per dimension, how far a label may go below the action's lower
 //! bound, `LearnerConfig::label_low_slack`, `--label-low-slack`: 0,0,0),
@@ -125,9 +129,11 @@ fn run<const K: usize>(a: &Args) {
     let ticks = (minutes * 60.0 * rate).round() as u64;
 
     // heads=N (up to 3): N heads learn the same corrections
-    // (`LearnerConfig::heads`, `--heads`; labels around the first head's
-    // action, which drives); the mean of all is scored too.
+    // (`LearnerConfig::heads`, `--heads`); the mean of all is scored too.
     cfg.heads = a.num("heads", 1.0) as u8;
+    // alt=N: the heads take turns driving while teaching, N episodes each
+    // (`LearnerConfig::turn_episodes`, `--turn-episodes`).
+    cfg.turn_episodes = a.num("alt", 0.0) as u32;
     let mut learner: Box<Learner<LATENT, 300, 300, 3, K, 2>> = Box::new(Learner::new(cfg, seed));
     let mut pipe = PixelPipeline::boxed(weights);
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
@@ -172,6 +178,8 @@ fn run<const K: usize>(a: &Args) {
     );
     let pbrake = a.num("pbrake", 0.0) as u32;
     let act_avg = a.num("actavg", 0.0) != 0.0;
+    let drive_mean = a.num("drivemean", 0.0) != 0.0;
+    let mut episode = 0u64;
     // Read once, not on every tick.
     let bc = a.num("bc", 0.0) != 0.0;
     let zstats = a.num("zstats", 0.0) != 0.0;
@@ -241,6 +249,9 @@ fn run<const K: usize>(a: &Args) {
         }
         if act_avg {
             learner.act_deployed(&z, &mut act);
+        } else if drive_mean {
+            // The heads' mean drives while teaching (labels around it).
+            learner.act_mean(&z, &mut act);
         } else if symact {
             // The policy made symmetric drives while teaching too.
             learner.act(&z, &mut act);
@@ -249,7 +260,7 @@ fn run<const K: usize>(a: &Args) {
             learner.act(&z_m, &mut am);
             act = symmetric_mean(&act, &am);
         } else {
-            learner.act(&z, &mut act);
+            learner.act_turn(episode, &z, &mut act);
         }
         let teacher = follower.action(&world.track, &world.car);
         model.correct(t, &teacher, &act, &mut sig);
@@ -378,16 +389,26 @@ fn run<const K: usize>(a: &Args) {
         if st.end.is_some() {
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
+            episode += 1;
             follower.reset();
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
         if next_snap < snaps.len() && minute_now >= snaps[next_snap] - 1e-9 {
-            ensemble.push(boxed_copy(learner.deployed()));
+            // Every head's deployed network at this minute.
+            let per = learner.heads();
+            ensemble.extend(learner.deployed_heads().map(boxed_copy));
             next_snap += 1;
             if next_snap == snaps.len() {
                 let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
                 let s = score_ensemble(&weights, &ensemble, &seeds);
                 println!("ENSEMBLE of minutes {snaps:?}: {}", score_line(&s).0);
+                // The last j snapshots' heads, each made symmetric.
+                for j in 2..=snaps.len() {
+                    let from = ensemble.len() - j * per;
+                    let s = symmetric_scores(&weights, &ensemble[from..], &seeds, threads);
+                    let m = &snaps[snaps.len() - j..];
+                    println!("ENSEMBLE SYM of minutes {m:?}: {}", score_line(&s).0);
+                }
             }
         }
         if next_eval < evals.len() && minute_now >= evals[next_eval] - 1e-9 {
@@ -439,16 +460,7 @@ fn run<const K: usize>(a: &Args) {
                 );
             }
             if symeval {
-                let s: Vec<f64> = score_tracks_with(
-                    &weights,
-                    &[learner.deployed()],
-                    &seeds,
-                    threads,
-                    dcoach_agent::model::Deployment::Symmetric,
-                )
-                .iter()
-                .map(|s| s.score)
-                .collect();
+                let s = symmetric_scores(&weights, &[learner.deployed()], &seeds, threads);
                 println!("SYM  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
             for (k, m) in extra.iter().enumerate() {
@@ -617,6 +629,20 @@ fn score_norm(
 }
 
 /// A boxed copy of `policy`'s weights (672 KB: not through the stack).
+/// Teacher-free scores of the mean of `heads`, each made symmetric.
+fn symmetric_scores<P: std::borrow::Borrow<car_racing::Policy> + Sync>(
+    encoder: &dcoach_agent::encoder::EncoderWeights,
+    heads: &[P],
+    seeds: &[u64],
+    threads: usize,
+) -> Vec<f64> {
+    let d = dcoach_agent::model::Deployment::Symmetric;
+    score_tracks_with(encoder, heads, seeds, threads, d)
+        .iter()
+        .map(|s| s.score)
+        .collect()
+}
+
 fn boxed_copy(policy: &car_racing::Policy) -> Box<car_racing::Policy> {
     let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     p.params_mut().copy_from_slice(policy.params());

@@ -7,11 +7,13 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 7; 2 added the buffer capacity to the
+//! 8      2     format version (currently 8; 2 added the buffer capacity to the
 //!              config, 3 its immediate-update switch, 4 the weight average,
 //!              5 the step the mirror twins join the immediate step, 6 the
-//!              labels' slack below the bounds, 7 the extra heads; versions
-//!              4 to 6 still load, as one head without those settings)
+//!              labels' slack below the bounds, 7 the extra heads, 8 their
+//!              turns at driving; versions 4 to 7 still load, without the
+//!              settings they predate: one head before 7, the first head
+//!              always driving before 8)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -43,7 +45,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 7;
+pub const FORMAT_VERSION: u16 = 8;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 4;
 /// Bytes before the payload.
@@ -316,9 +318,25 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
     }
     // Postcard writes a struct's fields one after another, so format 5's
     // config reads as format 4's followed by `twin_immediate_after`, and
-    // format 6's as that followed by `label_low_slack`.
+    // format 6's as that followed by `label_low_slack`, format 7's as that
+    // followed by `heads`.
     let mut label_low_slack = [0.0; crate::mapping::MAX_DIMS];
-    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 6 {
+    // Written before the extra heads existed: one head.
+    let mut heads = 1;
+    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 7 {
+        type BlobV7 = (
+            CheckpointMeta,
+            (LearnerConfigV4, u32, [f32; crate::mapping::MAX_DIMS], u8),
+            OptimizerState,
+            LearnerStats,
+            u128,
+        );
+        let (meta, (c, twin, slack, n), opt, stats, rng): BlobV7 =
+            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
+        label_low_slack = slack;
+        heads = n;
+        (meta, c, twin, opt, stats, rng)
+    } else if version == 6 {
         type BlobV6 = (
             CheckpointMeta,
             (LearnerConfigV4, u32, [f32; crate::mapping::MAX_DIMS]),
@@ -369,8 +387,9 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         twin_immediate_after,
         // Before format 6 the slack did not exist: labels clipped to the bounds.
         label_low_slack,
-        // Written before the extra heads existed: one head.
-        heads: 1,
+        heads,
+        // Before format 8 the first head always drove while teaching.
+        turn_episodes: 0,
     };
     Ok((meta, config, opt, stats, rng))
 }
@@ -804,8 +823,9 @@ mod tests {
         }
     }
 
-    /// `bytes` (a format 7 file of one head) rewritten as format `version`
-    /// (4, 5 or 6) wrote it: the config without `heads` (and, before 6,
+    /// `bytes` (a format 8 file of one head, no turns) rewritten as format
+    /// `version` (4 to 7) wrote it: the config without `turn_episodes` (and,
+    /// before 7, without `heads`; before 6,
     /// without `label_low_slack`; for 4, without `twin_immediate_after`),
     /// that version, lengths and CRC redone.
     #[cfg(feature = "std")]
@@ -813,9 +833,10 @@ mod tests {
         let n = u32::from_le_bytes(bytes[HEADER_LEN..HEADER_LEN + 4].try_into().unwrap()) as usize;
         let (meta, c, opt, stats, rng): Blob =
             postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
-        assert_eq!(c.heads, 1);
+        assert_eq!((c.heads, c.turn_episodes), (1, 0));
         // Postcard writes a tuple's fields one after another: the config's
-        // last field, `heads`, is one byte (1); before it `label_low_slack`,
+        // last field, `turn_episodes`, is a varint (0: one zero byte); before
+        // it `heads`, one byte (1); before that `label_low_slack`,
         // eight f32 zeros, 32 zero bytes; before that
         // `twin_immediate_after`, a varint (0: one zero byte).
         let mut zeros = 0;
@@ -829,9 +850,14 @@ mod tests {
         }
         let mut tmp = [0u8; BLOB_MAX];
         let full = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len();
-        assert_eq!(tmp[full - 1], 1, "heads");
-        let head = full - 1 - zeros;
-        assert!(tmp[head..full - 1].iter().all(|b| *b == 0));
+        assert_eq!(
+            (tmp[full - 2], tmp[full - 1]),
+            (1, 0),
+            "heads, turn_episodes"
+        );
+        let end = if version <= 6 { full - 2 } else { full - 1 };
+        let head = end - zeros;
+        assert!(tmp[head..end].iter().all(|b| *b == 0));
         let tail = postcard::to_slice(&(opt, stats, rng), &mut tmp[head..])
             .unwrap()
             .len();
@@ -851,8 +877,8 @@ mod tests {
 
     #[cfg(feature = "std")]
     #[test]
-    fn format_4_to_6_checkpoints_still_load_and_continue_alike() {
-        for (version, twin) in [(4u16, 0u32), (5, 7), (6, 7)] {
+    fn format_4_to_7_checkpoints_still_load_and_continue_alike() {
+        for (version, twin) in [(4u16, 0u32), (5, 7), (6, 7), (7, 7)] {
             let mut a = taught(3, 400);
             let mut c = a.cfg;
             c.twin_immediate_after = twin;
@@ -880,7 +906,7 @@ mod tests {
             older[8..10].copy_from_slice(&3u16.to_le_bytes());
             let e = inspect(&older).unwrap_err();
             assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
-            assert!(e.to_string().contains("versions 4 to 7"), "{e}");
+            assert!(e.to_string().contains("versions 4 to 8"), "{e}");
         }
     }
 
@@ -889,12 +915,15 @@ mod tests {
         type Three = Learner<4, 64, 64, 1, 200, 2>;
         let mut c = averaged();
         c.heads = 2;
+        // They take turns driving (an episode every 50 steps here), and go on
+        // taking them after the resume.
+        c.turn_episodes = 1;
         let mut a = Box::new(Three::new(c, 3));
         let step = |l: &mut Three, t: u64| {
             let s = [t as f32 * 1e-3, 0.1, -0.1, 0.2];
             let h = [if t.is_multiple_of(2) { -1.0 } else { 0.0 }];
             let mut x = [0.0];
-            l.act(&s, &mut x);
+            l.act_turn(t / 50, &s, &mut x);
             l.learn(t, &s, &x, &h)
         };
         for t in 0..300 {
@@ -915,7 +944,8 @@ mod tests {
         let mut b1 = std::vec![0u8; capacity::<4, 64, 64, 1, 200, 2>()];
         let n1 = write(&*one, "cartpole", &meta, &mut b1).unwrap();
         assert_eq!(n - n1, head_len(cartpole::Policy::PARAMS));
-        assert_eq!(inspect(&buf[..n]).unwrap().config.heads, 2);
+        let info = inspect(&buf[..n]).unwrap();
+        assert_eq!((info.config.heads, info.config.turn_episodes), (2, 1));
         let mut b = Box::new(Three::new(averaged(), 99));
         assert_eq!(restore(&buf[..n], "cartpole", &mut *b).unwrap(), meta);
         assert_eq!(b.heads(), 2);

@@ -109,6 +109,9 @@ pub struct DeskOptions {
     /// Heads learning the same corrections, deployed as the mean of their
     /// outputs (None: the preset's; Car Racing holds up to 3).
     pub heads: Option<u8>,
+    /// With several heads, episodes each drives in turn while teaching
+    /// (None: the preset's; 0: the first head always drives).
+    pub turn_episodes: Option<u32>,
     /// How far below the lower action bound a label may go, action units;
     /// one value for every dimension or one per dimension (None: the
     /// preset's; the paper's is 0).
@@ -170,6 +173,7 @@ impl Default for DeskOptions {
             average_ticks: None,
             twin_immediate_after: None,
             heads: None,
+            turn_episodes: None,
             label_low_slack: None,
             dead_zone: None,
             teacher_lateral_accel: None,
@@ -388,6 +392,9 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     }
     if let Some(n) = opts.heads {
         cfg.heads = n;
+    }
+    if let Some(n) = opts.turn_episodes {
+        cfg.turn_episodes = n;
     }
     if let Some(slack) = opts.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);
@@ -668,6 +675,7 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "average_ticks": l.average_ticks,
             "twin_immediate_after": l.twin_immediate_after,
             "heads": l.heads.max(1),
+            "turn_episodes": l.turn_episodes,
             "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
             "alpha": f.alpha,
             "tau": f.tau,

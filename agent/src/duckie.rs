@@ -61,6 +61,7 @@ pub const fn config() -> LearnerConfig {
         twin_immediate_after: 0,
         label_low_slack: [0.0; MAX_DIMS],
         heads: 1,
+        turn_episodes: 0,
     }
 }
 

@@ -62,6 +62,12 @@ pub struct LearnerConfig {
     /// [`Learner::MAX_HEADS`]; logs written before this field read as 0).
     #[serde(default)]
     pub heads: u8,
+    /// With several heads, they take turns driving while teaching, this many
+    /// episodes each, so each is corrected on the states it drives into
+    /// ([`Learner::act_turn`]; 0: the first head always drives; logs written
+    /// before this field read as 0).
+    #[serde(default)]
+    pub turn_episodes: u32,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -343,6 +349,52 @@ impl<
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         self.policy.forward(s, &mut self.work.act);
         let y = self.work.act.y;
+        self.clip_output(&y, a);
+    }
+
+    /// The head that drives in episode `episode` (counted from 0 over the
+    /// whole teaching, [`LearnerConfig::turn_episodes`]): 0, the learner's
+    /// own, unless the heads take turns.
+    pub fn driver(&self, episode: u64) -> usize {
+        match self.cfg.turn_episodes {
+            0 => 0,
+            n => ((episode / n as u64) % self.heads() as u64) as usize,
+        }
+    }
+
+    /// The action that drives in episode `episode`: [`Learner::act`] through
+    /// [`Learner::driver`]`(episode)`'s policy.
+    pub fn act_turn(&mut self, episode: u64, s: &[f32; S], a: &mut [f32; A]) {
+        self.act_head(self.driver(episode), s, a);
+    }
+
+    /// [`Learner::act`] through head `j`'s policy (0: the learner's own; past
+    /// the heads in use: the last in use).
+    pub fn act_head(&mut self, j: usize, s: &[f32; S], a: &mut [f32; A]) {
+        let j = j.min(self.heads() - 1);
+        let net = if j == 0 {
+            &self.policy
+        } else {
+            &self.extra[j - 1].policy
+        };
+        net.forward(s, &mut self.work.act);
+        let y = self.work.act.y;
+        self.clip_output(&y, a);
+    }
+
+    /// The mean of every head's policy output (not their averages), clipped
+    /// (one head: [`Learner::act`]'s action).
+    pub fn act_mean(&mut self, s: &[f32; S], a: &mut [f32; A]) {
+        let n = self.heads();
+        let mut y = [0.0f32; A];
+        let extra = self.extra[..n - 1].iter().map(|h| &h.policy);
+        for net in core::iter::once(&self.policy).chain(extra) {
+            net.forward(s, &mut self.work.act);
+            for (yd, o) in y.iter_mut().zip(self.work.act.y) {
+                *yd += o;
+            }
+        }
+        let y = y.map(|v| v / n as f32);
         self.clip_output(&y, a);
     }
 
@@ -688,6 +740,51 @@ mod tests {
     }
 
     #[test]
+    fn the_heads_take_turns_driving_when_asked() {
+        type Three = super::Learner<4, 64, 64, 1, 200, 2>;
+        let mut c = cartpole::config();
+        c.heads = 2;
+        c.turn_episodes = 3;
+        let mut l = Box::new(Three::new(c, 5));
+        // Episodes 0..12, three each.
+        let drivers: [usize; 12] = core::array::from_fn(|e| l.driver(e as u64));
+        assert_eq!(
+            drivers,
+            [0, 0, 0, 1, 1, 1, 0, 0, 0, 1, 1, 1],
+            "two of three slots"
+        );
+        let s = [0.1, -0.3, 0.05, 0.2];
+        let (mut x, mut y0, mut y1) = ([0.0], [0.0], [0.0]);
+        l.act_head(0, &s, &mut y0);
+        l.act_head(1, &s, &mut y1);
+        assert_ne!(y0, y1);
+        l.act(&s, &mut x);
+        assert_eq!(x, y0, "act: the first head");
+        l.act_turn(4, &s, &mut x);
+        assert_eq!(x, y1);
+        l.act_turn(7, &s, &mut x);
+        assert_eq!(x, y0);
+        // Labels are built around the action that drove: corrections in an
+        // episode the second head drives move it up from its own action.
+        let before = y1;
+        let h = [1.0];
+        for t in 0..3 {
+            l.act_turn(4, &s, &mut x);
+            l.learn(t, &s, &x, &h);
+        }
+        l.act_head(1, &s, &mut y1);
+        assert!(y1[0] > before[0], "{y1:?} {before:?}");
+        // No turns, or one head: the first always drives.
+        c.turn_episodes = 0;
+        l.set_config(c);
+        assert!((0..12).all(|e| l.driver(e) == 0));
+        c.turn_episodes = 3;
+        c.heads = 1;
+        l.set_config(c);
+        assert!((0..12).all(|e| l.driver(e) == 0));
+    }
+
+    #[test]
     fn extra_heads_learn_as_learners_of_offset_seeds_and_deploy_their_mean() {
         use super::{Learner, HEAD_SEED_STEP};
         type Two = Learner<4, 64, 64, 1, 200, 2>;
@@ -729,13 +826,22 @@ mod tests {
         // Deployed: the mean of both heads' outputs.
         let s = [0.1, -0.3, 0.05, 0.2];
         let (mut m, mut ya, mut yb) = ([0.0], [0.0], [0.0]);
+        let is_mean = |m: [f32; 1], ya: [f32; 1], yb: [f32; 1]| {
+            assert!(
+                (m[0] - 0.5 * (ya[0] + yb[0])).abs() < 1e-6,
+                "{m:?} {ya:?} {yb:?}"
+            );
+        };
         two.act_deployed(&s, &mut m);
         a.act_deployed(&s, &mut ya);
         b.act_deployed(&s, &mut yb);
-        assert!(
-            (m[0] - 0.5 * (ya[0] + yb[0])).abs() < 1e-6,
-            "{m:?} {ya:?} {yb:?}"
-        );
+        is_mean(m, ya, yb);
+        // act_mean: the mean of both policies' (not averages') outputs.
+        two.act_mean(&s, &mut m);
+        a.act(&s, &mut ya);
+        b.act(&s, &mut yb);
+        is_mean(m, ya, yb);
+        assert_ne!(ya, yb);
         // heads 1 in a type with room for more: the one-head learner.
         let mut solo = Box::new(Two::new(one, 5));
         let mut plain = cartpole::Learner::new(one, 5);

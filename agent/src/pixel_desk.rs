@@ -494,6 +494,10 @@ mod tests {
             car_racing::REFINED_HEADS
         );
         assert_eq!(car_racing::REFINED_HEADS, 2);
+        // Taking turns at driving, a track each; the flag overrides it.
+        assert_eq!(car_racing_learner_config(&o).turn_episodes, 1);
+        o.turn_episodes = Some(0);
+        assert_eq!(car_racing_learner_config(&o).turn_episodes, 0);
         o.heads = Some(1);
         assert_eq!(car_racing_learner_config(&o).heads, 1);
         o.refined = false;

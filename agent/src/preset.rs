@@ -50,6 +50,7 @@ pub mod cartpole {
             twin_immediate_after: 0,
             label_low_slack: [0.0; MAX_DIMS],
             heads: 1,
+            turn_episodes: 0,
         }
     }
 
@@ -124,6 +125,7 @@ pub mod car_racing {
             twin_immediate_after: 0,
             label_low_slack: [0.0; MAX_DIMS],
             heads: 1,
+            turn_episodes: 0,
         }
     }
 
@@ -149,6 +151,10 @@ pub mod car_racing {
     /// the mean of both is deployed (`LearnerConfig::heads`); a run's few
     /// lost tracks are fewer when two heads vote.
     pub const REFINED_HEADS: u8 = 2;
+    /// Episodes (tracks) each of the refined settings' heads drives in turn
+    /// while teaching (`LearnerConfig::turn_episodes`): each is then
+    /// corrected on the states it drives into, not only on the first's.
+    pub const REFINED_TURN_EPISODES: u32 = 1;
     /// Lateral acceleration the refined settings' simulated teacher allows
     /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
     /// default teacher's is 230).
@@ -169,7 +175,8 @@ pub mod car_racing {
     /// mirror twin, about eight tracks of corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s), [`REFINED_HEADS`] heads
-    /// learning the same corrections, their mean deployed; used with a simulated
+    /// learning the same corrections and taking turns at driving
+    /// ([`REFINED_TURN_EPISODES`]), their mean deployed; used with a simulated
     /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
     /// takes bends at [`REFINED_TEACHER_A_LAT`], slows for bends at most
     /// [`REFINED_TEACHER_HORIZON_MAX`] ahead and eases off the gas near
@@ -185,6 +192,7 @@ pub mod car_racing {
         c.average_ticks = REFINED_AVERAGE_TICKS;
         c.twin_immediate_after = REFINED_TWIN_IMMEDIATE_AFTER;
         c.heads = REFINED_HEADS;
+        c.turn_episodes = REFINED_TURN_EPISODES;
         c
     }
 

@@ -133,6 +133,8 @@ fn replay_on_this_thread<
         format!("checkpoint at tick {}", meta.tick)
     };
     let mut expect_t = start["start"]["tick"].as_u64().unwrap_or(0);
+    // The episode the next tick belongs to (which head drives it).
+    let mut episode = start["start"]["episode"].as_u64().unwrap_or(0);
     let check_at = match check {
         Some(b) => Some(
             checkpoint::inspect(b)
@@ -196,7 +198,7 @@ fn replay_on_this_thread<
                 let mut bad = false;
                 if tk.acted() {
                     let mut mine = [0f32; A];
-                    learner.act(&s, &mut mine);
+                    learner.act_turn(episode, &s, &mut mine);
                     if mine.iter().zip(&a).any(|(x, y)| x.to_bits() != y.to_bits()) {
                         out.action_mismatches += 1;
                         bad = true;
@@ -238,6 +240,7 @@ fn replay_on_this_thread<
                 }
                 out.ticks += 1;
                 expect_t += 1;
+                episode += tk.end.is_some() as u64;
             }
             _ => {}
         }

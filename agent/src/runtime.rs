@@ -525,7 +525,7 @@ where
                 report.actuator_errors += 1;
             }
         } else {
-            learner.act(&s, &mut a);
+            learner.act_turn(ep_index as u64, &s, &mut a);
             if hal.actuator.command(&a).is_err() {
                 report.actuator_errors += 1;
                 let _ = hal.actuator.stop();

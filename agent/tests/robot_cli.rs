@@ -212,6 +212,14 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
             &["--sim", "cartpole", "--heads", "2"][..],
             "--heads is for --sim car-racing only",
         ),
+        (
+            &["--sim", "cartpole", "--turn-episodes", "100"][..],
+            "--turn-episodes is for --sim car-racing only",
+        ),
+        (
+            &["--sim", "car-racing", "--turn-episodes", "-1"][..],
+            "--turn-episodes: \"-1\" is not a whole number of episodes",
+        ),
     ] {
         let out = robot().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} must be refused");

@@ -85,12 +85,16 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
         if i.meta.learning { "on" } else { "paused" }, i.meta.unix_ms
     );
     println!(
-        "  learner: {:?} lr {}, optimiser steps {}, corrections {}, single updates {}, batch updates {}, weight average over {} steps, twins in the immediate step from step {}, labels down to {:?} below the lower bounds, {} head(s)",
+        "  learner: {:?} lr {}, optimiser steps {}, corrections {}, single updates {}, batch updates {}, weight average over {} steps, twins in the immediate step from step {}, labels down to {:?} below the lower bounds, {} head(s), {}",
         i.config.optimizer.kind, i.config.optimizer.lr, i.optimizer.steps, i.stats.corrections,
         i.stats.single_updates, i.stats.batch_updates, i.config.average_ticks,
         i.config.twin_immediate_after,
         &i.config.label_low_slack[..i.preset.a as usize],
-        i.config.heads.max(1)
+        i.config.heads.max(1),
+        match i.config.turn_episodes {
+            0 => "the first driving".to_string(),
+            n => format!("taking turns driving, {n} episode(s) each"),
+        }
     );
     let cap = match i.config.buffer_capacity as usize {
         0 => i.preset.k as usize,

@@ -102,6 +102,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         );
         assert_eq!(r.summary["config"]["heads"], car_racing::REFINED_HEADS);
         assert_eq!(
+            r.summary["config"]["turn_episodes"],
+            car_racing::REFINED_TURN_EPISODES
+        );
+        assert_eq!(
             r.summary["config"]["label_low_slack"],
             serde_json::json!([0.0, 0.0, 0.0]),
             "labels clipped to the bounds, as the paper's"
@@ -112,10 +116,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
     // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 912.2 (the mean of the two averaged heads made symmetric, as
-    // the refined settings deploy it: 912.2 / 912.2 per seed, every track
-    // above 900; 912.4 / 912.7 with one head; 910.8 with the teacher before
-    // its 20 m preview limit and a_lat 140).
+    // taught 911.5 (the mean of the two averaged heads made symmetric, as
+    // the refined settings deploy it, the heads taking turns at driving:
+    // 911.2 / 911.8 per seed, every track above 900; 912.2 / 912.2 with the
+    // first head always driving; 912.4 / 912.7 with one head).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
@@ -162,9 +166,9 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
     }
 }
 
-/// The refined settings teach each correction's mirror too, to both heads;
-/// the session log carries the twins, so the run replays bit for bit (every
-/// head's weights), the saved policy holds both heads and records its
+/// The refined settings teach each correction's mirror too, to both heads,
+/// which take turns driving; the session log carries the twins, so the run
+/// replays bit for bit (every action, every head's weights), the saved policy holds both heads and records its
 /// symmetric deployment, and without the mirror the weights differ and the
 /// policy is saved to be driven alone.
 #[test]
@@ -173,7 +177,9 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     use dcoach_agent::session_log::{flags, LogEntry, SessionLog};
     let dir = std::env::temp_dir().join(format!("dcoach-mirror-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut o = opts(5, 0.25, 0);
+    // A minute: the first track ends within it (1000 steps, 49 s), so the
+    // second head drives the rest.
+    let mut o = opts(5, 1.0, 0);
     o.refined = true;
     o.session.opts.log_dir = Some(dir.join("log"));
     o.save = Some(dir.join("policy.dcm"));
@@ -181,6 +187,10 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     // goes through the switch too.
     o.twin_immediate_after = Some(150);
     let r = desk::run(&o).unwrap();
+    assert_eq!(
+        r.summary["config"]["turn_episodes"],
+        car_racing::REFINED_TURN_EPISODES
+    );
     assert_eq!(r.summary["config"]["mirror"], true);
     assert_eq!(r.summary["config"]["twin_immediate_after"], 150);
     assert_eq!(r.summary["deployed_symmetric"], true);
@@ -204,9 +214,12 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
         "the mean of {heads} heads, made symmetric"
     );
     let log = SessionLog::open(&dir.join("log")).unwrap();
-    let (mut corrected, mut twins) = (0, 0);
+    let (mut corrected, mut twins, mut ended, mut after_end) = (0, 0, 0, 0);
     for e in log.entries() {
         if let LogEntry::Tick(t) = e {
+            // Ticks of the second track: the second head drives them.
+            after_end += (ended > 0) as u32;
+            ended += t.end.is_some() as u32;
             corrected += (t.flags & flags::CORRECTED != 0) as u32;
             if let Some((ts, m)) = &t.twin {
                 twins += 1;
@@ -220,6 +233,7 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     }
     assert!(corrected > 60, "{corrected}");
     assert_eq!(twins, corrected, "every correction has its twin");
+    assert!(after_end > 100, "the second head drove {after_end} ticks");
     use car_racing as c;
     let out = dcoach_agent::replay::replay::<
         { c::S },

@@ -77,8 +77,9 @@ OPTIONS:
     --settings NAME    car-racing: paper (default: the authors' e 1, K 1000,
                        a teacher who corrects every difference) or refined
                        (e 0.2, K 8000, Adam lr 3e-5, two heads learning
-                       the same corrections, each averaged over 2000
-                       steps, their mean deployed, a teacher with dead
+                       the same corrections and taking turns at driving,
+                       a track each, each averaged over 2000 steps,
+                       their mean deployed, a teacher with dead
                        zone 0.05 on steer and 0.1 on gas who takes bends
                        at 140 m/s², slows only for bends within 20 m and
                        eases off the gas near its speed target, each
@@ -98,9 +99,13 @@ OPTIONS:
                        the preset's, 0 = off)
     --heads N          car-racing: N policy heads (1 to 3) learn the same
                        corrections, each from its own initial weights and
-                       mini-batches; the first drives while teaching, the
-                       mean of all is scored, saved and deployed (default 1,
-                       the paper's; --settings refined 2)
+                       mini-batches; the mean of all is scored, saved and
+                       deployed (default 1, the paper's; --settings refined 2)
+    --turn-episodes N  car-racing, with --heads 2 or more: the heads take
+                       turns driving while teaching, N episodes (tracks)
+                       each, so each is corrected on the states it drives
+                       into (0: the first head always drives; default 0;
+                       --settings refined 1)
     --twin-immediate-after N
                        with --mirror on: mirror twins join only the buffer,
                        not the immediate step, for the first N control steps
@@ -293,6 +298,9 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 }
                 o.heads = Some(n);
             }
+            "--turn-episodes" => {
+                o.turn_episodes = Some(number(value(args, &mut i, a)?, a, "a whole number of episodes")?)
+            }
             "--twin-immediate-after" => {
                 o.twin_immediate_after =
                     Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
@@ -420,6 +428,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.mirror.is_some(), "--mirror"),
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
         (o.heads.is_some(), "--heads"),
+        (o.turn_episodes.is_some(), "--turn-episodes"),
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(
