@@ -345,7 +345,8 @@ impl<
     }
 
     /// `a = clip(pi(s))` per dimension to the action bounds (the learner's
-    /// own head: the one that drives while teaching).
+    /// own head, which drives while teaching unless the heads take turns:
+    /// [`Learner::act_turn`]).
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         self.policy.forward(s, &mut self.work.act);
         let y = self.work.act.y;
