@@ -64,6 +64,7 @@
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::FeedbackMapping;
+use dcoach_agent::model::Deployment;
 use dcoach_agent::optim::OptimizerKind;
 use dcoach_agent::pixel_desk::{score_tracks, score_tracks_with, world_config, EVAL_SEED_BASE};
 use dcoach_agent::pixels::{load_encoder, mirror_sign, symmetric_mean, PixelPipeline};
@@ -405,7 +406,8 @@ fn run<const K: usize>(a: &Args) {
                 // The last j snapshots' heads, each made symmetric.
                 for j in 2..=snaps.len() {
                     let from = ensemble.len() - j * per;
-                    let s = symmetric_scores(&weights, &ensemble[from..], &seeds, threads);
+                    let heads = &ensemble[from..];
+                    let s = scores_as(&weights, heads, &seeds, threads, Deployment::Symmetric);
                     let m = &snaps[snaps.len() - j..];
                     println!("ENSEMBLE SYM of minutes {m:?}: {}", score_line(&s).0);
                 }
@@ -444,15 +446,10 @@ fn run<const K: usize>(a: &Args) {
             }
             if learner.heads() > 1 {
                 let heads: Vec<_> = learner.deployed_heads().collect();
-                let by = |d| -> Vec<f64> {
-                    score_tracks_with(&weights, &heads, &seeds, threads, d)
-                        .iter()
-                        .map(|s| s.score)
-                        .collect()
-                };
-                let s = by(dcoach_agent::model::Deployment::Alone);
+                let by = |d| scores_as(&weights, &heads, &seeds, threads, d);
+                let s = by(Deployment::Alone);
                 println!("HEADS minute {:.1}: {}", evals[next_eval], score_line(&s).0);
-                let s = by(dcoach_agent::model::Deployment::Symmetric);
+                let s = by(Deployment::Symmetric);
                 println!(
                     "HEADS SYM minute {:.1}: {}",
                     evals[next_eval],
@@ -460,7 +457,8 @@ fn run<const K: usize>(a: &Args) {
                 );
             }
             if symeval {
-                let s = symmetric_scores(&weights, &[learner.deployed()], &seeds, threads);
+                let heads = [learner.deployed()];
+                let s = scores_as(&weights, &heads, &seeds, threads, Deployment::Symmetric);
                 println!("SYM  minute {:.1}: {}", evals[next_eval], score_line(&s).0);
             }
             for (k, m) in extra.iter().enumerate() {
@@ -494,9 +492,9 @@ fn run<const K: usize>(a: &Args) {
         }
         let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
         let deployment = if symeval {
-            dcoach_agent::model::Deployment::Symmetric
+            Deployment::Symmetric
         } else {
-            dcoach_agent::model::Deployment::Alone
+            Deployment::Alone
         };
         let s: Vec<f64> =
             score_tracks_with(&weights, &[learner.deployed()], &seeds, threads, deployment)
@@ -629,14 +627,14 @@ fn score_norm(
 }
 
 /// A boxed copy of `policy`'s weights (672 KB: not through the stack).
-/// Teacher-free scores of the mean of `heads`, each made symmetric.
-fn symmetric_scores<P: std::borrow::Borrow<car_racing::Policy> + Sync>(
+/// Teacher-free scores of the mean of `heads`, each driven as `d` says.
+fn scores_as<P: std::borrow::Borrow<car_racing::Policy> + Sync>(
     encoder: &dcoach_agent::encoder::EncoderWeights,
     heads: &[P],
     seeds: &[u64],
     threads: usize,
+    d: Deployment,
 ) -> Vec<f64> {
-    let d = dcoach_agent::model::Deployment::Symmetric;
     score_tracks_with(encoder, heads, seeds, threads, d)
         .iter()
         .map(|s| s.score)

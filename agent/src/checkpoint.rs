@@ -317,60 +317,32 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         return postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload);
     }
     // Postcard writes a struct's fields one after another, so format 5's
-    // config reads as format 4's followed by `twin_immediate_after`, and
-    // format 6's as that followed by `label_low_slack`, format 7's as that
-    // followed by `heads`.
-    let mut label_low_slack = [0.0; crate::mapping::MAX_DIMS];
-    // Written before the extra heads existed: one head.
-    let mut heads = 1;
-    let (meta, c, twin_immediate_after, opt, stats, rng) = if version == 7 {
-        type BlobV7 = (
-            CheckpointMeta,
-            (LearnerConfigV4, u32, [f32; crate::mapping::MAX_DIMS], u8),
-            OptimizerState,
-            LearnerStats,
-            u128,
-        );
-        let (meta, (c, twin, slack, n), opt, stats, rng): BlobV7 =
-            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
-        label_low_slack = slack;
-        heads = n;
-        (meta, c, twin, opt, stats, rng)
-    } else if version == 6 {
-        type BlobV6 = (
-            CheckpointMeta,
-            (LearnerConfigV4, u32, [f32; crate::mapping::MAX_DIMS]),
-            OptimizerState,
-            LearnerStats,
-            u128,
-        );
-        let (meta, (c, twin, slack), opt, stats, rng): BlobV6 =
-            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
-        label_low_slack = slack;
-        (meta, c, twin, opt, stats, rng)
-    } else if version == 5 {
-        type BlobV5 = (
-            CheckpointMeta,
-            (LearnerConfigV4, u32),
-            OptimizerState,
-            LearnerStats,
-            u128,
-        );
-        let (meta, (c, twin), opt, stats, rng): BlobV5 =
-            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
-        (meta, c, twin, opt, stats, rng)
-    } else {
-        type BlobV4 = (
-            CheckpointMeta,
-            LearnerConfigV4,
-            OptimizerState,
-            LearnerStats,
-            u128,
-        );
-        let (meta, c, opt, stats, rng): BlobV4 =
-            postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)?;
-        // Written before the schedule existed: twins in the immediate step from the start.
-        (meta, c, 0, opt, stats, rng)
+    // config reads as format 4's followed by `twin_immediate_after`, format
+    // 6's as that followed by `label_low_slack`, format 7's as that followed
+    // by `heads`. A field a format predates takes the behaviour it was
+    // written with: twins in the immediate step from the start, labels
+    // clipped to the bounds, one head.
+    fn old<'a, C: Deserialize<'a>>(
+        b: &'a [u8],
+    ) -> Result<(CheckpointMeta, C, OptimizerState, LearnerStats, u128), CheckpointError> {
+        postcard::from_bytes(b).map_err(|_| CheckpointError::BadPayload)
+    }
+    type Slack = [f32; crate::mapping::MAX_DIMS];
+    let no_slack = [0.0; crate::mapping::MAX_DIMS];
+    let (meta, (c, twin_immediate_after, label_low_slack, heads), opt, stats, rng) = match version {
+        7 => old::<(LearnerConfigV4, u32, Slack, u8)>(b)?,
+        6 => {
+            let (m, (c, twin, slack), o, st, r) = old::<(LearnerConfigV4, u32, Slack)>(b)?;
+            (m, (c, twin, slack, 1), o, st, r)
+        }
+        5 => {
+            let (m, (c, twin), o, st, r) = old::<(LearnerConfigV4, u32)>(b)?;
+            (m, (c, twin, no_slack, 1), o, st, r)
+        }
+        _ => {
+            let (m, c, o, st, r) = old::<LearnerConfigV4>(b)?;
+            (m, (c, 0, no_slack, 1), o, st, r)
+        }
     };
     let config = LearnerConfig {
         optimizer: c.optimizer,
@@ -385,7 +357,6 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         single_step: c.single_step,
         average_ticks: c.average_ticks,
         twin_immediate_after,
-        // Before format 6 the slack did not exist: labels clipped to the bounds.
         label_low_slack,
         heads,
         // Before format 8 the first head always drove while teaching.
@@ -718,7 +689,7 @@ pub fn restore<
     r.f32s(learner.average.params_mut())?;
     let len = r.u32()? as usize;
     let appended = r.u64()?;
-    learner.cfg = info.config;
+    learner.cfg = Learner::<S, H1, H2, A, K, X>::fitted(info.config);
     learner
         .buffer
         .set_capacity(learner.cfg.buffer_capacity as usize);

@@ -232,15 +232,16 @@ impl<
     }
 
     /// `cfg` with its head count within 1..=[`Self::MAX_HEADS`], so that the
-    /// config a checkpoint records says how many heads it holds.
-    fn fitted(mut cfg: LearnerConfig) -> LearnerConfig {
+    /// config a checkpoint records says how many heads it holds (every
+    /// config the learner takes passes through here).
+    pub(crate) fn fitted(mut cfg: LearnerConfig) -> LearnerConfig {
         cfg.heads = (cfg.heads as usize).clamp(1, Self::MAX_HEADS) as u8;
         cfg
     }
 
-    /// Heads in use: `cfg.heads` within 1..=[`Self::MAX_HEADS`].
+    /// Heads in use: `cfg.heads`, within 1..=[`Self::MAX_HEADS`] ([`Self::fitted`]).
     pub fn heads(&self) -> usize {
-        (self.cfg.heads as usize).clamp(1, Self::MAX_HEADS)
+        self.cfg.heads as usize
     }
 
     /// The deployed network of every head in use, the learner's own first;
@@ -348,9 +349,7 @@ impl<
     /// own head, which drives while teaching unless the heads take turns:
     /// [`Learner::act_turn`]).
     pub fn act(&mut self, s: &[f32; S], a: &mut [f32; A]) {
-        self.policy.forward(s, &mut self.work.act);
-        let y = self.work.act.y;
-        self.clip_output(&y, a);
+        self.act_head(0, s, a);
     }
 
     /// The head that drives in episode `episode` (counted from 0 over the
@@ -387,15 +386,9 @@ impl<
     /// (one head: [`Learner::act`]'s action).
     pub fn act_mean(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         let n = self.heads();
-        let mut y = [0.0f32; A];
         let extra = self.extra[..n - 1].iter().map(|h| &h.policy);
-        for net in core::iter::once(&self.policy).chain(extra) {
-            net.forward(s, &mut self.work.act);
-            for (yd, o) in y.iter_mut().zip(self.work.act.y) {
-                *yd += o;
-            }
-        }
-        let y = y.map(|v| v / n as f32);
+        let nets = core::iter::once(&self.policy).chain(extra);
+        let y = mean_output(nets, n, s, &mut self.work.act);
         self.clip_output(&y, a);
     }
 
@@ -404,14 +397,8 @@ impl<
     pub fn act_deployed(&mut self, s: &[f32; S], a: &mut [f32; A]) {
         let n = self.heads();
         let extra = &self.extra[..n - 1];
-        let mut y = [0.0f32; A];
-        for net in Self::deployed_in(&self.cfg, &self.policy, &self.average, extra) {
-            net.forward(s, &mut self.work.act);
-            for (yd, o) in y.iter_mut().zip(self.work.act.y) {
-                *yd += o;
-            }
-        }
-        let y = y.map(|v| v / n as f32);
+        let nets = Self::deployed_in(&self.cfg, &self.policy, &self.average, extra);
+        let y = mean_output(nets, n, s, &mut self.work.act);
         self.clip_output(&y, a);
     }
 
@@ -536,6 +523,23 @@ impl<
             total / n as f32
         }
     }
+}
+
+/// The mean of the `n` networks' outputs for `s`.
+fn mean_output<'a, const S: usize, const H1: usize, const H2: usize, const A: usize>(
+    nets: impl Iterator<Item = &'a Mlp<S, H1, H2, A>>,
+    n: usize,
+    s: &[f32; S],
+    act: &mut Activations<S, H1, H2, A>,
+) -> [f32; A] {
+    let mut y = [0.0f32; A];
+    for net in nets {
+        net.forward(s, act);
+        for (yd, o) in y.iter_mut().zip(act.y) {
+            *yd += o;
+        }
+    }
+    y.map(|v| v / n as f32)
 }
 
 /// Salt of the mini-batch sampler's seed.

@@ -180,26 +180,15 @@ impl PixelDriver {
 pub fn load_policy(
     path: &std::path::Path,
 ) -> Result<(EncoderWeights, Vec<Box<car_racing::Policy>>, Deployment), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))?;
-    let what = |e: model::ModelError| {
-        format!(
-            "policy {}: {e} (a pixel policy is an encoder file followed by one policy file per head and an optional deployment record, as `dcoach-robot --save` writes it)",
-            path.display()
-        )
-    };
-    let n = model::bundle_heads(&bytes).map_err(what)?.max(1);
+    use crate::pixels::{decode_pixel_policy, pixel_policy_error, read_pixel_policy};
+    let bytes = read_pixel_policy(path)?;
+    let n = model::bundle_heads(&bytes)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .max(1);
     let mut heads: Vec<Box<car_racing::Policy>> =
         (0..n).map(|_| Box::new(Zeroable::zeroed())).collect();
-    let mut enc: EncoderWeights = Zeroable::zeroed();
     let mut slices: Vec<&mut [f32]> = heads.iter_mut().map(|h| h.params_mut()).collect();
-    let deployment = model::read_bundle(
-        &bytes,
-        &EncoderWeights::shape(),
-        enc.params_mut(),
-        &car_racing::shape(),
-        &mut slices,
-    )
-    .map_err(what)?;
+    let (enc, deployment) = decode_pixel_policy(path, &bytes, &car_racing::shape(), &mut slices)?;
     Ok((enc, heads, deployment))
 }
 

@@ -148,20 +148,40 @@ pub fn load_pixel_policy(
     policy_shape: &model::Shape,
     policy: &mut [f32],
 ) -> Result<(EncoderWeights, model::Deployment), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))?;
+    let bytes = read_pixel_policy(path)?;
+    decode_pixel_policy(path, &bytes, policy_shape, &mut [policy])
+}
+
+/// The bytes of the pixel-policy file at `path`.
+pub fn read_pixel_policy(path: &std::path::Path) -> Result<Vec<u8>, String> {
+    std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))
+}
+
+/// Decodes `bytes`, the pixel policy read from `path`, into the encoder and
+/// one parameter slice per policy head ([`model::read_bundle`]); returns the
+/// encoder and how the policy is to be driven.
+pub fn decode_pixel_policy(
+    path: &std::path::Path,
+    bytes: &[u8],
+    policy_shape: &model::Shape,
+    heads: &mut [&mut [f32]],
+) -> Result<(EncoderWeights, model::Deployment), String> {
     let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
     let deployment = model::read_bundle(
-        &bytes,
+        bytes,
         &EncoderWeights::shape(),
         w.params_mut(),
         policy_shape,
-        &mut [policy],
+        heads,
     )
-    .map_err(|e: ModelError| {
-        format!(
-            "policy {}: {e} (a pixel policy is an encoder file followed by a policy file and an optional deployment record, as `dcoach-robot --save` writes it)",
-            path.display()
-        )
-    })?;
+    .map_err(|e| pixel_policy_error(path, e))?;
     Ok((w, deployment))
+}
+
+/// `e`, met reading the pixel policy at `path`, with what such a file holds.
+pub fn pixel_policy_error(path: &std::path::Path, e: ModelError) -> String {
+    format!(
+        "policy {}: {e} (a pixel policy is an encoder file followed by one policy file per head and an optional deployment record, as `dcoach-robot --save` writes it)",
+        path.display()
+    )
 }
