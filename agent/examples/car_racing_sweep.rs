@@ -496,11 +496,8 @@ fn run<const K: usize>(a: &Args) {
         } else {
             Deployment::Alone
         };
-        let s: Vec<f64> =
-            score_tracks_with(&weights, &[learner.deployed()], &seeds, threads, deployment)
-                .iter()
-                .map(|s| s.score)
-                .collect();
+        let heads = [learner.deployed()];
+        let s = scores_as(&weights, &heads, &seeds, threads, deployment);
         println!(
             "CONSOLIDATED ({consolidate} replay steps, deployed {deployment:?}): {}",
             score_line(&s).0
@@ -626,7 +623,6 @@ fn score_norm(
     })
 }
 
-/// A boxed copy of `policy`'s weights (672 KB: not through the stack).
 /// Teacher-free scores of the mean of `heads`, each driven as `d` says.
 fn scores_as<P: std::borrow::Borrow<car_racing::Policy> + Sync>(
     encoder: &dcoach_agent::encoder::EncoderWeights,
@@ -641,6 +637,7 @@ fn scores_as<P: std::borrow::Borrow<car_racing::Policy> + Sync>(
         .collect()
 }
 
+/// A boxed copy of `policy`'s weights (672 KB: not through the stack).
 fn boxed_copy(policy: &car_racing::Policy) -> Box<car_racing::Policy> {
     let mut p: Box<car_racing::Policy> = Box::new(bytemuck::Zeroable::zeroed());
     p.params_mut().copy_from_slice(policy.params());

@@ -91,9 +91,10 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
         i.config.twin_immediate_after,
         &i.config.label_low_slack[..i.preset.a as usize],
         i.config.heads.max(1),
-        match i.config.turn_episodes {
-            0 => "the first driving".to_string(),
-            n => format!("taking turns driving, {n} episode(s) each"),
+        // One head, or no turns: the first drives (`Learner::driver`).
+        match (i.config.heads, i.config.turn_episodes) {
+            (0 | 1, _) | (_, 0) => "the first driving".to_string(),
+            (_, n) => format!("taking turns driving, {n} episode(s) each"),
         }
     );
     let cap = match i.config.buffer_capacity as usize {
