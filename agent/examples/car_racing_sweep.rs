@@ -57,9 +57,19 @@
 //! which to write the gray frame beside its mirror to /tmp/mirror_T.pgm),
 //! lowm (per dimension, how far a label may go below the action's lower
 //! bound, `LearnerConfig::label_low_slack`, `--label-low-slack`: 0,0,0),
-//! zscale (multiply the latent by this, through the encoder's last layer: 1)
-//! and zstats (print the latent's mean, max, non-zero count and L2 norm every
-//! 200 of the first 2000 ticks: 0|1).
+//! zscale (multiply the latent by this, through the encoder's last layer: 1),
+//! zstats (print the latent's mean, max, non-zero count and L2 norm every
+//! 200 of the first 2000 ticks: 0|1), shift (pixels: each correction also
+//! puts into the buffer its view moved sideways by ±s for each s listed, the
+//! car and the indicator bar left in place, `Learner::remember`: none) and
+//! kshift (the steering label moved towards the road per pixel of shift:
+//! 0.02), own (1: a second one-head learner of the second head's seed drives
+//! every other track and each learner learns only the corrections of its
+//! own tracks; 2: both learn every correction, the second from the latent
+//! of enc2; the mean of the two, each made symmetric, is scored: 0) and
+//! enc2 (the second learner's encoder: models/encoder-car-racing.dcm) and
+//! eplen (the teacher ends each teaching episode after this many steps, a
+//! new track follows: 0 = at the track's own end).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -136,7 +146,28 @@ fn run<const K: usize>(a: &Args) {
     // (`LearnerConfig::turn_episodes`, `--turn-episodes`).
     cfg.turn_episodes = a.num("alt", 0.0) as u32;
     let mut learner: Box<Learner<LATENT, 300, 300, 3, K, 2>> = Box::new(Learner::new(cfg, seed));
+    // own=1: a second one-head learner (of the second head's seed) drives
+    // every other track and learns only the corrections of its own tracks,
+    // as a separate run would; the first learns only those of its own.
+    let mut other: Option<Box<Learner<LATENT, 300, 300, 3, K, 2>>> = (a.num("own", 0.0) != 0.0)
+        .then(|| {
+            let mut c = cfg;
+            c.heads = 1;
+            c.turn_episodes = 0;
+            Box::new(Learner::new(
+                c,
+                seed.wrapping_add(dcoach_agent::learner::HEAD_SEED_STEP),
+            ))
+        });
     let mut pipe = PixelPipeline::boxed(weights);
+    // own=2: the second learner sees the latent of a second encoder (enc2,
+    // by default the same one) and both learn every correction.
+    let own = a.num("own", 0.0);
+    let weights2 = load_encoder(a.get("enc2", "models/encoder-car-racing.dcm").as_ref())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut pipe2 = PixelPipeline::boxed(weights2);
+    let mut z2 = [0.0f32; LATENT];
+    let mut z2_m = [0.0f32; LATENT];
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
     let pp = PursuitParams {
         gas: a.num("gas", 1.0),
@@ -213,6 +244,15 @@ fn run<const K: usize>(a: &Args) {
     } else {
         a.list("dump", "")
     };
+    let shifts: Vec<f64> = if a.get("shift", "").is_empty() {
+        Vec::new()
+    } else {
+        a.list("shift", "")
+    };
+    let kshift = a.num("kshift", 0.02) as f32;
+    // eplen=N: the teacher ends each teaching episode after N steps (a new
+    // track then, as the runtime's END_EPISODE does; 0: the track's own end).
+    let eplen = a.num("eplen", 0.0) as u32;
     let mut gray_m = [0.0f32; dcoach_agent::encoder::INPUT];
     let mut z_m = [0.0f32; LATENT];
     let sign: [f32; 3] = mirror_sign();
@@ -238,6 +278,9 @@ fn run<const K: usize>(a: &Args) {
             }
         }
         pipe.encode_rgb(world.frame(), &mut z);
+        if own > 0.0 {
+            pipe2.encode_rgb(world.frame(), &mut z2);
+        }
         for d in 0..LATENT {
             z[d] = (z[d] - zm[d]) / zs[d];
         }
@@ -260,6 +303,8 @@ fn run<const K: usize>(a: &Args) {
             let mut am = [0.0f32; 3];
             learner.act(&z_m, &mut am);
             act = symmetric_mean(&act, &am);
+        } else if let Some(o) = other.as_mut().filter(|_| !episode.is_multiple_of(2)) {
+            o.act(&z2, &mut act);
         } else {
             learner.act_turn(episode, &z, &mut act);
         }
@@ -362,7 +407,40 @@ fn run<const K: usize>(a: &Args) {
             println!("wrote {path}: action {act:?} teacher {teacher:?}");
         }
         let st = world.step(exec);
-        if mirror > 0.0 && h.iter().any(|v| *v != 0.0) {
+        if let Some(o) = other.as_mut() {
+            let corrected = mirror > 0.0 && h.iter().any(|v| *v != 0.0);
+            if corrected {
+                pipe.encode_mirrored(&mut z_m);
+                pipe2.encode_mirrored(&mut z2_m);
+            }
+            let twin = corrected.then_some((&z_m, &sign));
+            let twin2 = corrected.then_some((&z2_m, &sign));
+            if own >= 2.0 {
+                learner.learn_with_twin(t, &z, &act, &h, twin);
+                o.learn_with_twin(t, &z2, &act, &h, twin2);
+            } else {
+                let none = [0.0f32; 3];
+                let (hl, ho) = if !episode.is_multiple_of(2) {
+                    (&none, &h)
+                } else {
+                    (&h, &none)
+                };
+                learner.learn_with_twin(
+                    t,
+                    &z,
+                    &act,
+                    hl,
+                    twin.filter(|_| episode.is_multiple_of(2)),
+                );
+                o.learn_with_twin(
+                    t,
+                    &z2,
+                    &act,
+                    ho,
+                    twin2.filter(|_| !episode.is_multiple_of(2)),
+                );
+            }
+        } else if mirror > 0.0 && h.iter().any(|v| *v != 0.0) {
             if !symact {
                 // (symact has mirrored this tick's view already.)
                 pipe.encode_mirrored(&mut z_m);
@@ -370,6 +448,21 @@ fn run<const K: usize>(a: &Args) {
             learner.learn_with_twin(t, &z, &act, &h, Some((&z_m, &sign)));
         } else {
             learner.learn(t, &z, &act, &h);
+        }
+        if !shifts.is_empty() && h.iter().any(|v| *v != 0.0) {
+            // Shift twins: the view moved sideways by ±s pixels about the
+            // car (the car and the indicator bar left in place), the
+            // steering label moved by kshift per pixel towards the road.
+            let y = learner.label(&act, &h);
+            for &s in &shifts {
+                for dir in [-1i32, 1] {
+                    shift_gray(&pipe.gray, &mut gray_m, dir * s as i32);
+                    pipe.encoder.encode(&gray_m, &mut z_m);
+                    let mut ys = y;
+                    ys[0] = (ys[0] + dir as f32 * kshift * s as f32).clamp(-1.0, 1.0);
+                    learner.remember(&z_m, &ys);
+                }
+            }
         }
         for (k, m) in extra.iter_mut().enumerate() {
             // Uniform (Polyak–Ruppert) average from minute `tail` for the
@@ -387,7 +480,7 @@ fn run<const K: usize>(a: &Args) {
                 *w += beta * (*p - *w);
             }
         }
-        if st.end.is_some() {
+        if st.end.is_some() || (eplen > 0 && world.steps >= eplen) {
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             episode += 1;
@@ -452,6 +545,24 @@ fn run<const K: usize>(a: &Args) {
                 let s = by(Deployment::Symmetric);
                 println!(
                     "HEADS SYM minute {:.1}: {}",
+                    evals[next_eval],
+                    score_line(&s).0
+                );
+                println!("  below 850: {}", lost_tracks(&s, &seeds));
+            }
+            if let Some(o) = other.as_ref() {
+                let members = [(&weights, learner.deployed()), (&weights2, o.deployed())];
+                let s = score_members(&members, &seeds);
+                println!(
+                    "OWN SYM minute {:.1}: {}",
+                    evals[next_eval],
+                    score_line(&s).0
+                );
+                println!("  below 850: {}", lost_tracks(&s, &seeds));
+                let heads = [o.deployed()];
+                let s = scores_as(&weights2, &heads, &seeds, threads, Deployment::Symmetric);
+                println!(
+                    "OTHER SYM minute {:.1}: {}",
                     evals[next_eval],
                     score_line(&s).0
                 );
@@ -602,6 +713,49 @@ fn score_ensemble(
     scores.iter().map(|s| s.score).collect()
 }
 
+/// The tracks scored below 850, as `track:score`.
+fn lost_tracks(scores: &[f64], seeds: &[u64]) -> String {
+    let v: Vec<String> = seeds
+        .iter()
+        .zip(scores)
+        .filter(|(_, s)| **s < 850.0)
+        .map(|(t, s)| format!("{t}:{s:.0}"))
+        .collect();
+    v.join(" ")
+}
+
+/// Teacher-free scores of the mean of several (encoder, head) members, each
+/// made symmetric, as `PixelDriver::act_heads` drives heads of one encoder.
+fn score_members(
+    members: &[(&dcoach_agent::encoder::EncoderWeights, &car_racing::Policy)],
+    seeds: &[u64],
+) -> Vec<f64> {
+    let mut acts: Box<dcoach_agent::nn::Activations<LATENT, 300, 300, 3>> =
+        Box::new(bytemuck::Zeroable::zeroed());
+    let mut pipes: Vec<_> = members
+        .iter()
+        .map(|(e, _)| PixelPipeline::boxed(**e))
+        .collect();
+    let (mut z, mut zm) = ([0.0f32; LATENT], [0.0f32; LATENT]);
+    let scores = score_by(seeds, |frame| {
+        let mut sum = [0.0f32; 3];
+        for (pipe, (_, p)) in pipes.iter_mut().zip(members) {
+            pipe.encode_rgb(frame, &mut z);
+            pipe.encode_mirrored(&mut zm);
+            p.forward(&z, &mut acts);
+            let y = acts.y;
+            p.forward(&zm, &mut acts);
+            let y = symmetric_mean(&y, &acts.y);
+            for (s, v) in sum.iter_mut().zip(y) {
+                *s += v;
+            }
+        }
+        let n = members.len() as f32;
+        car_racing::clip_action(&sum.map(|v| v / n))
+    });
+    scores.iter().map(|s| s.score).collect()
+}
+
 /// Teacher-free scores with the latent normalised.
 fn score_norm(
     pipe: &mut PixelPipeline,
@@ -680,4 +834,25 @@ fn diagnose(pipe: &mut PixelPipeline, policy: &car_racing::Policy) {
 fn main() {
     let a = Args::from_env();
     common::on_big_stack(move || run::<20000>(&a));
+}
+
+/// `src` with the view above the indicator bar moved `dx` pixels right
+/// (edge columns repeated), the car's own pixels (rows 43..53, columns
+/// 29..35) and the bar kept where they are.
+fn shift_gray(
+    src: &[f32; dcoach_agent::encoder::INPUT],
+    dst: &mut [f32; dcoach_agent::encoder::INPUT],
+    dx: i32,
+) {
+    use dcoach_agent::preprocess::HUD_ROW;
+    dst.copy_from_slice(src);
+    for y in 0..HUD_ROW {
+        for x in 0..SIDE {
+            if (43..53).contains(&y) && (29..35).contains(&x) {
+                continue;
+            }
+            let sx = (x as i32 - dx).clamp(0, SIDE as i32 - 1) as usize;
+            dst[y * SIDE + x] = src[y * SIDE + sx];
+        }
+    }
 }

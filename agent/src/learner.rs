@@ -498,6 +498,17 @@ impl<
         rep
     }
 
+    /// Adds the pair `(s, y)` to the correction buffer only (no step), e.g. a
+    /// view shifted sideways with its steering label moved towards the road.
+    pub fn remember(&mut self, s: &[f32; S], y: &[f32; A]) {
+        if self.cfg.use_buffer {
+            self.buffer.push(Correction {
+                state: *s,
+                label: *y,
+            });
+        }
+    }
+
     /// One mini-batch step of every head, each drawing its own batch.
     fn train_batch(&mut self) {
         self.each_head(|w, h, buffer, cfg| train_batch(w, h, cfg, buffer));
@@ -655,6 +666,26 @@ mod tests {
         let mut after = [0.0];
         fresh.act(&tw, &mut after);
         assert!(after[0] < before[0], "{before:?} -> {after:?}");
+    }
+
+    #[test]
+    fn a_remembered_pair_joins_the_buffer_and_moves_no_weight() {
+        let mut l = cartpole::Learner::new(cartpole::config(), 5);
+        let w0 = l.policy.params().to_vec();
+        l.remember(&[0.3, -0.2, 0.1, 0.05], &[0.7]);
+        assert_eq!(l.policy.params(), &w0[..]);
+        let pairs: Vec<_> = l.buffer.iter_oldest_first().copied().collect();
+        assert_eq!(pairs.len(), 1);
+        assert_eq!(
+            (pairs[0].state, pairs[0].label),
+            ([0.3, -0.2, 0.1, 0.05], [0.7])
+        );
+        // Without a buffer (the paper's ablation) nothing is kept.
+        let mut c = cartpole::config();
+        c.use_buffer = false;
+        let mut nb = cartpole::Learner::new(c, 5);
+        nb.remember(&[0.0; 4], &[0.1]);
+        assert_eq!(nb.buffer.iter_oldest_first().count(), 0);
     }
 
     #[test]
