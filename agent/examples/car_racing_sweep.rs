@@ -548,7 +548,7 @@ fn run<const K: usize>(a: &Args) {
                     evals[next_eval],
                     score_line(&s).0
                 );
-                println!("  below 850: {}", lost_tracks(&s, &seeds));
+                println!("  below 850: {}", lost_tracks(&s, &seeds, 850.0));
             }
             if let Some(o) = other.as_ref() {
                 let members = [(&weights, learner.deployed()), (&weights2, o.deployed())];
@@ -558,7 +558,7 @@ fn run<const K: usize>(a: &Args) {
                     evals[next_eval],
                     score_line(&s).0
                 );
-                println!("  below 850: {}", lost_tracks(&s, &seeds));
+                println!("  below 850: {}", lost_tracks(&s, &seeds, 850.0));
                 let heads = [o.deployed()];
                 let s = scores_as(&weights2, &heads, &seeds, threads, Deployment::Symmetric);
                 println!(
@@ -630,6 +630,8 @@ fn teacher_alone(pp: PursuitParams, tbase: u64, tracks: u64) {
         "TEACHER alone: {} | mean steps {steps:.0}",
         score_line(&s).0
     );
+    let seeds: Vec<u64> = (0..tracks).map(|k| tbase + k).collect();
+    println!("  below 900: {}", lost_tracks(&s, &seeds, 900.0));
 }
 
 /// Per-dimension mean and standard deviation (at least `smin`) of the latent
@@ -713,12 +715,12 @@ fn score_ensemble(
     scores.iter().map(|s| s.score).collect()
 }
 
-/// The tracks scored below 850, as `track:score`.
-fn lost_tracks(scores: &[f64], seeds: &[u64]) -> String {
+/// The tracks scored below `below`, as `track:score`.
+fn lost_tracks(scores: &[f64], seeds: &[u64], below: f64) -> String {
     let v: Vec<String> = seeds
         .iter()
         .zip(scores)
-        .filter(|(_, s)| **s < 850.0)
+        .filter(|(_, s)| **s < below)
         .map(|(t, s)| format!("{t}:{s:.0}"))
         .collect();
     v.join(" ")
