@@ -66,8 +66,8 @@
 //! 0.02), own (1: a second one-head learner of the second head's seed drives
 //! every other track and each learner learns only the corrections of its
 //! own tracks; 2: both learn every correction, the second from the latent
-//! of enc2; the mean of the two, each made symmetric, is scored: 0) and
-//! enc2 (the second learner's encoder: models/encoder-car-racing.dcm) and
+//! of enc2; the mean of the two, each made symmetric, is scored: 0),
+//! enc2 (the second learner's encoder: none, the first one's latent) and
 //! eplen (the teacher ends each teaching episode after this many steps, a
 //! new track follows: 0 = at the track's own end).
 
@@ -149,23 +149,26 @@ fn run<const K: usize>(a: &Args) {
     // own=1: a second one-head learner (of the second head's seed) drives
     // every other track and learns only the corrections of its own tracks,
     // as a separate run would; the first learns only those of its own.
-    let mut other: Option<Box<Learner<LATENT, 300, 300, 3, K, 2>>> = (a.num("own", 0.0) != 0.0)
-        .then(|| {
-            let mut c = cfg;
-            c.heads = 1;
-            c.turn_episodes = 0;
-            Box::new(Learner::new(
-                c,
-                seed.wrapping_add(dcoach_agent::learner::HEAD_SEED_STEP),
-            ))
-        });
-    let mut pipe = PixelPipeline::boxed(weights);
-    // own=2: the second learner sees the latent of a second encoder (enc2,
-    // by default the same one) and both learn every correction.
     let own = a.num("own", 0.0);
-    let weights2 = load_encoder(a.get("enc2", "models/encoder-car-racing.dcm").as_ref())
-        .unwrap_or_else(|e| panic!("{e}"));
-    let mut pipe2 = PixelPipeline::boxed(weights2);
+    let mut other: Option<Box<Learner<LATENT, 300, 300, 3, K, 2>>> = (own != 0.0).then(|| {
+        let mut c = cfg;
+        c.heads = 1;
+        c.turn_episodes = 0;
+        Box::new(Learner::new(
+            c,
+            seed.wrapping_add(dcoach_agent::learner::HEAD_SEED_STEP),
+        ))
+    });
+    let mut pipe = PixelPipeline::boxed(weights);
+    // own=2: both learners learn every correction, the second from the
+    // latent of enc2 (without enc2: the first encoder's, not encoded twice).
+    let enc2 = a.get("enc2", "");
+    let weights2 = if enc2.is_empty() {
+        weights
+    } else {
+        load_encoder(enc2.as_ref()).unwrap_or_else(|e| panic!("{e}"))
+    };
+    let mut pipe2 = (own > 0.0 && !enc2.is_empty()).then(|| PixelPipeline::boxed(weights2));
     let mut z2 = [0.0f32; LATENT];
     let mut z2_m = [0.0f32; LATENT];
     let mut world = CarRacing::with_run_seed(world_config(None), seed);
@@ -278,11 +281,13 @@ fn run<const K: usize>(a: &Args) {
             }
         }
         pipe.encode_rgb(world.frame(), &mut z);
-        if own > 0.0 {
-            pipe2.encode_rgb(world.frame(), &mut z2);
-        }
         for d in 0..LATENT {
             z[d] = (z[d] - zm[d]) / zs[d];
+        }
+        match pipe2.as_mut() {
+            Some(p2) => p2.encode_rgb(world.frame(), &mut z2),
+            None if own > 0.0 => z2 = z,
+            None => {}
         }
         if zstats && t < 2000 && t % 200 == 0 {
             let m = z.iter().sum::<f32>() / LATENT as f32;
@@ -411,35 +416,22 @@ fn run<const K: usize>(a: &Args) {
             let corrected = mirror > 0.0 && h.iter().any(|v| *v != 0.0);
             if corrected {
                 pipe.encode_mirrored(&mut z_m);
-                pipe2.encode_mirrored(&mut z2_m);
+                match pipe2.as_mut() {
+                    Some(p2) => p2.encode_mirrored(&mut z2_m),
+                    None => z2_m = z_m,
+                }
             }
-            let twin = corrected.then_some((&z_m, &sign));
-            let twin2 = corrected.then_some((&z2_m, &sign));
-            if own >= 2.0 {
-                learner.learn_with_twin(t, &z, &act, &h, twin);
-                o.learn_with_twin(t, &z2, &act, &h, twin2);
-            } else {
-                let none = [0.0f32; 3];
-                let (hl, ho) = if !episode.is_multiple_of(2) {
-                    (&none, &h)
-                } else {
-                    (&h, &none)
-                };
-                learner.learn_with_twin(
-                    t,
-                    &z,
-                    &act,
-                    hl,
-                    twin.filter(|_| episode.is_multiple_of(2)),
-                );
-                o.learn_with_twin(
-                    t,
-                    &z2,
-                    &act,
-                    ho,
-                    twin2.filter(|_| !episode.is_multiple_of(2)),
-                );
-            }
+            // own=1: each learns the corrections of its own tracks only
+            // (the other one still replays and averages on every tick).
+            let odd = !episode.is_multiple_of(2);
+            let (first_learns, other_learns) = (own >= 2.0 || !odd, own >= 2.0 || odd);
+            let none = [0.0f32; 3];
+            let twin = (corrected && first_learns).then_some((&z_m, &sign));
+            let h1 = if first_learns { &h } else { &none };
+            learner.learn_with_twin(t, &z, &act, h1, twin);
+            let twin2 = (corrected && other_learns).then_some((&z2_m, &sign));
+            let h2 = if other_learns { &h } else { &none };
+            o.learn_with_twin(t, &z2, &act, h2, twin2);
         } else if mirror > 0.0 && h.iter().any(|v| *v != 0.0) {
             if !symact {
                 // (symact has mirrored this tick's view already.)
@@ -459,7 +451,8 @@ fn run<const K: usize>(a: &Args) {
                     shift_gray(&pipe.gray, &mut gray_m, dir * s as i32);
                     pipe.encoder.encode(&gray_m, &mut z_m);
                     let mut ys = y;
-                    ys[0] = (ys[0] + dir as f32 * kshift * s as f32).clamp(-1.0, 1.0);
+                    ys[0] = (ys[0] + dir as f32 * kshift * s as f32)
+                        .clamp(car_racing::ACTION_LOW[0], car_racing::ACTION_HIGH[0]);
                     learner.remember(&z_m, &ys);
                 }
             }
@@ -727,7 +720,8 @@ fn lost_tracks(scores: &[f64], seeds: &[u64], below: f64) -> String {
 }
 
 /// Teacher-free scores of the mean of several (encoder, head) members, each
-/// made symmetric, as `PixelDriver::act_heads` drives heads of one encoder.
+/// made symmetric, as `PixelDriver::act_heads` drives heads of one encoder
+/// (averaged before the clip, so not one `PixelDriver` per member).
 fn score_members(
     members: &[(&dcoach_agent::encoder::EncoderWeights, &car_racing::Policy)],
     seeds: &[u64],
