@@ -69,7 +69,11 @@
 //! of enc2; the mean of the two, each made symmetric, is scored: 0),
 //! enc2 (the second learner's encoder: none, the first one's latent) and
 //! eplen (the teacher ends each teaching episode after this many steps, a
-//! new track follows: 0 = at the track's own end).
+//! new track follows: 0 = at the track's own end), keep (brake rehearsal:
+//! up to this many corrections asking for more brake (to a label of at
+//! least kb: 0) are kept aside with their mirror twins, and after each other
+//! correction, with probability kq (0.1), one kept at random goes into the buffer again,
+//! `Learner::remember`, so hard-brake lessons outlive the ring: 0 = off).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -256,6 +260,12 @@ fn run<const K: usize>(a: &Args) {
     // eplen=N: the teacher ends each teaching episode after N steps (a new
     // track then, as the runtime's END_EPISODE does; 0: the track's own end).
     let eplen = a.num("eplen", 0.0) as u32;
+    let keep = a.num("keep", 0.0) as usize;
+    let (kq, kb) = (a.num("kq", 0.1), a.num("kb", 0.0) as f32);
+    let mut kept: Vec<([f32; LATENT], [f32; LATENT], [f32; 3])> = Vec::new();
+    let mut kept_next = 0usize;
+    let mut rehearsed = 0u64;
+    let mut krng = <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(seed ^ 0x0B_4A6E_5EED);
     let mut gray_m = [0.0f32; dcoach_agent::encoder::INPUT];
     let mut z_m = [0.0f32; LATENT];
     let sign: [f32; 3] = mirror_sign();
@@ -457,6 +467,27 @@ fn run<const K: usize>(a: &Args) {
                 }
             }
         }
+        if keep > 0 && h.iter().any(|v| *v != 0.0) {
+            use rand::RngExt;
+            let y = learner.label(&act, &h);
+            if h[2] > 0.0 && y[2] >= kb {
+                // (z_m holds this tick's mirrored view: the twin above.)
+                if kept.len() < keep {
+                    kept.push((z, z_m, y));
+                } else {
+                    kept[kept_next] = (z, z_m, y);
+                    kept_next = (kept_next + 1) % keep;
+                }
+            } else if !kept.is_empty() && krng.random::<f64>() < kq {
+                let (zk, zkm, yk) = &kept[krng.random_range(0..kept.len())];
+                rehearsed += 1;
+                learner.remember(zk, yk);
+                if mirror > 0.0 {
+                    let ym: [f32; 3] = core::array::from_fn(|d| sign[d] * yk[d]);
+                    learner.remember(zkm, &ym);
+                }
+            }
+        }
         for (k, m) in extra.iter_mut().enumerate() {
             // Uniform (Polyak–Ruppert) average from minute `tail` for the
             // last one when `tail` is set, else exponential over emas[k].
@@ -612,6 +643,12 @@ fn run<const K: usize>(a: &Args) {
         per_minute_row(&per_min),
         learner.stats.batch_updates
     );
+    if keep > 0 {
+        println!(
+            "KEPT brake corrections {} | rehearsed {rehearsed}",
+            kept.len()
+        );
+    }
 }
 
 /// The teacher alone on the unseen tracks: mean score, steps and runs >= 900.
