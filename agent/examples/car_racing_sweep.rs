@@ -73,7 +73,9 @@
 //! up to this many corrections asking for more brake (to a label of at
 //! least kb: 0) are kept aside with their mirror twins, and after each other
 //! correction, with probability kq (0.1), one kept at random goes into the buffer again,
-//! `Learner::remember`, so hard-brake lessons outlive the ring: 0 = off).
+//! `Learner::remember`, so hard-brake lessons outlive the ring: 0 = off) and
+//! lost (the teacher ends a teaching episode once the car has been off the
+//! road or driven against the track for this many steps in a row: 0 = never).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -260,6 +262,13 @@ fn run<const K: usize>(a: &Args) {
     // eplen=N: the teacher ends each teaching episode after N steps (a new
     // track then, as the runtime's END_EPISODE does; 0: the track's own end).
     let eplen = a.num("eplen", 0.0) as u32;
+    // lost=N: the teacher ends the teaching episode (a new track follows)
+    // once the car has been off the road, or driven against the track
+    // faster than 5 m/s, for N steps in a row, as a person would reset a
+    // car that is lost (0: never).
+    let lost = a.num("lost", 0.0) as u32;
+    let (mut off_run, mut back_run, mut lost_eps) = (0u32, 0u32, 0u64);
+    let mut keep_follower: Option<PathFollower> = None;
     let keep = a.num("keep", 0.0) as usize;
     let (kq, kb) = (a.num("kq", 0.1), a.num("kb", 0.0) as f32);
     let mut kept: Vec<([f32; LATENT], [f32; LATENT], [f32; 3])> = Vec::new();
@@ -504,7 +513,24 @@ fn run<const K: usize>(a: &Args) {
                 *w += beta * (*p - *w);
             }
         }
-        if st.end.is_some() || (eplen > 0 && world.steps >= eplen) {
+        let mut is_lost = false;
+        if lost > 0 {
+            let g = keep_follower.get_or_insert_with(|| PathFollower::new(pp));
+            let q = world.track.points[g.nearest(&world.track, world.car.position())];
+            let along = -q.beta.sin() * world.car.vel[0] + q.beta.cos() * world.car.vel[1];
+            back_run = if along < -5.0 { back_run + 1 } else { 0 };
+            let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());
+            off_run = if off { off_run + 1 } else { 0 };
+            is_lost = off_run >= lost || back_run >= lost;
+        }
+        if st.end.is_some() || (eplen > 0 && world.steps >= eplen) || is_lost {
+            if is_lost && st.end.is_none() {
+                lost_eps += 1;
+            }
+            (off_run, back_run) = (0, 0);
+            if let Some(g) = keep_follower.as_mut() {
+                g.reset();
+            }
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             episode += 1;
@@ -643,6 +669,9 @@ fn run<const K: usize>(a: &Args) {
         per_minute_row(&per_min),
         learner.stats.batch_updates
     );
+    if lost > 0 {
+        println!("LOST teaching episodes ended early {lost_eps}");
+    }
     if keep > 0 {
         println!(
             "KEPT brake corrections {} | rehearsed {rehearsed}",
