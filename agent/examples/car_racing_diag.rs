@@ -71,11 +71,10 @@ fn main() {
             }
             v += world.car.speed();
             n += 1;
-            let q = world.track.points[g.nearest(&world.track, world.car.position())];
-            let along = -q.beta.sin() * world.car.vel[0] + q.beta.cos() * world.car.vel[1];
-            backwards += (along < -5.0) as u32;
+            let i = g.nearest(&world.track, world.car.position());
+            backwards += (world.speed_along_track(i) < -5.0) as u32;
             let st = world.step(a);
-            if world.wheel_tiles.iter().all(|w| w.as_slice().is_empty()) {
+            if world.off_road() {
                 off += 1;
                 first_off.get_or_insert(n);
                 run += 1;

@@ -46,7 +46,7 @@ fn main() {
             let own = driver.act_heads(&policy, world.frame());
             // Every step, so the follower's nearest-point hint keeps up.
             let t = teacher.action(&world.track, &world.car);
-            let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());
+            let off = world.off_road();
             let stuck = if off_road {
                 off
             } else {

@@ -268,7 +268,7 @@ fn run<const K: usize>(a: &Args) {
     // car that is lost (0: never).
     let lost = a.num("lost", 0.0) as u32;
     let (mut off_run, mut back_run, mut lost_eps) = (0u32, 0u32, 0u64);
-    let mut keep_follower: Option<PathFollower> = None;
+    let mut lost_follower: Option<PathFollower> = None;
     let keep = a.num("keep", 0.0) as usize;
     let (kq, kb) = (a.num("kq", 0.1), a.num("kb", 0.0) as f32);
     let mut kept: Vec<([f32; LATENT], [f32; LATENT], [f32; 3])> = Vec::new();
@@ -515,12 +515,14 @@ fn run<const K: usize>(a: &Args) {
         }
         let mut is_lost = false;
         if lost > 0 {
-            let g = keep_follower.get_or_insert_with(|| PathFollower::new(pp));
-            let q = world.track.points[g.nearest(&world.track, world.car.position())];
-            let along = -q.beta.sin() * world.car.vel[0] + q.beta.cos() * world.car.vel[1];
-            back_run = if along < -5.0 { back_run + 1 } else { 0 };
-            let off = world.wheel_tiles.iter().all(|w| w.as_slice().is_empty());
-            off_run = if off { off_run + 1 } else { 0 };
+            let g = lost_follower.get_or_insert_with(|| PathFollower::new(pp));
+            let i = g.nearest(&world.track, world.car.position());
+            back_run = if world.speed_along_track(i) < -5.0 {
+                back_run + 1
+            } else {
+                0
+            };
+            off_run = if world.off_road() { off_run + 1 } else { 0 };
             is_lost = off_run >= lost || back_run >= lost;
         }
         if st.end.is_some() || (eplen > 0 && world.steps >= eplen) || is_lost {
@@ -528,7 +530,7 @@ fn run<const K: usize>(a: &Args) {
                 lost_eps += 1;
             }
             (off_run, back_run) = (0, 0);
-            if let Some(g) = keep_follower.as_mut() {
+            if let Some(g) = lost_follower.as_mut() {
                 g.reset();
             }
             push_episode(&mut per_min, t, rate, world.episode_return);

@@ -32,8 +32,7 @@ fn main() {
         let a = driver.act_heads(&policy, world.frame());
         let t = f.action(&world.track, &world.car);
         let i = g.nearest(&world.track, world.car.position());
-        let q = world.track.points[i];
-        let along = -q.beta.sin() * world.car.vel[0] + q.beta.cos() * world.car.vel[1];
+        let along = world.speed_along_track(i);
         let on = world
             .wheel_tiles
             .iter()

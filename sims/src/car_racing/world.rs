@@ -262,6 +262,18 @@ impl CarRacing {
         self.track.len()
     }
 
+    /// Every wheel is off the road (touching no tile).
+    pub fn off_road(&self) -> bool {
+        self.wheel_tiles.iter().all(|w| w.as_slice().is_empty())
+    }
+
+    /// The car's speed along the track's direction at centreline point `i`,
+    /// m/s (negative: driving against the track).
+    pub fn speed_along_track(&self, i: usize) -> f64 {
+        let q = self.track.points[i];
+        -q.beta.sin() * self.car.vel[0] + q.beta.cos() * self.car.vel[1]
+    }
+
     /// One env step with action (steer [-1, 1], gas [0, 1], brake [0, 1]),
     /// taken as float32 like Gymnasium. Does not allocate.
     pub fn step(&mut self, action: [f32; 3]) -> Step {
