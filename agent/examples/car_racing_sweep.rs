@@ -75,7 +75,13 @@
 //! correction, with probability kq (0.1), one kept at random goes into the buffer again,
 //! `Learner::remember`, so hard-brake lessons outlive the ring: 0 = off) and
 //! lost (the teacher ends a teaching episode once the car has been off the
-//! road or driven against the track for this many steps in a row: 0 = never).
+//! road or driven against the track for this many steps in a row: 0 = never),
+//! hard (teaching tracks: each episode drives the hardest of this many
+//! candidate tracks, `CarRacingConfig::track_choice`, `--teaching-tracks`: 1)
+//! hardstats (print the teaching tracks' mean `Track::hardness` also
+//! with hard 1: 0|1), bigt and bige (per dimension: where the teacher's
+//! action is more than bigt from the policy's, a correction steps bige
+//! instead of e, as a teacher pushing the stick further would: 0,0,0 = off).
 
 use dcoach_agent::encoder::{LATENT, SIDE};
 use dcoach_agent::learner::{Learner, LearnerConfig};
@@ -88,7 +94,7 @@ use dcoach_agent::preprocess::mirror_gray;
 use dcoach_agent::preset::car_racing;
 use dcoach_hw::TeacherSignals;
 use dcoach_sims::car_racing::teacher::{evaluate_teacher, PathFollower, PursuitParams};
-use dcoach_sims::car_racing::CarRacing;
+use dcoach_sims::car_racing::{CarRacing, CarRacingConfig};
 use dcoach_sims::{FeedbackModel, FeedbackSettings};
 
 mod common;
@@ -132,6 +138,8 @@ fn run<const K: usize>(a: &Args) {
     };
     let e = a.list("e", "1,1,1");
     let dz = a.list("dz", "0,0,0");
+    let bigt = a.list("bigt", "0,0,0");
+    let bige = a.list("bige", "0,0,0");
     let settings = FeedbackSettings {
         alpha: a.num("alpha", 0.6),
         tau: a.num("tau", 1.5e-5),
@@ -177,7 +185,16 @@ fn run<const K: usize>(a: &Args) {
     let mut pipe2 = (own > 0.0 && !enc2.is_empty()).then(|| PixelPipeline::boxed(weights2));
     let mut z2 = [0.0f32; LATENT];
     let mut z2_m = [0.0f32; LATENT];
-    let mut world = CarRacing::with_run_seed(world_config(None), seed);
+    // Teaching tracks: the hardest of `hard` candidates per episode.
+    let hard = a.num("hard", 1.0) as u32;
+    let mut world = CarRacing::with_run_seed(
+        CarRacingConfig {
+            track_choice: hard,
+            ..world_config(None)
+        },
+        seed,
+    );
+    let mut hard_sum = world.track.hardness();
     let pp = PursuitParams {
         gas: a.num("gas", 1.0),
         slip_max: a.num("slip", 6.0),
@@ -365,7 +382,12 @@ fn run<const K: usize>(a: &Args) {
             if ((teacher[d] - act[d]).abs() as f64) <= dz[d] {
                 h[d] = 0.0;
             }
-            h[d] *= e[d] as f32;
+            let err = (teacher[d] - act[d]).abs() as f64;
+            h[d] *= if bigt[d] > 0.0 && err > bigt[d] {
+                bige[d]
+            } else {
+                e[d]
+            } as f32;
         }
         let mut exec = act;
         if anoise.iter().any(|v| *v > 0.0) {
@@ -536,6 +558,7 @@ fn run<const K: usize>(a: &Args) {
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             episode += 1;
+            hard_sum += world.track.hardness();
             follower.reset();
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
@@ -673,6 +696,13 @@ fn run<const K: usize>(a: &Args) {
     );
     if lost > 0 {
         println!("LOST teaching episodes ended early {lost_eps}");
+    }
+    if hard > 1 || a.num("hardstats", 0.0) != 0.0 {
+        println!(
+            "HARD teaching tracks: the hardest of {hard}, mean hardness {:.2} over {} episodes",
+            hard_sum / (episode + 1) as f64,
+            episode + 1
+        );
     }
     if keep > 0 {
         println!(

@@ -138,6 +138,9 @@ pub struct DeskOptions {
     /// Car Racing: end an episode after this many steps without a new tile
     /// (the authors' experiment option; `None`: Gymnasium's rules).
     pub no_progress_steps: Option<u32>,
+    /// Car Racing: each teaching episode drives the hardest of this many
+    /// candidate tracks (None: the settings' own; 1 = a random track, as Gymnasium).
+    pub teaching_tracks: Option<u32>,
     /// Threads for the final teacher-free evaluation.
     pub eval_threads: usize,
     /// Duckie: which task (free driving or the right lane).
@@ -182,6 +185,7 @@ impl Default for DeskOptions {
             refined: false,
             mirror: None,
             no_progress_steps: None,
+            teaching_tracks: None,
             eval_threads: 1,
             task: dcoach_sims::duckie::DuckieTask::RightLane,
             track: None,

@@ -82,6 +82,13 @@ pub fn car_racing_mirror(opts: &DeskOptions) -> bool {
     opts.mirror.unwrap_or(opts.refined)
 }
 
+/// Candidate tracks per teaching episode (`--teaching-tracks`; 1, a random
+/// track, unless asked: the hardest of three measured no better on average,
+/// docs/results.md).
+pub fn car_racing_teaching_tracks(opts: &DeskOptions) -> u32 {
+    opts.teaching_tracks.unwrap_or(1)
+}
+
 /// The world options of a desk run (rendering on; the authors' optional
 /// no-new-tile limit if asked for).
 pub fn world_config(no_progress_steps: Option<u32>) -> CarRacingConfig {
@@ -278,7 +285,11 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     desk::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
     let settings = car_racing_feedback(opts);
     let lcfg = car_racing_learner_config(opts);
-    let wcfg = world_config(opts.no_progress_steps);
+    let teaching_tracks = car_racing_teaching_tracks(opts);
+    let wcfg = CarRacingConfig {
+        track_choice: teaching_tracks,
+        ..world_config(opts.no_progress_steps)
+    };
     let teacher_params = car_racing_teacher_params(opts);
     let mirror = car_racing_mirror(opts);
     let run_cfg = RunConfig {
@@ -321,6 +332,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
                 record["mirror"] = json!(mirror);
+                record["teaching_tracks"] = json!(teaching_tracks);
                 put_teacher_params(&mut record, &teacher_params);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
                 let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
@@ -418,6 +430,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     put_teacher_params(&mut summary["config"], &teacher_params);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     summary["config"]["mirror"] = json!(mirror);
+    summary["config"]["teaching_tracks"] = json!(teaching_tracks);
     summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
     desk::write_summary(opts, &summary)?;
     Ok(DeskResult {

@@ -126,3 +126,56 @@ fn post_reset_state_matches_gymnasium() {
     }
     println!("post-reset: worst hull angle error {worst_a:.2e} rad, position {worst_p:.2e} m");
 }
+
+/// A circle of `n` centreline points, `r` metres in radius, one kerbed tile in `k`.
+fn circle(n: usize, r: f64, k: usize) -> Track {
+    let mut t = Track::new();
+    for i in 0..n {
+        let a = i as f64 / n as f64 * std::f64::consts::TAU;
+        t.points.push(dcoach_sims::car_racing::TrackPoint {
+            alpha: a,
+            beta: a,
+            x: r * a.cos(),
+            y: r * a.sin(),
+        });
+        t.kerb.push(i % k == 0);
+    }
+    t
+}
+
+#[test]
+fn closest_approach_of_a_circle_is_the_chord_just_past_the_gap() {
+    use dcoach_sims::car_racing::track::TRACK_DETAIL_STEP;
+    // 120 points 3.5 m apart: a circle of 420 m, radius 66.8 m.
+    let n = 120;
+    let r = n as f64 * TRACK_DETAIL_STEP / std::f64::consts::TAU;
+    let t = circle(n, r, 4);
+    assert_eq!(t.kerb_tiles(), 30);
+    // Points more than 60 m apart along the track: 18 steps (63 m) at least.
+    let steps = (60.0 / TRACK_DETAIL_STEP).floor() + 1.0;
+    let chord = 2.0 * r * (steps / n as f64 * std::f64::consts::PI).sin();
+    let got = t.closest_approach(60.0);
+    assert!(
+        (got - chord).abs() < 1e-9,
+        "closest approach {got}, chord {chord}"
+    );
+    // Nothing is more than half the lap (210 m) apart.
+    assert_eq!(t.closest_approach(250.0), f64::INFINITY);
+    assert!((t.hardness() - (30.0 / 13.0 - chord / 6.6)).abs() < 1e-9);
+}
+
+#[test]
+fn roads_side_by_side_make_a_track_harder() {
+    // Gymnasium's track 2 runs two stretches of road 23 m apart, track 9 none
+    // closer than 48 m (`car_racing_hardness`).
+    let mut t = Track::new();
+    t.generate(&mut Pcg64::from_seed(2));
+    let (near2, hard2) = (t.closest_approach(60.0), t.hardness());
+    t.generate(&mut Pcg64::from_seed(9));
+    let (near9, hard9) = (t.closest_approach(60.0), t.hardness());
+    assert!(
+        near2 < 25.0 && near9 > 45.0,
+        "closest approach {near2} / {near9}"
+    );
+    assert!(hard2 > hard9 + 5.0, "hardness {hard2} / {hard9}");
+}

@@ -339,3 +339,55 @@ fn same_teacher_scores_as_in_gymnasium_on_seeds_0_to_99() {
     assert!(mean >= 910.0, "mean {mean}");
     assert!(ge >= 95, "{ge}");
 }
+
+#[test]
+fn teaching_tracks_are_the_hardest_candidate_and_picking_does_not_allocate() {
+    use dcoach_sims::car_racing::world::episode_seed;
+    use dcoach_sims::car_racing::{Pcg64, Track};
+    let cfg = |n| CarRacingConfig {
+        render: false,
+        track_choice: n,
+        ..Default::default()
+    };
+    let mut plain = CarRacing::with_run_seed(cfg(1), 5);
+    let mut hard = CarRacing::with_run_seed(cfg(3), 5);
+    let mut t = Track::new();
+    let (mut h_plain, mut h_hard) = (0.0, 0.0);
+    COUNT.store(0, Ordering::SeqCst);
+    for k in 0..12u64 {
+        // Candidate c is episode_seed(run + c·2⁴⁰, k); candidate 0 the random track.
+        let cands: Vec<(f64, u64)> = (0..3u64)
+            .map(|c| {
+                let s = episode_seed(5u64.wrapping_add(c << 40), k);
+                t.generate(&mut Pcg64::from_seed(s));
+                (t.hardness(), s)
+            })
+            .collect();
+        let best = cands
+            .iter()
+            .fold(cands[0], |b, c| if c.0 > b.0 { *c } else { b });
+        assert_eq!(
+            plain.seed, cands[0].1,
+            "episode {k}: track choice 1 is the random track"
+        );
+        assert_eq!(hard.seed, best.1, "episode {k}: the hardest of three");
+        h_plain += plain.track.hardness();
+        h_hard += hard.track.hardness();
+        ARMED.with(|a| a.set(true));
+        plain.next_episode();
+        hard.next_episode();
+        ARMED.with(|a| a.set(false));
+    }
+    assert_eq!(
+        COUNT.load(Ordering::SeqCst),
+        0,
+        "allocations while picking tracks"
+    );
+    // The hardest of three is well above a random track on average.
+    assert!(
+        h_hard / 12.0 > h_plain / 12.0 + 0.5,
+        "mean hardness {} vs {}",
+        h_hard / 12.0,
+        h_plain / 12.0
+    );
+}

@@ -133,12 +133,15 @@ fn seeds_of(n: u32) -> Vec<u64> {
 }
 
 /// Both settings: the paper's (SGD) and the refined ones (Adam and the
-/// weight average, updated on every tick).
+/// weight average, updated on every tick), and the refined ones teaching on
+/// the hardest of three tracks (the choice made at each episode reset,
+/// inside a tick).
 #[test]
 fn a_pixel_learning_run_allocates_nothing_during_ticks() {
-    for refined in [false, true] {
+    for (refined, tracks) in [(false, None), (true, None), (true, Some(3u32))] {
         let mut o = opts(7, 1.0, 0);
         o.refined = refined;
+        o.teaching_tracks = tracks;
         let r = desk::run(&o).unwrap();
         assert!(
             r.report.allocation_counting,
@@ -161,8 +164,19 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
                 0
             }
         );
-        assert_eq!(r.report.allocations_during_ticks, 0, "refined {refined}");
-        assert_eq!(r.report.frees_during_ticks, 0, "refined {refined}");
+        assert_eq!(
+            r.summary["config"]["teaching_tracks"],
+            tracks.unwrap_or(1),
+            "a random track per episode unless asked"
+        );
+        assert_eq!(
+            r.report.allocations_during_ticks, 0,
+            "refined {refined}, teaching tracks {tracks:?}"
+        );
+        assert_eq!(
+            r.report.frees_during_ticks, 0,
+            "refined {refined}, teaching tracks {tracks:?}"
+        );
     }
 }
 

@@ -138,6 +138,13 @@ OPTIONS:
                        left-right mirrored view with the steering label
                        negated (default: on with --settings refined, off
                        with the paper's)
+    --teaching-tracks N
+                       car-racing: each teaching episode drives the
+                       hardest of N candidate tracks (most kerbed bends,
+                       roads closest side by side; Track::hardness), so
+                       the hard bends come up more often; the evaluation
+                       tracks stay random (default 1: a random track,
+                       also with --settings refined)
     --no-progress-steps N
                        car-racing: end an episode after N steps without a
                        new tile (the authors' experiment option; default off)
@@ -354,6 +361,13 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     ))
                 }
             },
+            "--teaching-tracks" => {
+                let n: u32 = number(value(args, &mut i, a)?, a, "a whole number from 1 to 16")?;
+                if !(1..=16).contains(&n) {
+                    return Err(format!("--teaching-tracks: {n} is not from 1 to 16 (1 = a random track per episode)"));
+                }
+                o.teaching_tracks = Some(n)
+            }
             "--no-progress-steps" => {
                 o.no_progress_steps = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
             }
@@ -429,6 +443,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
         (o.heads.is_some(), "--heads"),
         (o.turn_episodes.is_some(), "--turn-episodes"),
+        (o.teaching_tracks.is_some(), "--teaching-tracks"),
     ] {
         if set && o.sim != SimKind::CarRacing {
             return Err(format!(

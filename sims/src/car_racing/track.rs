@@ -312,6 +312,36 @@ impl Track {
             })
             .sum()
     }
+
+    /// Tiles that carry a kerb (Gymnasium kerbs the sharp bends).
+    pub fn kerb_tiles(&self) -> usize {
+        self.kerb.iter().filter(|k| **k).count()
+    }
+
+    /// Closest approach, metres, of two centreline points more than
+    /// `min_gap` metres apart along the track: small when two stretches of
+    /// road run side by side (infinite on a track shorter than twice `min_gap`).
+    pub fn closest_approach(&self, min_gap: f64) -> f64 {
+        let p = &self.points;
+        let n = p.len();
+        let mut best = f64::INFINITY;
+        for i in 0..n {
+            for j in i + 1..n {
+                let gap = (j - i).min(n - (j - i)) as f64 * TRACK_DETAIL_STEP;
+                if gap > min_gap {
+                    best = best.min((p[i].x - p[j].x).hypot(p[i].y - p[j].y));
+                }
+            }
+        }
+        best
+    }
+
+    /// How hard the track is to drive: kerbed tiles over 13 minus the
+    /// closest approach (60 m apart) over 6.6 m, both in standard deviations
+    /// of random tracks, so sharp bends and roads side by side count alike.
+    pub fn hardness(&self) -> f64 {
+        self.kerb_tiles() as f64 / 13.0 - self.closest_approach(60.0) / 6.6
+    }
 }
 
 /// numpy's `sign`: −1, 0 or +1.

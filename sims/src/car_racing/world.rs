@@ -30,6 +30,10 @@ pub struct CarRacingConfig {
     pub no_progress_steps: Option<u32>,
     /// Render the 96×96 observation every step (off = physics only).
     pub render: bool,
+    /// Teaching tracks: each episode of a run's sequence drives the hardest
+    /// ([`Track::hardness`]) of this many candidate tracks; 1 = the run's
+    /// random track, as Gymnasium. Explicit [`CarRacing::reset`] ignores it.
+    pub track_choice: u32,
 }
 
 impl Default for CarRacingConfig {
@@ -39,6 +43,7 @@ impl Default for CarRacingConfig {
             lap_complete_percent: 0.95,
             no_progress_steps: None,
             render: true,
+            track_choice: 1,
         }
     }
 }
@@ -131,6 +136,8 @@ pub struct CarRacing {
     pub run_seed: u64,
     /// Episodes started from the run seed so far (the current one is `episode - 1`).
     pub episode: u64,
+    /// Scratch track for weighing candidates (`config.track_choice`).
+    candidate: Track,
     /// Env steps over all episodes (the HAL's tick counter).
     pub total_steps: u64,
 }
@@ -150,15 +157,40 @@ impl CarRacing {
     pub fn with_run_seed(config: CarRacingConfig, run_seed: u64) -> Self {
         let mut w = Self::new(config, episode_seed(run_seed, 0));
         w.run_seed = run_seed;
+        if config.track_choice > 1 {
+            let s = w.teaching_track(0);
+            w.reset(s);
+        }
         w.episode = 1;
         w
     }
 
     /// Starts the next episode of the run's seed sequence.
     pub fn next_episode(&mut self) {
-        let s = episode_seed(self.run_seed, self.episode);
+        let s = self.teaching_track(self.episode);
         self.episode += 1;
         self.reset(s);
+    }
+
+    /// Track seed of the run's episode `k`: [`episode_seed`], or with
+    /// `config.track_choice` N > 1 the hardest of N candidates (candidate c
+    /// is `episode_seed(run_seed + c·2⁴⁰, k)`, so candidate 0 is the random
+    /// track). Does not allocate.
+    pub fn teaching_track(&mut self, k: u64) -> u64 {
+        let first = episode_seed(self.run_seed, k);
+        if self.config.track_choice <= 1 {
+            return first;
+        }
+        let mut best = (f64::NEG_INFINITY, first);
+        for c in 0..self.config.track_choice as u64 {
+            let s = episode_seed(self.run_seed.wrapping_add(c << 40), k);
+            self.candidate.generate(&mut Pcg64::from_seed(s));
+            let h = self.candidate.hardness();
+            if h > best.0 {
+                best = (h, s);
+            }
+        }
+        best.1
     }
 
     /// A world with `config`, reset to the track of `seed`.
@@ -187,6 +219,7 @@ impl CarRacing {
             frame_seq: 0,
             run_seed: 0,
             episode: 0,
+            candidate: Track::new(),
             total_steps: 0,
         };
         w.reset(seed);
