@@ -194,7 +194,10 @@ fn run<const K: usize>(a: &Args) {
         },
         seed,
     );
-    let mut hard_sum = world.track.hardness();
+    // The teaching tracks' mean hardness, worked out only when printed.
+    let hard_stats = hard > 1 || a.num("hardstats", 0.0) != 0.0;
+    let hardness = |w: &CarRacing| if hard_stats { w.track.hardness() } else { 0.0 };
+    let mut hard_sum = hardness(&world);
     let pp = PursuitParams {
         gas: a.num("gas", 1.0),
         slip_max: a.num("slip", 6.0),
@@ -558,7 +561,7 @@ fn run<const K: usize>(a: &Args) {
             push_episode(&mut per_min, t, rate, world.episode_return);
             world.next_episode();
             episode += 1;
-            hard_sum += world.track.hardness();
+            hard_sum += hardness(&world);
             follower.reset();
         }
         let minute_now = (t + 1) as f64 / rate / 60.0;
@@ -697,7 +700,7 @@ fn run<const K: usize>(a: &Args) {
     if lost > 0 {
         println!("LOST teaching episodes ended early {lost_eps}");
     }
-    if hard > 1 || a.num("hardstats", 0.0) != 0.0 {
+    if hard_stats {
         println!(
             "HARD teaching tracks: the hardest of {hard}, mean hardness {:.2} over {} episodes",
             hard_sum / (episode + 1) as f64,

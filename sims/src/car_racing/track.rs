@@ -324,16 +324,19 @@ impl Track {
     pub fn closest_approach(&self, min_gap: f64) -> f64 {
         let p = &self.points;
         let n = p.len();
+        // Points i < j count when both ways round, j − i and n − (j − i)
+        // steps, are at least d0 steps (more than `min_gap`).
+        let d0 = (1..=n)
+            .find(|d| *d as f64 * TRACK_DETAIL_STEP > min_gap)
+            .unwrap_or(n);
         let mut best = f64::INFINITY;
-        for i in 0..n {
-            for j in i + 1..n {
-                let gap = (j - i).min(n - (j - i)) as f64 * TRACK_DETAIL_STEP;
-                if gap > min_gap {
-                    best = best.min((p[i].x - p[j].x).hypot(p[i].y - p[j].y));
-                }
+        for i in 0..n.saturating_sub(d0) {
+            for j in i + d0..=(i + n - d0).min(n - 1) {
+                let (dx, dy) = (p[i].x - p[j].x, p[i].y - p[j].y);
+                best = best.min(dx * dx + dy * dy);
             }
         }
-        best
+        best.sqrt()
     }
 
     /// How hard the track is to drive: kerbed tiles over 13 minus the

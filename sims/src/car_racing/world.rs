@@ -158,39 +158,40 @@ impl CarRacing {
         let mut w = Self::new(config, episode_seed(run_seed, 0));
         w.run_seed = run_seed;
         if config.track_choice > 1 {
-            let s = w.teaching_track(0);
-            w.reset(s);
+            w.start_teaching_track(0);
         }
         w.episode = 1;
         w
     }
 
-    /// Starts the next episode of the run's seed sequence.
+    /// Starts the next episode of the run's seed sequence. Does not allocate.
     pub fn next_episode(&mut self) {
-        let s = self.teaching_track(self.episode);
+        let k = self.episode;
         self.episode += 1;
-        self.reset(s);
+        if self.config.track_choice > 1 {
+            self.start_teaching_track(k);
+        } else {
+            self.reset(episode_seed(self.run_seed, k));
+        }
     }
 
-    /// Track seed of the run's episode `k`: [`episode_seed`], or with
-    /// `config.track_choice` N > 1 the hardest of N candidates (candidate c
-    /// is `episode_seed(run_seed + c·2⁴⁰, k)`, so candidate 0 is the random
-    /// track). Does not allocate.
-    pub fn teaching_track(&mut self, k: u64) -> u64 {
-        let first = episode_seed(self.run_seed, k);
-        if self.config.track_choice <= 1 {
-            return first;
-        }
-        let mut best = (f64::NEG_INFINITY, first);
+    /// Starts episode `k` on the hardest of `config.track_choice` candidate
+    /// tracks: candidate c is `episode_seed(run_seed + c·2⁴⁰, k)`, so
+    /// candidate 0 is the random track. Each is generated once, into the
+    /// scratch track, and the best so far is swapped into `track`.
+    fn start_teaching_track(&mut self, k: u64) {
+        let mut best = f64::NEG_INFINITY;
         for c in 0..self.config.track_choice as u64 {
             let s = episode_seed(self.run_seed.wrapping_add(c << 40), k);
             self.candidate.generate(&mut Pcg64::from_seed(s));
             let h = self.candidate.hardness();
-            if h > best.0 {
-                best = (h, s);
+            if h > best {
+                best = h;
+                self.seed = s;
+                core::mem::swap(&mut self.track, &mut self.candidate);
             }
         }
-        best.1
+        self.start_on_track();
     }
 
     /// A world with `config`, reset to the track of `seed`.
@@ -230,8 +231,12 @@ impl CarRacing {
     /// uncontrolled step, observation rendered. Does not allocate.
     pub fn reset(&mut self, seed: u64) {
         self.seed = seed;
-        let mut rng = Pcg64::from_seed(seed);
-        self.track.generate(&mut rng);
+        self.track.generate(&mut Pcg64::from_seed(seed));
+        self.start_on_track();
+    }
+
+    /// The rest of [`CarRacing::reset`] once `track` holds the track of `seed`.
+    fn start_on_track(&mut self) {
         let n = self.track.len();
         self.visited.clear();
         self.visited.resize(n, false);
