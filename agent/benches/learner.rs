@@ -55,6 +55,12 @@ fn main() {
         .unwrap()
         .join()
         .unwrap();
+    std::thread::Builder::new()
+        .stack_size(dcoach_agent::learner::LEARNER_STACK)
+        .spawn(car_racing_motion)
+        .unwrap()
+        .join()
+        .unwrap();
 }
 
 /// Median µs of one uncorrected `learn` call at step `t` (t = 10: the
@@ -89,20 +95,25 @@ fn filled(cfg: dcoach_agent::LearnerConfig) -> Box<dcoach_agent::preset::car_rac
     l
 }
 
-/// Car Racing from pixels: one tick's preprocess + encode + head inference,
-/// and one mini-batch (N = 100) step of the 256-300-300-3 head.
-fn car_racing() {
-    use dcoach_agent::encoder::{EncoderWeights, LATENT};
-    use dcoach_agent::pixels::PixelPipeline;
-    use dcoach_agent::preset::car_racing as cr;
-    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
+/// A pixel pipeline with fixed made-up encoder weights and frame.
+fn bench_pipeline() -> Box<dcoach_agent::pixels::PixelPipeline> {
+    let mut w: dcoach_agent::encoder::EncoderWeights = bytemuck::Zeroable::zeroed();
     for (i, p) in w.params_mut().iter_mut().enumerate() {
         *p = ((i * 7919 % 200) as f32 - 100.0) * 0.003;
     }
-    let mut pipe = PixelPipeline::boxed(w);
+    let mut pipe = dcoach_agent::pixels::PixelPipeline::boxed(w);
     for (i, b) in pipe.frame.iter_mut().enumerate() {
         *b = (i * 31 % 251) as u8;
     }
+    pipe
+}
+
+/// Car Racing from pixels: one tick's preprocess + encode + head inference,
+/// and one mini-batch (N = 100) step of the 256-300-300-3 head.
+fn car_racing() {
+    use dcoach_agent::encoder::LATENT;
+    use dcoach_agent::preset::car_racing as cr;
+    let mut pipe = bench_pipeline();
     let mut l = filled(cr::config());
     let mut z = [0.0f32; LATENT];
     let mut a = [0.0f32; 3];
@@ -190,4 +201,61 @@ fn car_racing() {
     let corr2 = twin_tick(&mut l);
     println!("car-racing refined, 2 heads, train step (mini-batch of 100 each): {adam2:.1} us");
     println!("car-racing refined, 2 heads, corrected tick with the mirror twin: {corr2:.1} us");
+}
+
+/// The refined settings' heads seeing the view's motion (512 inputs): one
+/// tick's features (preprocess, encode, the mirrored view's encode for its
+/// own motion) + head inference, and the two heads' steps.
+fn car_racing_motion() {
+    use dcoach_agent::preset::car_racing as cr;
+    let mut pipe = bench_pipeline();
+    let mut l = Box::new(cr::MotionLearner::new(cr::refined(), 0));
+    for i in 0..cr::K {
+        let mut s = [0.0f32; cr::MOTION_S];
+        for (j, v) in s.iter_mut().enumerate() {
+            *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
+        }
+        l.learn(1, &s, &[0.0, 0.5, 0.0], &[1.0, 0.0, -1.0]);
+    }
+    let mut z = [0.0f32; cr::MOTION_S];
+    let mut zt = [0.0f32; cr::MOTION_S];
+    let mut a = [0.0f32; 3];
+    let features = median_us(
+        || {
+            pipe.features(&mut z);
+            black_box(&z);
+        },
+        300,
+        9,
+    );
+    let tick = median_us(
+        || {
+            pipe.features(&mut z);
+            l.act(black_box(&z), &mut a);
+            black_box(a);
+        },
+        300,
+        9,
+    );
+    pipe.mirrored_features(&mut zt);
+    let step2 = median_us(
+        || {
+            black_box(l.learn(10, black_box(&z), &a, &[0.0; 3]));
+        },
+        20,
+        9,
+    );
+    let sign = dcoach_agent::pixels::mirror_sign();
+    let h = [1.0, 0.0, -1.0];
+    let corr2 = median_us(
+        || {
+            black_box(l.learn_with_twin(11, black_box(&z), &a, &h, Some((&zt, &sign))));
+        },
+        20,
+        9,
+    );
+    println!("car-racing motion features (preprocess + encode + mirrored encode + motion, 512 inputs): {features:.1} us");
+    println!("car-racing motion tick inference (features + 512-300-300-3 head): {tick:.1} us");
+    println!("car-racing refined with motion, 2 heads, train step (mini-batch of 100 each): {step2:.1} us");
+    println!("car-racing refined with motion, 2 heads, corrected tick with the mirror twin: {corr2:.1} us");
 }

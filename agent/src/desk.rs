@@ -135,6 +135,10 @@ pub struct DeskOptions {
     /// Car Racing: each correction also teaches its left–right mirror
     /// (None: on with the refined settings, off with the paper's).
     pub mirror: Option<bool>,
+    /// Car Racing: the heads also see the view's motion, the latent's change
+    /// over the last frames (`--motion on|off`; None: on with `--settings
+    /// refined`).
+    pub motion: Option<bool>,
     /// Car Racing: end an episode after this many steps without a new tile
     /// (the authors' experiment option; `None`: Gymnasium's rules).
     pub no_progress_steps: Option<u32>,
@@ -184,6 +188,7 @@ impl Default for DeskOptions {
             teacher_horizon_max: None,
             refined: false,
             mirror: None,
+            motion: None,
             no_progress_steps: None,
             teaching_tracks: None,
             eval_threads: 1,

@@ -16,6 +16,7 @@ pub mod learner;
 pub mod mapping;
 pub mod math;
 pub mod model;
+pub mod motion;
 pub mod nn;
 pub mod optim;
 pub mod preprocess;

@@ -1,5 +1,6 @@
 //! Desk runs from pixels: Car Racing seen through its 96×96 camera, the
-//! frozen encoder, the 256-300-300-3 head, and the path-following teacher
+//! frozen encoder, the 256-300-300-3 head (512-300-300-3 seeing the view's
+//! motion too, `--motion`), and the path-following teacher
 //! with the paper's feedback model, through the same runtime as the robot
 //! (feature `desk`). Also the teacher-free scoring of a learned policy.
 
@@ -8,7 +9,7 @@ use crate::encoder::{EncoderWeights, LATENT};
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
 use crate::model::{self, Deployment};
-use crate::nn::Activations;
+use crate::nn::{Activations, Mlp};
 use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
 use crate::runtime::{Hal, RunConfig};
@@ -113,29 +114,31 @@ pub struct TrackScore {
 }
 
 /// A Car Racing policy driving from the camera without a teacher: the
-/// frozen encoder's pipeline and the head's activations, allocated once.
-pub struct PixelDriver {
+/// frozen encoder's pipeline and the head's activations, allocated once; a
+/// head of `S` = [`LATENT`] inputs sees the latent, one of
+/// [`car_racing::MOTION_S`] also the view's motion.
+pub struct PixelDriver<const S: usize = LATENT> {
     /// Preprocessing and encoder buffers.
     pub pipe: Box<PixelPipeline>,
-    acts: Box<Activations<LATENT, 300, 300, 3>>,
-    /// The latent of the last frame.
-    pub z: [f32; LATENT],
+    acts: Box<Activations<S, 300, 300, 3>>,
+    /// The head's input from the last frame (its latent first).
+    pub z: [f32; S],
     /// Drive the policy made left–right symmetric: the mean of its output on
     /// the view and the mirrored output on the mirrored view (one more
     /// encode and head pass per step).
     pub symmetric: bool,
-    zm: [f32; LATENT],
+    zm: [f32; S],
 }
 
-impl PixelDriver {
+impl<const S: usize> PixelDriver<S> {
     /// A driver seeing through `encoder`.
     pub fn new(encoder: EncoderWeights) -> Self {
         PixelDriver {
             pipe: PixelPipeline::boxed(encoder),
             acts: Box::new(Zeroable::zeroed()),
-            z: [0.0; LATENT],
+            z: [0.0; S],
             symmetric: false,
-            zm: [0.0; LATENT],
+            zm: [0.0; S],
         }
     }
 
@@ -146,22 +149,30 @@ impl PixelDriver {
         d
     }
 
+    /// A new track: the view's past is forgotten (heads that see motion).
+    pub fn reset(&mut self) {
+        self.pipe.reset_motion();
+    }
+
     /// `a = clip(pi(encode(frame)))` to the Car Racing bounds, for a 96×96
     /// RGB frame.
-    pub fn act(&mut self, policy: &car_racing::Policy, frame: &[u8]) -> [f32; 3] {
+    pub fn act(&mut self, policy: &Mlp<S, 300, 300, 3>, frame: &[u8]) -> [f32; 3] {
         self.act_heads(core::slice::from_ref(&policy), frame)
     }
 
     /// [`PixelDriver::act`] for an ensemble: the mean of the heads' outputs
     /// (each made symmetric if [`PixelDriver::symmetric`]), clipped.
-    pub fn act_heads<P: Borrow<car_racing::Policy>>(
+    pub fn act_heads<P: Borrow<Mlp<S, 300, 300, 3>>>(
         &mut self,
         heads: &[P],
         frame: &[u8],
     ) -> [f32; 3] {
-        self.pipe.encode_rgb(frame, &mut self.z);
+        self.pipe
+            .frame
+            .copy_from_slice(&frame[..crate::preprocess::FRAME_BYTES]);
+        self.pipe.features(&mut self.z);
         if self.symmetric {
-            self.pipe.encode_mirrored(&mut self.zm);
+            self.pipe.mirrored_features(&mut self.zm);
         }
         let mut sum = [0.0f32; 3];
         for h in heads {
@@ -187,16 +198,44 @@ impl PixelDriver {
 pub fn load_policy(
     path: &std::path::Path,
 ) -> Result<(EncoderWeights, Vec<Box<car_racing::Policy>>, Deployment), String> {
+    load_policy_as::<LATENT>(path)
+}
+
+/// The heads and encoder of a policy file, as [`load_policy`] reads them.
+pub type LoadedPolicy<const S: usize> = (EncoderWeights, Vec<Box<Mlp<S, 300, 300, 3>>>, Deployment);
+
+/// [`load_policy`] for heads of `S` inputs ([`LATENT`], or
+/// [`car_racing::MOTION_S`] for heads that see the view's motion); a file of
+/// other heads is refused, naming both shapes ([`policy_input`] tells which).
+pub fn load_policy_as<const S: usize>(path: &std::path::Path) -> Result<LoadedPolicy<S>, String> {
     use crate::pixels::{decode_pixel_policy, pixel_policy_error, read_pixel_policy};
     let bytes = read_pixel_policy(path)?;
     let n = model::bundle_heads(&bytes)
         .map_err(|e| pixel_policy_error(path, e))?
         .max(1);
-    let mut heads: Vec<Box<car_racing::Policy>> =
+    let mut heads: Vec<Box<Mlp<S, 300, 300, 3>>> =
         (0..n).map(|_| Box::new(Zeroable::zeroed())).collect();
     let mut slices: Vec<&mut [f32]> = heads.iter_mut().map(|h| h.params_mut()).collect();
-    let (enc, deployment) = decode_pixel_policy(path, &bytes, &car_racing::shape(), &mut slices)?;
+    let (enc, deployment) =
+        decode_pixel_policy(path, &bytes, &car_racing::shape_of::<S>(), &mut slices)?;
     Ok((enc, heads, deployment))
+}
+
+/// The input size of the first head in the pixel policy at `path`
+/// ([`LATENT`], or [`car_racing::MOTION_S`] for a head that sees the view's
+/// motion), read from its header.
+pub fn policy_input(path: &std::path::Path) -> Result<usize, String> {
+    use crate::pixels::{pixel_policy_error, read_pixel_policy};
+    let bytes = read_pixel_policy(path)?;
+    let enc = model::declared_len(&bytes)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .min(bytes.len());
+    let rest = &bytes[enc..];
+    let head = model::declared_len(rest)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .min(rest.len());
+    let shape = model::read_shape(&rest[..head]).map_err(|e| pixel_policy_error(path, e))?;
+    Ok(shape.dims().first().copied().unwrap_or(0) as usize)
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
@@ -219,7 +258,7 @@ pub fn score_tracks(
 
 /// [`score_tracks`] for the mean of `heads` (one or more), driven as
 /// `deployment` says ([`PixelDriver::deployed`]).
-pub fn score_tracks_with<P: Borrow<car_racing::Policy> + Sync>(
+pub fn score_tracks_with<const S: usize, P: Borrow<Mlp<S, 300, 300, 3>> + Sync>(
     encoder: &EncoderWeights,
     heads: &[P],
     seeds: &[u64],
@@ -239,6 +278,7 @@ pub fn score_tracks_with<P: Borrow<car_racing::Policy> + Sync>(
                         break;
                     }
                     world.reset(seeds[i]);
+                    driver.reset();
                     let mut score = 0.0;
                     loop {
                         let a = driver.act_heads(heads, world.frame());
@@ -261,6 +301,15 @@ pub fn score_tracks_with<P: Borrow<car_racing::Policy> + Sync>(
     out.into_inner().unwrap().into_iter().flatten().collect()
 }
 
+/// Frames back a head of `S` inputs sees the view's motion over (0: none).
+fn motion_frames<const S: usize>() -> usize {
+    if S == car_racing::MOTION_S {
+        crate::motion::MOTION_FRAMES
+    } else {
+        0
+    }
+}
+
 /// Mean and population standard deviation.
 pub fn mean_std(v: &[f64]) -> (f64, f64) {
     if v.is_empty() {
@@ -276,6 +325,23 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Runs one Car Racing desk session from pixels (`opts.encoder` required).
 pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
+    if car_racing_motion(opts) {
+        run_car_racing_as::<{ car_racing::MOTION_S }>(opts)
+    } else {
+        run_car_racing_as::<{ car_racing::S }>(opts)
+    }
+}
+
+/// Whether the heads also see the view's motion (`--motion`, on with
+/// `--settings refined`; [`car_racing::REFINED_MOTION`]).
+pub fn car_racing_motion(opts: &DeskOptions) -> bool {
+    opts.motion
+        .unwrap_or(opts.refined && car_racing::REFINED_MOTION)
+}
+
+/// [`run_car_racing`] with heads of `S` inputs (the latent, or the latent
+/// and its motion).
+fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, String> {
     let enc_path = opts.encoder.as_ref().ok_or(
         "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
     )?;
@@ -306,7 +372,14 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
             .name("dcoach-tick".into())
             .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, move || {
-                let mut learner = Box::new(car_racing::Learner::new(lcfg, opts.seed));
+                let mut learner = Box::new(crate::learner::Learner::<
+                    S,
+                    { car_racing::H1 },
+                    { car_racing::H2 },
+                    { car_racing::A },
+                    { car_racing::K },
+                    { car_racing::EXTRA_HEADS },
+                >::new(lcfg, opts.seed));
                 // Checkpoints and the session log; simulated time waits for the I/O thread.
                 let mut dsess = opts.session.clone();
                 dsess.opts.wait_when_full = !opts.realtime;
@@ -317,7 +390,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let mut record = desk::start_record(
                     "car-racing",
                     [
-                        car_racing::S,
+                        S,
                         car_racing::H1,
                         car_racing::H2,
                         car_racing::A,
@@ -332,6 +405,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
                 )?;
                 record["encoder"] = json!(enc_path.display().to_string());
                 record["mirror"] = json!(mirror);
+                record["motion_frames"] = json!(motion_frames::<S>());
                 record["teaching_tracks"] = json!(teaching_tracks);
                 put_teacher_params(&mut record, &teacher_params);
                 record["encoder_sha256"] = json!(desk::params_sha256(weights.params()));
@@ -380,7 +454,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     } else {
         Deployment::Alone
     };
-    let heads: Vec<&car_racing::Policy> = learner.deployed_heads().collect();
+    let heads: Vec<&Mlp<S, 300, 300, 3>> = learner.deployed_heads().collect();
     let scores = score_tracks_with(
         &weights,
         &heads,
@@ -392,14 +466,14 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     let sha = desk::learner_sha256(&learner);
     if let Some(path) = &opts.save {
         let es = EncoderWeights::shape();
-        let ps = car_racing::shape();
+        let ps = car_racing::shape_of::<S>();
         let mut buf = vec![
             0u8;
             model::bundle_len(
                 &es,
                 EncoderWeights::PARAMS,
                 &ps,
-                car_racing::Policy::PARAMS,
+                Mlp::<S, 300, 300, 3>::PARAMS,
                 heads.len(),
                 deployment
             )
@@ -430,6 +504,7 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     put_teacher_params(&mut summary["config"], &teacher_params);
     summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
     summary["config"]["mirror"] = json!(mirror);
+    summary["config"]["motion_frames"] = json!(motion_frames::<S>());
     summary["config"]["teaching_tracks"] = json!(teaching_tracks);
     summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
     desk::write_summary(opts, &summary)?;
@@ -506,5 +581,24 @@ mod tests {
         o.heads = Some(3);
         assert_eq!(car_racing_learner_config(&o).heads, 3);
         assert_eq!(car_racing::Learner::MAX_HEADS, 3);
+    }
+
+    #[test]
+    fn the_refined_heads_see_the_views_motion_the_papers_do_not_and_the_flag_overrides_both() {
+        let mut o = DeskOptions {
+            sim: crate::desk::SimKind::CarRacing,
+            ..Default::default()
+        };
+        assert!(!car_racing_motion(&o), "the paper's head sees the latent");
+        o.refined = true;
+        assert!(car_racing_motion(&o));
+        o.motion = Some(false);
+        assert!(!car_racing_motion(&o));
+        o.refined = false;
+        o.motion = Some(true);
+        assert!(car_racing_motion(&o));
+        assert_eq!(motion_frames::<{ car_racing::MOTION_S }>(), 4);
+        assert_eq!(motion_frames::<{ car_racing::S }>(), 0);
+        assert_eq!(car_racing::MOTION_S, 2 * car_racing::S);
     }
 }

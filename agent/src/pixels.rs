@@ -4,6 +4,7 @@
 use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
 use crate::mapping::MAX_DIMS;
 use crate::model::{self, ModelError};
+use crate::motion::{LatentMotion, MOTION_INPUT};
 use crate::preprocess::{mirror_gray, preprocess, FRAME_BYTES, FRAME_H, FRAME_W};
 use crate::runtime::Observer;
 use dcoach_hw::{Camera, Error, ErrorKind, FrameFormat, PixelFormat, Stamp};
@@ -25,6 +26,13 @@ pub struct PixelPipeline {
     pub gray: [f32; INPUT],
     /// Its left–right mirror ([`mirror_gray`]), when one was asked for.
     pub mirrored: [f32; INPUT],
+    /// The view's motion ([`PixelPipeline::features`] for a head of
+    /// [`MOTION_INPUT`]), and the mirrored view's.
+    pub motion: LatentMotion,
+    /// The mirrored view's motion.
+    pub motion_mirrored: LatentMotion,
+    /// With motion: the last frame's mirrored latent and its motion.
+    mirrored_features: [f32; MOTION_INPUT],
 }
 
 impl PixelPipeline {
@@ -35,6 +43,9 @@ impl PixelPipeline {
             frame: [0; FRAME_BYTES],
             gray: [0.0; INPUT],
             mirrored: [0.0; INPUT],
+            motion: LatentMotion::new(),
+            motion_mirrored: LatentMotion::new(),
+            mirrored_features: [0.0; MOTION_INPUT],
         });
         b.encoder.weights = weights;
         b
@@ -57,6 +68,46 @@ impl PixelPipeline {
     pub fn encode_rgb(&mut self, frame: &[u8], latent: &mut [f32; LATENT]) {
         self.frame.copy_from_slice(&frame[..FRAME_BYTES]);
         self.encode_frame(latent);
+    }
+    /// A head's input from `self.frame`: for a head of [`LATENT`] inputs the
+    /// latent ([`PixelPipeline::encode_frame`]); for one of [`MOTION_INPUT`]
+    /// the latent and its motion ([`LatentMotion::push`]), the mirrored
+    /// view's alike (encoded on every frame, for its own motion; kept for
+    /// [`PixelPipeline::mirrored_features`]).
+    pub fn features<const S: usize>(&mut self, out: &mut [f32; S]) {
+        assert!(
+            S == LATENT || S == MOTION_INPUT,
+            "a pixel head sees {LATENT} or {MOTION_INPUT} inputs, not {S}"
+        );
+        let (z, motion) = out.split_at_mut(LATENT);
+        let z: &mut [f32; LATENT] = z.try_into().expect("LATENT values");
+        self.encode_frame(z);
+        if S == MOTION_INPUT {
+            self.motion.push(z, motion);
+            let mut zm = [0.0f32; LATENT];
+            self.encode_mirrored(&mut zm);
+            let (l, m) = self.mirrored_features.split_at_mut(LATENT);
+            l.copy_from_slice(&zm);
+            self.motion_mirrored.push(&zm, m);
+        }
+    }
+
+    /// The input of the left–right mirror of the last frame
+    /// ([`PixelPipeline::features`]'s twin): its latent, and its motion for a
+    /// head of [`MOTION_INPUT`].
+    pub fn mirrored_features<const S: usize>(&mut self, out: &mut [f32; S]) {
+        if S == MOTION_INPUT {
+            out.copy_from_slice(&self.mirrored_features[..S]);
+        } else {
+            let z: &mut [f32; LATENT] = (&mut out[..LATENT]).try_into().expect("LATENT values");
+            self.encode_mirrored(z);
+        }
+    }
+
+    /// Forgets the view's past: the next frame starts the motion afresh.
+    pub fn reset_motion(&mut self) {
+        self.motion.reset();
+        self.motion_mirrored.reset();
     }
 }
 
@@ -108,21 +159,24 @@ impl<C: Camera> PixelObserver<C> {
     }
 }
 
-impl<C: Camera> Observer<LATENT> for PixelObserver<C> {
-    fn observe(&mut self, out: &mut [f32; LATENT]) -> Result<Stamp, ErrorKind> {
+/// For a head of [`LATENT`] inputs the latent; for one of [`MOTION_INPUT`]
+/// the latent and the view's motion over the camera's stream
+/// ([`PixelPipeline::features`]).
+impl<C: Camera, const S: usize> Observer<S> for PixelObserver<C> {
+    fn observe(&mut self, out: &mut [f32; S]) -> Result<Stamp, ErrorKind> {
         let stamp = self
             .camera
             .capture(&mut self.pipeline.frame)
             .map_err(|e| e.kind())?;
-        self.pipeline.encode_frame(out);
+        self.pipeline.features(out);
         Ok(stamp)
     }
 
-    fn twin(&mut self, out: &mut [f32; LATENT]) -> Option<[f32; MAX_DIMS]> {
+    fn twin(&mut self, out: &mut [f32; S]) -> Option<[f32; MAX_DIMS]> {
         if !self.mirror {
             return None;
         }
-        self.pipeline.encode_mirrored(out);
+        self.pipeline.mirrored_features(out);
         Some(MIRROR_SIGN)
     }
 }
@@ -184,4 +238,61 @@ pub fn pixel_policy_error(path: &std::path::Path, e: ModelError) -> String {
         "policy {}: {e} (a pixel policy is an encoder file followed by one policy file per head and an optional deployment record, as `dcoach-robot --save` writes it)",
         path.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    fn encoder() -> EncoderWeights {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../models/encoder-car-racing.dcm");
+        load_encoder(&p).unwrap()
+    }
+
+    /// A head of 512 inputs sees the latent and its change since four frames
+    /// back (the first frame until then), its mirror twin the mirrored
+    /// view's, and a reset starts the motion afresh; a head of 256 sees the
+    /// latent alone, as before.
+    #[test]
+    fn a_motion_head_sees_the_latent_and_its_change_over_four_frames_and_the_mirror_alike() {
+        let w = encoder();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let frames: Vec<Vec<u8>> = (0..7)
+            .map(|_| (0..FRAME_BYTES).map(|_| rng.random::<u8>()).collect())
+            .collect();
+        let mut plain = PixelPipeline::boxed(w);
+        let (mut z, mut zm) = (vec![], vec![]);
+        for f in &frames {
+            let mut a = [0.0f32; LATENT];
+            plain.encode_rgb(f, &mut a);
+            let mut b = [0.0f32; LATENT];
+            plain.encode_mirrored(&mut b);
+            z.push(a);
+            zm.push(b);
+        }
+        let mut pipe = PixelPipeline::boxed(w);
+        let mut out = [0.0f32; MOTION_INPUT];
+        let mut twin = [0.0f32; MOTION_INPUT];
+        for (t, f) in frames.iter().enumerate() {
+            pipe.frame.copy_from_slice(f);
+            pipe.features(&mut out);
+            pipe.mirrored_features(&mut twin);
+            let back = t.saturating_sub(crate::motion::MOTION_FRAMES);
+            assert_eq!(&out[..LATENT], &z[t][..], "t {t}");
+            assert_eq!(&twin[..LATENT], &zm[t][..], "t {t}");
+            for d in 0..LATENT {
+                assert_eq!(out[LATENT + d], z[t][d] - z[back][d], "t {t} d {d}");
+                assert_eq!(twin[LATENT + d], zm[t][d] - zm[back][d], "t {t} d {d}");
+            }
+        }
+        assert!(out[LATENT..].iter().any(|v| *v != 0.0), "the view moved");
+        pipe.reset_motion();
+        pipe.features(&mut out);
+        assert!(out[LATENT..].iter().all(|v| *v == 0.0), "a new stream");
+        let mut only = [0.0f32; LATENT];
+        pipe.features(&mut only);
+        assert_eq!(&only[..], &z[6][..]);
+    }
 }

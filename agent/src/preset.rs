@@ -99,6 +99,20 @@ pub mod car_racing {
     pub type Learner = crate::learner::Learner<S, H1, H2, A, K, EXTRA_HEADS>;
     /// The policy head type of this preset.
     pub type Policy = Mlp<S, H1, H2, A>;
+    /// Learner input with the view's motion: the latent, then its change over
+    /// [`crate::motion::MOTION_FRAMES`] frames (`--motion`, in
+    /// `--settings refined`).
+    pub const MOTION_S: usize = crate::motion::MOTION_INPUT;
+    /// The learner type of a head that also sees the view's motion.
+    pub type MotionLearner = crate::learner::Learner<MOTION_S, H1, H2, A, K, EXTRA_HEADS>;
+    /// A head that also sees the view's motion.
+    pub type MotionPolicy = Mlp<MOTION_S, H1, H2, A>;
+    /// The refined settings' heads see the view's motion beside its latent:
+    /// the change of the latent over the last
+    /// [`crate::motion::MOTION_FRAMES`] frames, so a drift towards the
+    /// edge, a bend coming and the way back onto the road show over time,
+    /// not in one frame.
+    pub const REFINED_MOTION: bool = true;
 
     /// The authors' final code: SGD lr 0.003, N 100, b 10, replay from 20, e 1, K 1000.
     pub const fn config() -> LearnerConfig {
@@ -171,7 +185,9 @@ pub mod car_racing {
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
-    /// not at the bounds), K 8000 instead of 1000 (each correction and its
+    /// not at the bounds), heads that see the view's motion beside its
+    /// latent ([`REFINED_MOTION`]: [`MotionLearner`], chosen by the desk run,
+    /// not by this config), K 8000 instead of 1000 (each correction and its
     /// mirror twin, about eight tracks of corrections instead of two), Adam at [`REFINED_LR`] instead of SGD at
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s), [`REFINED_HEADS`] heads
@@ -198,6 +214,11 @@ pub mod car_racing {
 
     /// The policy head's shape descriptor.
     pub fn shape() -> Shape {
-        Shape::new(ModelKind::Policy, &Policy::SHAPE)
+        shape_of::<S>()
+    }
+
+    /// The shape descriptor of a head of input `I` ([`S`] or [`MOTION_S`]).
+    pub fn shape_of<const I: usize>() -> Shape {
+        Shape::new(ModelKind::Policy, &Mlp::<I, H1, H2, A>::SHAPE)
     }
 }

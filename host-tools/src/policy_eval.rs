@@ -1,8 +1,10 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
+use dcoach_agent::encoder::LATENT;
 use dcoach_agent::model::Deployment;
-use dcoach_agent::pixel_desk::{load_policy, mean_std, score_tracks_with};
+use dcoach_agent::pixel_desk::{load_policy_as, mean_std, policy_input, score_tracks_with};
+use dcoach_agent::preset::car_racing::MOTION_S;
 use serde_json::json;
 use std::path::Path;
 
@@ -26,16 +28,29 @@ pub fn run(
     let t0 = std::time::Instant::now();
     let seeds2 = seeds.clone();
     // The head is 672 KB: load and run it on a thread with a large stack.
-    let (scores, deployment, recorded, heads) = std::thread::Builder::new()
+    let (scores, deployment, recorded, heads, motion) = std::thread::Builder::new()
         .stack_size(64 << 20)
         .spawn(move || -> Result<_, String> {
-            let (enc, policy, recorded) = load_policy(&path)?;
+            // Heads of the latent alone, or of the latent and its motion.
+            if policy_input(&path)? == MOTION_S {
+                let (enc, policy, recorded) = load_policy_as::<MOTION_S>(&path)?;
+                let deployment = drive.unwrap_or(recorded);
+                return Ok((
+                    score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
+                    deployment,
+                    recorded,
+                    policy.len(),
+                    true,
+                ));
+            }
+            let (enc, policy, recorded) = load_policy_as::<LATENT>(&path)?;
             let deployment = drive.unwrap_or(recorded);
             Ok((
                 score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
                 deployment,
                 recorded,
                 policy.len(),
+                false,
             ))
         })
         .map_err(|e| e.to_string())?
@@ -58,7 +73,12 @@ pub fn run(
     let max = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let ge = v.iter().filter(|&&x| x >= 900.0).count();
     println!(
-        "car-racing, learned policy{}{}{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        "car-racing, learned policy{}{}{}{} (no teacher), seeds {}..={} ({} tracks, {:.1} s)",
+        if motion {
+            " seeing the view's motion"
+        } else {
+            ""
+        },
         if heads > 1 {
             format!(", mean of {heads} heads,")
         } else {
@@ -86,7 +106,7 @@ pub fn run(
         v.len()
     );
     if let Some(p) = json_out {
-        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge, "symmetric": deployment == Deployment::Symmetric, "recorded_symmetric": recorded == Deployment::Symmetric, "heads": heads});
+        let j = json!({"seeds": seeds, "scores": v, "mean": mean, "std": std, "min": min, "max": max, "n_ge_900": ge, "symmetric": deployment == Deployment::Symmetric, "recorded_symmetric": recorded == Deployment::Symmetric, "heads": heads, "motion": motion});
         std::fs::write(p, j.to_string()).map_err(|e| format!("{}: {e}", p.display()))?;
     }
     Ok(())

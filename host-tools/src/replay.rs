@@ -41,6 +41,10 @@ pub fn replay_any(
         "cartpole" => {
             replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(log, preset, from, check)
         }
+        // Heads of the latent alone, or of the latent and its motion.
+        "car-racing" if start["shape"][0].as_u64() == Some(r::MOTION_S as u64) => {
+            replay::<{ r::MOTION_S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check)
+        }
         "car-racing" => {
             replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check)
         }

@@ -1,11 +1,12 @@
 //! Car Racing from pixels, end to end through the runtime: camera → the
 //! shipped frozen encoder (models/encoder-car-racing.dcm) → the 256-300-300-3
-//! head, taught by the simulated path-follower teacher on fixed seeds; and no
+//! head (512-300-300-3 with the view's motion, as `--settings refined`), taught by the simulated path-follower teacher on fixed seeds; and no
 //! allocation during ticks with the encoder in the loop.
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::desk::{self, DeskOptions, SimKind};
-use dcoach_agent::pixel_desk::{mean_std, score_tracks, EVAL_SEED_BASE};
+use dcoach_agent::model::Deployment;
+use dcoach_agent::pixel_desk::{mean_std, score_tracks_with, EVAL_SEED_BASE};
 use dcoach_agent::pixels::load_encoder;
 use dcoach_agent::preset::car_racing;
 use std::path::PathBuf;
@@ -61,8 +62,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         let fresh = std::thread::Builder::new()
             .stack_size(dcoach_agent::learner::LEARNER_STACK)
             .spawn(move || {
-                let l = Box::new(car_racing::Learner::new(car_racing::refined(), seed));
-                score_tracks(&weights, &l.policy, &seeds_of(EVAL), 2)
+                // (A head of the refined settings' inputs: latent and motion.)
+                let l = Box::new(car_racing::MotionLearner::new(car_racing::refined(), seed));
+                let heads = [&l.policy];
+                score_tracks_with(&weights, &heads, &seeds_of(EVAL), 2, Deployment::Alone)
             })
             .unwrap()
             .join()
@@ -97,6 +100,10 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         );
         assert_eq!(r.summary["config"]["mirror"], true);
         assert_eq!(
+            r.summary["config"]["motion_frames"],
+            dcoach_agent::motion::MOTION_FRAMES
+        );
+        assert_eq!(
             r.summary["config"]["twin_immediate_after"],
             car_racing::REFINED_TWIN_IMMEDIATE_AFTER
         );
@@ -115,11 +122,12 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
     let (mu, _) = mean_std(&untrained);
     let (mt, _) = mean_std(&taught);
     println!("untrained {mu:.1} {untrained:?}\ntaught {mt:.1} {taught:?}");
-    // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -62.9,
-    // taught 911.5 (the mean of the two averaged heads made symmetric, as
-    // the refined settings deploy it, the heads taking turns at driving:
-    // 911.2 / 911.8 per seed, every track above 900; 912.2 / 912.2 with the
-    // first head always driving; 912.4 / 912.7 with one head).
+    // Measured (seeds 1, 2; 10 minutes; 4 tracks each): untrained -88.6,
+    // taught 911.7 (the mean of the two averaged heads made symmetric, as
+    // the refined settings deploy it, the heads seeing the view's motion and
+    // taking turns at driving: 913.0 / 910.4 per seed, every track above
+    // 909; without the motion 911.2 / 911.8; 912.2 / 912.2 with the first
+    // head always driving; 912.4 / 912.7 with one head).
     // Deterministic, so the margins guard regressions.
     assert!(mt > mu + MARGIN, "taught {mt:.1} vs untrained {mu:.1}");
     assert!(
@@ -169,6 +177,16 @@ fn a_pixel_learning_run_allocates_nothing_during_ticks() {
             tracks.unwrap_or(1),
             "a random track per episode unless asked"
         );
+        // The refined heads see the view's motion (a history of latents,
+        // kept in fixed buffers, for the view and its mirror).
+        assert_eq!(
+            r.summary["config"]["motion_frames"],
+            if refined {
+                dcoach_agent::motion::MOTION_FRAMES
+            } else {
+                0
+            }
+        );
         assert_eq!(
             r.report.allocations_during_ticks, 0,
             "refined {refined}, teaching tracks {tracks:?}"
@@ -206,6 +224,10 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
         car_racing::REFINED_TURN_EPISODES
     );
     assert_eq!(r.summary["config"]["mirror"], true);
+    assert_eq!(
+        r.summary["config"]["motion_frames"],
+        dcoach_agent::motion::MOTION_FRAMES
+    );
     assert_eq!(r.summary["config"]["twin_immediate_after"], 150);
     assert_eq!(r.summary["deployed_symmetric"], true);
     let saved_as = |p: &std::path::Path| {
@@ -213,7 +235,10 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
         std::thread::Builder::new()
             .stack_size(dcoach_agent::learner::LEARNER_STACK)
             .spawn(move || {
-                let (_, heads, deployment) = dcoach_agent::pixel_desk::load_policy(&p).unwrap();
+                use dcoach_agent::pixel_desk::{load_policy_as, policy_input};
+                assert_eq!(policy_input(&p).unwrap(), car_racing::MOTION_S);
+                let (_, heads, deployment) =
+                    load_policy_as::<{ car_racing::MOTION_S }>(&p).unwrap();
                 (deployment, heads.len())
             })
             .unwrap()
@@ -239,7 +264,7 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
                 twins += 1;
                 assert_eq!(
                     (ts.len(), m.as_slice()),
-                    (car_racing::S, &[-1.0f32, 1.0, 1.0][..])
+                    (car_racing::MOTION_S, &[-1.0f32, 1.0, 1.0][..])
                 );
                 assert_ne!(ts, &t.state, "the twin is the mirrored view");
             }
@@ -250,7 +275,7 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     assert!(after_end > 100, "the second head drove {after_end} ticks");
     use car_racing as c;
     let out = dcoach_agent::replay::replay::<
-        { c::S },
+        { c::MOTION_S },
         { c::H1 },
         { c::H2 },
         { c::A },

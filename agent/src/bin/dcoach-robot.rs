@@ -138,6 +138,10 @@ OPTIONS:
                        left-right mirrored view with the steering label
                        negated (default: on with --settings refined, off
                        with the paper's)
+    --motion on|off    car-racing: the heads also see the view's motion,
+                       the latent's change over the last 4 frames, beside
+                       the latent (512 inputs; default: on with --settings
+                       refined, off with the paper's 256)
     --teaching-tracks N
                        car-racing: each teaching episode drives the
                        hardest of N candidate tracks (most kerbed bends,
@@ -361,6 +365,15 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     ))
                 }
             },
+            "--motion" => match value(args, &mut i, a)? {
+                "on" => o.motion = Some(true),
+                "off" => o.motion = Some(false),
+                v => {
+                    return Err(format!(
+                        "--motion: \"{v}\" is neither on nor off"
+                    ))
+                }
+            },
             "--teaching-tracks" => {
                 let n: u32 = number(value(args, &mut i, a)?, a, "a whole number from 1 to 16")?;
                 if !(1..=16).contains(&n) {
@@ -440,6 +453,7 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
         (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
         (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
         (o.mirror.is_some(), "--mirror"),
+        (o.motion.is_some(), "--motion"),
         (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
         (o.heads.is_some(), "--heads"),
         (o.turn_episodes.is_some(), "--turn-episodes"),
