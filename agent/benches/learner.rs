@@ -81,12 +81,15 @@ fn learn_us(
     )
 }
 
-/// A Car Racing learner with `cfg` and a full buffer of corrections.
-fn filled(cfg: dcoach_agent::LearnerConfig) -> Box<dcoach_agent::preset::car_racing::Learner> {
+/// A Car Racing learner for heads of `I` inputs with `cfg` and a full
+/// buffer of corrections.
+fn filled<const I: usize>(
+    cfg: dcoach_agent::LearnerConfig,
+) -> Box<dcoach_agent::preset::car_racing::LearnerOf<I>> {
     use dcoach_agent::preset::car_racing as cr;
-    let mut l = Box::new(cr::Learner::new(cfg, 0));
+    let mut l = Box::new(cr::LearnerOf::<I>::new(cfg, 0));
     for i in 0..cr::K {
-        let mut s = [0.0f32; cr::S];
+        let mut s = [0.0f32; I];
         for (j, v) in s.iter_mut().enumerate() {
             *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
         }
@@ -209,20 +212,13 @@ fn car_racing() {
 fn car_racing_motion() {
     use dcoach_agent::preset::car_racing as cr;
     let mut pipe = bench_pipeline();
-    let mut l = Box::new(cr::MotionLearner::new(cr::refined(), 0));
-    for i in 0..cr::K {
-        let mut s = [0.0f32; cr::MOTION_S];
-        for (j, v) in s.iter_mut().enumerate() {
-            *v = ((i * 13 + j * 7) % 17) as f32 * 0.05;
-        }
-        l.learn(1, &s, &[0.0, 0.5, 0.0], &[1.0, 0.0, -1.0]);
-    }
+    let mut l = filled::<{ cr::MOTION_S }>(cr::refined());
     let mut z = [0.0f32; cr::MOTION_S];
     let mut zt = [0.0f32; cr::MOTION_S];
     let mut a = [0.0f32; 3];
     let features = median_us(
         || {
-            pipe.features(&mut z);
+            pipe.features(&mut z, true);
             black_box(&z);
         },
         300,
@@ -230,7 +226,7 @@ fn car_racing_motion() {
     );
     let tick = median_us(
         || {
-            pipe.features(&mut z);
+            pipe.features(&mut z, true);
             l.act(black_box(&z), &mut a);
             black_box(a);
         },

@@ -107,7 +107,8 @@ impl View {
             self.pipe
                 .frame
                 .copy_from_slice(&frame[..dcoach_agent::preprocess::FRAME_BYTES]);
-            self.pipe.features(f);
+            // (The refined settings teach mirror twins: the mirror's motion too.)
+            self.pipe.features(f, true);
             if let Some(fm) = fm {
                 self.pipe.mirrored_features(fm);
             }

@@ -170,7 +170,7 @@ impl<const S: usize> PixelDriver<S> {
         self.pipe
             .frame
             .copy_from_slice(&frame[..crate::preprocess::FRAME_BYTES]);
-        self.pipe.features(&mut self.z);
+        self.pipe.features(&mut self.z, self.symmetric);
         if self.symmetric {
             self.pipe.mirrored_features(&mut self.zm);
         }
@@ -372,14 +372,7 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
             .name("dcoach-tick".into())
             .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, move || {
-                let mut learner = Box::new(crate::learner::Learner::<
-                    S,
-                    { car_racing::H1 },
-                    { car_racing::H2 },
-                    { car_racing::A },
-                    { car_racing::K },
-                    { car_racing::EXTRA_HEADS },
-                >::new(lcfg, opts.seed));
+                let mut learner = Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.seed));
                 // Checkpoints and the session log; simulated time waits for the I/O thread.
                 let mut dsess = opts.session.clone();
                 dsess.opts.wait_when_full = !opts.realtime;

@@ -71,10 +71,11 @@ impl PixelPipeline {
     }
     /// A head's input from `self.frame`: for a head of [`LATENT`] inputs the
     /// latent ([`PixelPipeline::encode_frame`]); for one of [`MOTION_INPUT`]
-    /// the latent and its motion ([`LatentMotion::push`]), the mirrored
-    /// view's alike (encoded on every frame, for its own motion; kept for
-    /// [`PixelPipeline::mirrored_features`]).
-    pub fn features<const S: usize>(&mut self, out: &mut [f32; S]) {
+    /// the latent and its motion ([`LatentMotion::push`]), and with
+    /// `mirrored` the mirrored view's alike (encoded on every frame, for its
+    /// own motion; kept for [`PixelPipeline::mirrored_features`]). A stream
+    /// keeps one `mirrored` throughout.
+    pub fn features<const S: usize>(&mut self, out: &mut [f32; S], mirrored: bool) {
         assert!(
             S == LATENT || S == MOTION_INPUT,
             "a pixel head sees {LATENT} or {MOTION_INPUT} inputs, not {S}"
@@ -84,17 +85,20 @@ impl PixelPipeline {
         self.encode_frame(z);
         if S == MOTION_INPUT {
             self.motion.push(z, motion);
-            let mut zm = [0.0f32; LATENT];
-            self.encode_mirrored(&mut zm);
-            let (l, m) = self.mirrored_features.split_at_mut(LATENT);
-            l.copy_from_slice(&zm);
-            self.motion_mirrored.push(&zm, m);
+            if mirrored {
+                mirror_gray(&self.gray, &mut self.mirrored);
+                let (zm, m) = self.mirrored_features.split_at_mut(LATENT);
+                let zm: &mut [f32; LATENT] = zm.try_into().expect("LATENT values");
+                self.encoder.encode(&self.mirrored, zm);
+                self.motion_mirrored.push(zm, m);
+            }
         }
     }
 
     /// The input of the left–right mirror of the last frame
-    /// ([`PixelPipeline::features`]'s twin): its latent, and its motion for a
-    /// head of [`MOTION_INPUT`].
+    /// ([`PixelPipeline::features`]'s twin, which made it for a head of
+    /// [`MOTION_INPUT`] when asked to): its latent, and its motion for such
+    /// a head.
     pub fn mirrored_features<const S: usize>(&mut self, out: &mut [f32; S]) {
         if S == MOTION_INPUT {
             out.copy_from_slice(&self.mirrored_features[..S]);
@@ -168,7 +172,7 @@ impl<C: Camera, const S: usize> Observer<S> for PixelObserver<C> {
             .camera
             .capture(&mut self.pipeline.frame)
             .map_err(|e| e.kind())?;
-        self.pipeline.features(out);
+        self.pipeline.features(out, self.mirror);
         Ok(stamp)
     }
 
@@ -277,7 +281,7 @@ mod tests {
         let mut twin = [0.0f32; MOTION_INPUT];
         for (t, f) in frames.iter().enumerate() {
             pipe.frame.copy_from_slice(f);
-            pipe.features(&mut out);
+            pipe.features(&mut out, true);
             pipe.mirrored_features(&mut twin);
             let back = t.saturating_sub(crate::motion::MOTION_FRAMES);
             assert_eq!(&out[..LATENT], &z[t][..], "t {t}");
@@ -289,10 +293,10 @@ mod tests {
         }
         assert!(out[LATENT..].iter().any(|v| *v != 0.0), "the view moved");
         pipe.reset_motion();
-        pipe.features(&mut out);
+        pipe.features(&mut out, true);
         assert!(out[LATENT..].iter().all(|v| *v == 0.0), "a new stream");
         let mut only = [0.0f32; LATENT];
-        pipe.features(&mut only);
+        pipe.features(&mut only, true);
         assert_eq!(&only[..], &z[6][..]);
     }
 }

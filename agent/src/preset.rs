@@ -95,8 +95,11 @@ pub mod car_racing {
     /// Heads beyond the first this preset's learner has room for
     /// ([`LearnerConfig::heads`] up to `1 + EXTRA_HEADS`; 2.7 MB each).
     pub const EXTRA_HEADS: usize = 2;
+    /// The learner type of this preset for heads of `I` inputs ([`S`] or
+    /// [`MOTION_S`]; box it on a thread with a large stack).
+    pub type LearnerOf<const I: usize> = crate::learner::Learner<I, H1, H2, A, K, EXTRA_HEADS>;
     /// The learner type of this preset (box it on a thread with a large stack).
-    pub type Learner = crate::learner::Learner<S, H1, H2, A, K, EXTRA_HEADS>;
+    pub type Learner = LearnerOf<S>;
     /// The policy head type of this preset.
     pub type Policy = Mlp<S, H1, H2, A>;
     /// Learner input with the view's motion: the latent, then its change over
@@ -104,7 +107,7 @@ pub mod car_racing {
     /// `--settings refined`).
     pub const MOTION_S: usize = crate::motion::MOTION_INPUT;
     /// The learner type of a head that also sees the view's motion.
-    pub type MotionLearner = crate::learner::Learner<MOTION_S, H1, H2, A, K, EXTRA_HEADS>;
+    pub type MotionLearner = LearnerOf<MOTION_S>;
     /// A head that also sees the view's motion.
     pub type MotionPolicy = Mlp<MOTION_S, H1, H2, A>;
     /// The refined settings' heads see the view's motion beside its latent:

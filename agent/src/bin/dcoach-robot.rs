@@ -182,6 +182,15 @@ fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str, S
         .ok_or_else(|| format!("{flag} needs a value (see --help)"))
 }
 
+/// `on` or `off`, the value of `flag`.
+fn on_off(s: &str, flag: &str) -> Result<bool, String> {
+    match s {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        v => Err(format!("{flag}: \"{v}\" is neither on nor off")),
+    }
+}
+
 fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T, String> {
     s.parse()
         .map_err(|_| format!("{flag}: \"{s}\" is not {what}"))
@@ -356,24 +365,8 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                     ))
                 }
             },
-            "--mirror" => match value(args, &mut i, a)? {
-                "on" => o.mirror = Some(true),
-                "off" => o.mirror = Some(false),
-                v => {
-                    return Err(format!(
-                        "--mirror: \"{v}\" is neither on nor off"
-                    ))
-                }
-            },
-            "--motion" => match value(args, &mut i, a)? {
-                "on" => o.motion = Some(true),
-                "off" => o.motion = Some(false),
-                v => {
-                    return Err(format!(
-                        "--motion: \"{v}\" is neither on nor off"
-                    ))
-                }
-            },
+            "--mirror" => o.mirror = Some(on_off(value(args, &mut i, a)?, a)?),
+            "--motion" => o.motion = Some(on_off(value(args, &mut i, a)?, a)?),
             "--teaching-tracks" => {
                 let n: u32 = number(value(args, &mut i, a)?, a, "a whole number from 1 to 16")?;
                 if !(1..=16).contains(&n) {
