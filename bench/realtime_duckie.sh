@@ -23,7 +23,12 @@ l, w = s["wake_lateness_us"], s["tick_work_us"]
 print(f"ticks {s['steps']} in {s['sim_minutes']:.2f} min at {s['rate_hz']} Hz; control thread: {s.get('realtime_setup')}")
 print(f"wake-up lateness us: p50 {l['p50']:.1f}  p99 {l['p99']:.1f}  max {l['max']:.1f}  mean {l['mean']:.1f}")
 print(f"tick work us:        p50 {w['p50']:.1f}  p99 {w['p99']:.1f}  max {w['max']:.1f}  mean {w['mean']:.1f}")
+for k, what in (("sense_us", "  sensing (sim render, encoder)"), ("agent_work_us", "  act, learn, record")):
+    if k in s:
+        v = s[k]
+        print(f"{what + ' us:':<21}p50 {v['p50']:.1f}  p99 {v['p99']:.1f}  max {v['max']:.1f}  mean {v['mean']:.1f}")
 print(f"deadline overruns {s['deadline_overruns']}  sense failures {s['sense_failures']}")
+print(f"learner {s['config'].get('learner')} (D {s['config'].get('batch_delay')}): mini-batch jobs late {s.get('batch_overruns')}, waited {s.get('batch_wait_us', 0):.0f} us")
 print(f"allocations during ticks {s['allocations_during_ticks']}  frees {s['frees_during_ticks']}  (counting allocator: {s['allocation_counting']})")
 eps = s["episodes"]
 print(f"episodes {len(eps)}; track fraction of the last five: " + ", ".join(f"{100*e['track_fraction']:.0f} %" for e in eps[-5:]))

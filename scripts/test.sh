@@ -48,6 +48,21 @@ done
 [[ "$(field "$xdir/x86_64.json" weights_sha256)" == "$(field "$xdir/aarch64.json" weights_sha256)" ]] \
   || { echo "weights differ between x86-64 and aarch64" >&2; exit 1; }
 echo "identical weights_sha256 on x86-64 and aarch64 (qemu)"
+echo "== the same Cart-Pole run with the mini-batch steps on a worker thread (--learner offload), replayed here from the aarch64 log"
+off_args=("${desk_args[@]}" --learner offload)
+"$native_bin" "${off_args[@]}" --summary "$xdir/off-x86_64.json"
+qemu-aarch64-static "$robot_bin" "${off_args[@]}" --summary "$xdir/off-aarch64.json" --checkpoint-dir "$xdir/off-ck" --log "$xdir/off-log"
+for arch in x86_64 aarch64; do
+  s="$xdir/off-$arch.json"
+  echo "$arch offload: corrections $(field "$s" corrections), batch_delay $(field "$s" batch_delay), weights_sha256 $(field "$s" weights_sha256)"
+  [[ "$(field "$s" batch_delay)" == 10 && "$(field "$s" allocations_during_ticks)" == 0 ]] || { echo "$arch offload run: not offloaded, or allocated" >&2; exit 1; }
+done
+[[ "$(field "$xdir/off-x86_64.json" weights_sha256)" == "$(field "$xdir/off-aarch64.json" weights_sha256)" ]] \
+  || { echo "offload weights differ between x86-64 and aarch64" >&2; exit 1; }
+[[ "$(field "$xdir/off-x86_64.json" weights_sha256)" != "$(field "$xdir/x86_64.json" weights_sha256)" ]] \
+  || { echo "the offload run learnt the inline run's weights: not deferred?" >&2; exit 1; }
+"$dcoach_bin" replay "$xdir/off-log" --checkpoint "$(ls "$xdir"/off-ck/ckpt-*.dck | tail -1)"
+echo "identical offload weights_sha256 on x86-64 and aarch64 (qemu), replayed exactly"
 echo "== the same for short Car Racing (pixels, refined settings: two heads, motion, mirror twins) and Duckie runs"
 # Short, because every float operation is emulated: 0.1 simulated minutes of
 # Car Racing take about a minute under qemu.
@@ -64,8 +79,9 @@ short_run() { # short_run NAME SIM MINUTES [FLAGS...]
   [[ "$a" == "$b" ]] || { echo "$name: weights differ between x86-64 and aarch64" >&2; exit 1; }
 }
 short_run car-racing car-racing 0.1 --encoder models/encoder-car-racing.dcm --settings refined
+# Duckie learns off the control thread by default (--learner offload).
 short_run duckie duckie 0.15
-echo "identical weights_sha256 on x86-64 and aarch64 (qemu) for Car Racing and Duckie"
+echo "identical weights_sha256 on x86-64 and aarch64 (qemu) for Car Racing (inline) and Duckie (offload)"
 echo "== replay of the aarch64 run's session log on this x86-64 workstation"
 "$dcoach_bin" replay "$xdir/aarch64-log" --checkpoint "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
 "$dcoach_bin" inspect "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"

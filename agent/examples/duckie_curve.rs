@@ -1,11 +1,12 @@
 //! The Duckie learning curve over seeds: track fraction per simulated minute
 //! (median over seeds of each seed's per-minute mean), the first minute each
 //! seed reaches a threshold, and the final policies without teacher.
-//! `cargo run --release -p dcoach-agent --example duckie_curve -- [SEEDS=10] [MINUTES=10] [ENCODER] [THREADS=2] [JSON]`
-//! (ENCODER: a model file, `pooled` for the stand-in, default the shipped one).
+//! `cargo run --release -p dcoach-agent --example duckie_curve -- [SEEDS=10] [MINUTES=10] [ENCODER] [THREADS=2] [JSON] [LEARNER]`
+//! (ENCODER: a model file, `pooled` for the stand-in, default the shipped
+//! one; `-` skips JSON; LEARNER: offload, the Duckie default, or inline).
 
 use dcoach_agent::alloc_count::CountingAllocator;
-use dcoach_agent::desk::{DeskOptions, SimKind};
+use dcoach_agent::desk::{DeskOptions, LearnerMode, SimKind};
 use dcoach_agent::experiment::{
     first_minute_reaching, median, median_curve, minute_track_fraction, run_seeds,
 };
@@ -20,8 +21,14 @@ fn main() {
     let minutes: f64 = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let encoder = a.get(2).filter(|s| *s != "-").map(std::path::PathBuf::from);
     let threads: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(2);
+    let learner = match a.get(5).map(String::as_str) {
+        None | Some("offload") => LearnerMode::Offload,
+        Some("inline") => LearnerMode::Inline,
+        Some(o) => panic!("LEARNER: \"{o}\" is not offload or inline"),
+    };
     let base = DeskOptions {
         sim: SimKind::Duckie,
+        learner: Some(learner),
         minutes,
         encoder,
         eval_episodes: 6,
@@ -38,7 +45,8 @@ fn main() {
         .collect();
     let med = median_curve(&per, m);
     println!(
-        "Duckie right lane, P_err 0, {} seeds, {} simulated minutes ({:.0} s wall)",
+        "Duckie right lane, P_err 0, learner {}, {} seeds, {} simulated minutes ({:.0} s wall)",
+        learner.name(),
         seeds.len(),
         minutes,
         t0.elapsed().as_secs_f64()
@@ -88,7 +96,7 @@ fn main() {
         .map(|r| r.report.allocations_during_ticks)
         .sum();
     println!("allocations during ticks (all runs): {allocs}");
-    if let Some(p) = a.get(4) {
+    if let Some(p) = a.get(4).filter(|p| *p != "-") {
         let j = json!({"median_curve": med, "per_seed": per, "first_minute_90": firsts, "final": finals});
         std::fs::write(p, serde_json::to_string_pretty(&j).unwrap()).unwrap();
     }

@@ -10,11 +10,13 @@
 
 use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
 use crate::gemm::{self, Kernel};
+use crate::learner::{BatchJob, BatchOptimizer};
+use crate::offload::Offload;
 use crate::pixels::PixelPipeline;
 use crate::preset::{car_racing as cr, cartpole};
 use crate::{duckie, LearnerConfig};
 use std::hint::black_box;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// One measure.
 #[derive(Debug, Clone)]
@@ -238,6 +240,43 @@ pub struct Plan {
 
 impl Plan {
     /// µs per call of `f`, the measure `name` (`iters` calls a repeat).
+    /// [`Plan::time`] of `f` alone with `between` after every call, untimed
+    /// (e.g. waiting for a worker thread as the rest of a tick period would).
+    fn time_paced(
+        &self,
+        name: &str,
+        mut f: impl FnMut(),
+        mut between: impl FnMut(),
+        iters: u32,
+    ) -> f64 {
+        if self.only.as_deref().is_some_and(|o| o != name) {
+            return f64::NAN;
+        }
+        let (iters, reps) = match (self.calls, self.quick) {
+            (Some(n), _) => (n, 1),
+            (None, true) => ((iters / 10).max(1), 3),
+            (None, false) => (iters, 9),
+        };
+        if self.calls.is_none() {
+            f();
+            between();
+        }
+        let mut v: Vec<f64> = (0..reps)
+            .map(|_| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let t = Instant::now();
+                    f();
+                    total += t.elapsed();
+                    between();
+                }
+                total.as_secs_f64() * 1e6 / iters.max(1) as f64
+            })
+            .collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    }
+
     fn time(&self, name: &str, mut f: impl FnMut(), iters: u32) -> f64 {
         if self.only.as_deref().is_some_and(|o| o != name) {
             return f64::NAN;
@@ -258,7 +297,7 @@ impl Plan {
 }
 
 /// Every measure's name, in the report's order.
-pub const NAMES: [&str; 11] = [
+pub const NAMES: [&str; 13] = [
     "cartpole_act",
     "cartpole_train_step",
     "encoder_forward",
@@ -270,6 +309,8 @@ pub const NAMES: [&str; 11] = [
     "car_racing_refined_tick",
     "duckie_act",
     "duckie_tick",
+    "duckie_tick_offload",
+    "duckie_batch_job",
 ];
 
 /// Runs the measures as `plan` says.
@@ -366,6 +407,19 @@ pub fn run(plan: &Plan) -> Report {
             period_us: 1e6 / duckie::RATE_HZ,
             work: "duckie_tick",
             work_us: find("duckie_tick"),
+        },
+        TickFit {
+            preset: "duckie --learner offload",
+            period_us: 1e6 / duckie::RATE_HZ,
+            work: "duckie_tick_offload (control thread)",
+            work_us: find("duckie_tick_offload"),
+        },
+        TickFit {
+            preset: "duckie --learner offload",
+            period_us: 1e6 / duckie::RATE_HZ,
+            work: "duckie_batch_job x (1 + 1/b) (worker, a correction every tick)",
+            work_us: find("duckie_batch_job")
+                * (1.0 + 1.0 / duckie::config().buffer_update_interval as f64),
         },
     ];
     Report {
@@ -496,7 +550,7 @@ fn car_racing(plan: &Plan) -> (Vec<Measure>, Vec<Measure>) {
 /// The Duckie preset's control-thread work on a corrected tick, learning
 /// inline: preprocess a 64x64 gray frame, encode, act, and Algorithm 1's
 /// immediate step plus the mini-batch step a correction brings.
-fn duckie(plan: &Plan) -> [Measure; 2] {
+fn duckie(plan: &Plan) -> [Measure; 4] {
     let mut enc = Box::new(Encoder::new(made_up_encoder()));
     let mut l = Box::new(duckie::Learner::new(duckie::config(), 0));
     fill(&mut l, duckie::K);
@@ -524,6 +578,60 @@ fn duckie(plan: &Plan) -> [Measure; 2] {
         },
         50,
     );
+    // Learning off the control thread: the tick takes the immediate step,
+    // draws the mini-batch (one job a tick: never a multiple of b) and
+    // adds the change of the job drawn D ticks before; the worker is given
+    // the rest of the period (untimed).
+    let mut cfg = duckie::config();
+    cfg.batch_delay = cfg.buffer_update_interval;
+    let mut lo = Box::new(duckie::Learner::new(cfg, 0));
+    fill(&mut lo, duckie::K);
+    let off = std::cell::RefCell::new(Offload::new(&cfg, true).expect("the Duckie preset defers"));
+    let b = cfg.buffer_update_interval as u64;
+    let mut t = 0u64;
+    let tick_off = plan.time_paced(
+        "duckie_tick_offload",
+        || {
+            t += if (t + 1).is_multiple_of(b) { 2 } else { 1 };
+            duckie::preprocess_gray(&frame, 64, 64, &mut input).expect("64x64");
+            enc.encode(&input, &mut z);
+            lo.act(black_box(&z), &mut a);
+            black_box(
+                off.borrow_mut()
+                    .learn(&mut lo, t, &z, &a, &[1.0, -1.0], None),
+            );
+        },
+        || off.borrow_mut().drain(),
+        50,
+    );
+    drop(off);
+    // The worker's part: one job of one mini-batch step, N 100.
+    let mut job =
+        BatchJob::<{ duckie::S }, { duckie::H1 }, { duckie::H2 }, { duckie::A }, 0>::boxed();
+    let mut opt = BatchOptimizer::boxed();
+    lo.learn_deferred(21, &z, &a, &[1.0, -1.0], None, &mut job);
+    let drawn = job.clone();
+    let job_us = plan.time(
+        "duckie_batch_job",
+        || {
+            job.clone_from(&drawn);
+            job.compute(&cfg, &mut opt);
+            black_box(&job.first.change);
+        },
+        50,
+    );
+    let offloaded = Measure {
+        name: "duckie_tick_offload",
+        what: "Duckie corrected tick, learner offloaded (D = b): preprocess + encode + act + immediate step + mini-batch drawn + a due change added",
+        us: tick_off,
+        flop: None,
+    };
+    let worker = Measure {
+        name: "duckie_batch_job",
+        what: "Duckie worker thread: one deferred mini-batch step, N 100 (the job a correction hands over)",
+        us: job_us,
+        flop: Some(2.0 * train_step_fma(cfg.batch_size as usize, [duckie::S, 300, 300, 2])),
+    };
     let plain = Measure {
         name: "duckie_act",
         what: "Duckie plain tick: preprocess a 64x64 gray frame + encode + act",
@@ -536,7 +644,7 @@ fn duckie(plan: &Plan) -> [Measure; 2] {
         us,
         flop: None,
     };
-    [plain, corrected]
+    [plain, corrected, offloaded, worker]
 }
 
 impl Report {
@@ -616,11 +724,11 @@ impl Report {
             .filter(|t| t.work_us.is_finite())
             .collect();
         if !fits.is_empty() {
-            s += "tick fit (control-thread work, learning inline, against the control period):\n";
+            s += "tick fit (each thread's work on a corrected tick against the control period):\n";
         }
         for t in fits {
             s += &format!(
-                "{:<20} {:>9.0} us of {:>6.0} us: {} ({:.0} % margin)  [{}]\n",
+                "{:<26} {:>9.0} us of {:>6.0} us: {} ({:.0} % margin)  [{}]\n",
                 t.preset,
                 t.work_us,
                 t.period_us,
@@ -719,7 +827,8 @@ mod tests {
         assert!(r.fma_peak_gflops > 0.1);
         let j = r.to_json();
         assert_eq!(j["measures"].as_array().unwrap().len(), NAMES.len());
-        assert_eq!(j["ticks"].as_array().unwrap().len(), 4);
+        assert_eq!(j["ticks"].as_array().unwrap().len(), 6);
+        assert!(r.text().contains("duckie --learner offload"));
         assert!(j["measures"][1]["gflops"].as_f64().unwrap() > 0.0);
     }
 

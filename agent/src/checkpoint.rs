@@ -7,13 +7,14 @@
 //! ```text
 //! offset size  field
 //! 0      8     magic b"DCOACHCK"
-//! 8      2     format version (currently 8; 2 added the buffer capacity to the
+//! 8      2     format version (currently 9; 2 added the buffer capacity to the
 //!              config, 3 its immediate-update switch, 4 the weight average,
 //!              5 the step the mirror twins join the immediate step, 6 the
 //!              labels' slack below the bounds, 7 the extra heads, 8 their
-//!              turns at driving; versions 4 to 7 still load, without the
-//!              settings they predate: one head before 7, the first head
-//!              always driving before 8)
+//!              turns at driving, 9 the deferred mini-batch steps; versions
+//!              4 to 8 still load, without the settings they predate: one
+//!              head before 7, the first head always driving before 8,
+//!              mini-batch steps taken at once before 9)
 //! 10     2     header length (64)
 //! 12     24    preset name, UTF-8, NUL padded
 //! 36     20    preset shape S, H1, H2, A, K (u32 each)
@@ -26,7 +27,13 @@
 //!                u32 len, u64 appended, len pairs of S + A f32 (oldest first);
 //!                per extra head in use (config.heads - 1): u64 optimiser
 //!                steps, f32 beta1^t, f32 beta2^t, u128 sampler state, then
-//!                P f32 policy, Adam m, Adam v, weight average
+//!                P f32 policy, Adam m, Adam v, weight average;
+//!                u32 1 if the deferred mini-batch steps follow, else 0
+//!                (`LearnerConfig::batch_delay`), then: u32 J jobs in
+//!                flight, oldest first, each u64 tick drawn, u32 steps and
+//!                per head in use P f32 weight change; per head in use the
+//!                deferred steps' optimiser: u64 steps, f32 beta1^t, f32
+//!                beta2^t, P f32 Adam m, P f32 Adam v
 //! 64+L   4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
 //! ```
 //! Writing is split so the control thread only copies: [`snapshot`] fills
@@ -35,7 +42,7 @@
 //! (a damaged file), then the preset (a file of another preset, naming both).
 
 use crate::buffer::Correction;
-use crate::learner::{Learner, LearnerConfig, LearnerStats};
+use crate::learner::{BatchJob, BatchOptimizer, Learner, LearnerConfig, LearnerStats};
 use crate::nn::Mlp;
 use crate::optim::OptimizerState;
 use core::fmt;
@@ -45,7 +52,7 @@ use serde::{Deserialize, Serialize};
 /// The file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHCK";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 8;
+pub const FORMAT_VERSION: u16 = 9;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 4;
 /// Bytes before the payload.
@@ -169,6 +176,8 @@ pub struct CheckpointInfo {
     pub buffer_appended: u64,
     /// Total file length, bytes.
     pub file_len: usize,
+    /// Deferred mini-batch steps in flight, if the file holds their state.
+    pub deferred_jobs: Option<usize>,
 }
 
 /// Why a checkpoint was refused.
@@ -277,7 +286,63 @@ pub const fn capacity<
     const X: usize,
 >() -> usize {
     let p = Mlp::<S, H1, H2, A>::PARAMS;
-    HEADER_LEN + 4 + BLOB_MAX + 4 + 16 * p + 4 + 8 + 4 * K * (S + A) + X * head_len(p) + 4
+    HEADER_LEN + 4 + BLOB_MAX + 4 + 16 * p + 4 + 8 + 4 * K * (S + A) + X * head_len(p) + 4 + 4
+}
+
+/// Bytes a checkpoint of `Learner<S, H1, H2, A, K, X>` deferring its
+/// mini-batch steps by `delay` ticks occupies at most ([`capacity`] and the
+/// jobs in flight).
+pub const fn capacity_deferred<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    delay: u32,
+) -> usize {
+    let p = Mlp::<S, H1, H2, A>::PARAMS;
+    let heads = 1 + X;
+    capacity::<S, H1, H2, A, K, X>()
+        + 4
+        + (delay as usize + 1) * (12 + heads * 4 * p)
+        + heads * deferred_head_len(p)
+}
+
+/// Payload bytes of one head's deferred-step optimiser with `p` parameters.
+const fn deferred_head_len(p: usize) -> usize {
+    8 + 4 + 4 + 8 * p
+}
+
+/// The deferred mini-batch steps a checkpoint holds: implemented by
+/// `offload::Offload`.
+pub trait DeferredSteps<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+>
+{
+    /// Runs `f` on every job in flight, oldest first (computed), then on
+    /// their optimiser.
+    fn visit(&mut self, f: &mut dyn FnMut(Deferred<'_, S, H1, H2, A, X>));
+}
+
+/// One part of the deferred mini-batch steps ([`DeferredSteps::visit`]).
+pub enum Deferred<
+    'a,
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+> {
+    /// A job in flight, computed.
+    Job(&'a BatchJob<S, H1, H2, A, X>),
+    /// The optimiser of the deferred steps.
+    Optimizer(&'a BatchOptimizer<S, H1, H2, A, X>),
 }
 
 /// Payload bytes of one extra head with `p` parameters.
@@ -329,21 +394,27 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
     }
     type Slack = [f32; crate::mapping::MAX_DIMS];
     let no_slack = [0.0; crate::mapping::MAX_DIMS];
-    let (meta, (c, twin_immediate_after, label_low_slack, heads), opt, stats, rng) = match version {
-        7 => old::<(LearnerConfigV4, u32, Slack, u8)>(b)?,
-        6 => {
-            let (m, (c, twin, slack), o, st, r) = old::<(LearnerConfigV4, u32, Slack)>(b)?;
-            (m, (c, twin, slack, 1), o, st, r)
-        }
-        5 => {
-            let (m, (c, twin), o, st, r) = old::<(LearnerConfigV4, u32)>(b)?;
-            (m, (c, twin, no_slack, 1), o, st, r)
-        }
-        _ => {
-            let (m, c, o, st, r) = old::<LearnerConfigV4>(b)?;
-            (m, (c, 0, no_slack, 1), o, st, r)
-        }
-    };
+    let (meta, (c, twin_immediate_after, label_low_slack, heads, turn_episodes), opt, stats, rng) =
+        match version {
+            8 => old::<(LearnerConfigV4, u32, Slack, u8, u32)>(b)?,
+            7 => {
+                let (m, (c, twin, slack, heads), o, st, r) =
+                    old::<(LearnerConfigV4, u32, Slack, u8)>(b)?;
+                (m, (c, twin, slack, heads, 0), o, st, r)
+            }
+            6 => {
+                let (m, (c, twin, slack), o, st, r) = old::<(LearnerConfigV4, u32, Slack)>(b)?;
+                (m, (c, twin, slack, 1, 0), o, st, r)
+            }
+            5 => {
+                let (m, (c, twin), o, st, r) = old::<(LearnerConfigV4, u32)>(b)?;
+                (m, (c, twin, no_slack, 1, 0), o, st, r)
+            }
+            _ => {
+                let (m, c, o, st, r) = old::<LearnerConfigV4>(b)?;
+                (m, (c, 0, no_slack, 1, 0), o, st, r)
+            }
+        };
     let config = LearnerConfig {
         optimizer: c.optimizer,
         error_magnitude: c.error_magnitude,
@@ -360,7 +431,9 @@ fn decode_blob(version: u16, b: &[u8]) -> Result<Blob, CheckpointError> {
         label_low_slack,
         heads,
         // Before format 8 the first head always drove while teaching.
-        turn_episodes: 0,
+        turn_episodes,
+        // Before format 9 the mini-batch steps were taken at once.
+        batch_delay: 0,
     };
     Ok((meta, config, opt, stats, rng))
 }
@@ -440,8 +513,30 @@ pub fn snapshot<
     meta: &CheckpointMeta,
     out: &mut [u8],
 ) -> Result<usize, CheckpointError> {
+    snapshot_with(learner, None, preset, meta, out)
+}
+
+/// [`snapshot`] with the learner's deferred mini-batch steps (waits for the
+/// ones in flight; `out` of [`capacity_deferred`] bytes).
+pub fn snapshot_with<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    learner: &Learner<S, H1, H2, A, K, X>,
+    deferred: Option<&mut dyn DeferredSteps<S, H1, H2, A, X>>,
+    preset: &str,
+    meta: &CheckpointMeta,
+    out: &mut [u8],
+) -> Result<usize, CheckpointError> {
     let shape = PresetShape::of::<S, H1, H2, A, K>(preset);
-    let needed = capacity::<S, H1, H2, A, K, X>();
+    let needed = match deferred {
+        Some(_) => capacity_deferred::<S, H1, H2, A, K, X>(learner.cfg.batch_delay),
+        None => capacity::<S, H1, H2, A, K, X>(),
+    };
     if out.len() < needed {
         return Err(CheckpointError::BufferTooSmall { needed });
     }
@@ -492,6 +587,45 @@ pub fn snapshot<
         w.f32s(h.adam_m.params());
         w.f32s(h.adam_v.params());
         w.f32s(h.average.params());
+    }
+    match deferred {
+        None => w.u32(0),
+        Some(d) => {
+            w.u32(1);
+            let jobs_at = w.at;
+            w.u32(0);
+            let heads = learner.heads();
+            let mut jobs = 0u32;
+            let limit = learner.cfg.batch_delay as usize + 1;
+            let mut room = true;
+            d.visit(&mut |part| match part {
+                Deferred::Job(job) => {
+                    if jobs as usize == limit {
+                        room = false;
+                        return;
+                    }
+                    jobs += 1;
+                    w.u64(job.tick);
+                    w.u32(job.steps as u32);
+                    for j in 0..heads {
+                        w.f32s(job.head(j).change.params());
+                    }
+                }
+                Deferred::Optimizer(opt) => {
+                    for j in 0..heads {
+                        let m = opt.head(j);
+                        w.u64(m.state.steps);
+                        w.f32s(&[m.state.beta1_pow, m.state.beta2_pow]);
+                        w.f32s(m.adam_m.params());
+                        w.f32s(m.adam_v.params());
+                    }
+                }
+            });
+            if !room {
+                return Err(CheckpointError::BufferTooSmall { needed });
+            }
+            w.out[jobs_at..jobs_at + 4].copy_from_slice(&jobs.to_le_bytes());
+        }
     }
     let payload = (w.at - HEADER_LEN) as u64;
     w.out[56..64].copy_from_slice(&payload.to_le_bytes());
@@ -600,8 +734,33 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     let buffer_appended = r.u64()?;
     let pair = 4 * (preset.s as usize + preset.a as usize);
     let extra = config.heads.max(1) as usize - 1;
-    if buffer_len > preset.k as usize || r.b.len() - r.at != buffer_len * pair + extra * head_len(p)
-    {
+    let before = buffer_len * pair + extra * head_len(p);
+    if buffer_len > preset.k as usize || r.b.len() - r.at < before {
+        return Err(CheckpointError::BadPayload);
+    }
+    r.take(before)?;
+    let deferred_jobs = if version < 9 {
+        None
+    } else {
+        match r.u32()? {
+            0 => None,
+            1 => {
+                let jobs = r.u32()? as usize;
+                let heads = extra + 1;
+                let job_len = 12 + heads * 4 * p;
+                if jobs > config.batch_delay as usize + 1
+                    || (r.b.len() - r.at) as u64
+                        != jobs as u64 * job_len as u64 + (heads * deferred_head_len(p)) as u64
+                {
+                    return Err(CheckpointError::BadPayload);
+                }
+                r.at = r.b.len();
+                Some(jobs)
+            }
+            _ => return Err(CheckpointError::BadPayload),
+        }
+    };
+    if r.at != r.b.len() {
         return Err(CheckpointError::BadPayload);
     }
     Ok(CheckpointInfo {
@@ -614,6 +773,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
         buffer_len,
         buffer_appended,
         file_len: bytes.len(),
+        deferred_jobs,
     })
 }
 
@@ -748,6 +908,94 @@ pub fn restore<
     Ok(info.meta)
 }
 
+/// Fills the next deferred job from a checkpoint ([`restore_deferred`]).
+pub type FillJob<
+    'a,
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+> = &'a mut dyn FnMut(&mut BatchJob<S, H1, H2, A, X>) -> Result<(), CheckpointError>;
+/// Fills the deferred steps' optimiser from a checkpoint ([`restore_deferred`]).
+pub type FillOptimizer<
+    'a,
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+> = &'a mut dyn FnMut(&mut BatchOptimizer<S, H1, H2, A, X>) -> Result<(), CheckpointError>;
+
+/// Reads the deferred mini-batch steps a valid checkpoint of `learner`'s
+/// preset holds (as [`restore`] left `learner`): calls `fill(jobs, job,
+/// optimizer)` once, where `job` fills the next job in flight (oldest first)
+/// and `optimizer` their optimiser. Returns `false` (calling nothing) if the
+/// file holds none.
+pub fn restore_deferred<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    bytes: &[u8],
+    learner: &Learner<S, H1, H2, A, K, X>,
+    fill: &mut dyn FnMut(
+        usize,
+        FillJob<'_, S, H1, H2, A, X>,
+        FillOptimizer<'_, S, H1, H2, A, X>,
+    ) -> Result<(), CheckpointError>,
+) -> Result<bool, CheckpointError> {
+    let info = inspect(bytes)?;
+    let Some(jobs) = info.deferred_jobs else {
+        return Ok(false);
+    };
+    let p = Mlp::<S, H1, H2, A>::PARAMS;
+    if info.preset.params() != p {
+        return Err(CheckpointError::BadPayload);
+    }
+    let heads = learner.heads();
+    let section = bytes.len() - 4 - jobs * (12 + heads * 4 * p) - heads * deferred_head_len(p);
+    let mut r = Reader {
+        b: &bytes[..bytes.len() - 4],
+        at: section,
+    };
+    let r = core::cell::RefCell::new(&mut r);
+    fill(
+        jobs,
+        &mut |job| {
+            let mut r = r.borrow_mut();
+            job.tick = r.u64()?;
+            job.steps = match r.u32()? {
+                n @ 1..=2 => n as u8,
+                _ => return Err(CheckpointError::BadPayload),
+            };
+            job.heads = heads as u8;
+            for j in 0..heads {
+                r.f32s(job.head_mut(j).change.params_mut())?;
+            }
+            Ok(())
+        },
+        &mut |opt| {
+            let mut r = r.borrow_mut();
+            for j in 0..heads {
+                let m = opt.head_mut(j);
+                m.state.steps = r.u64()?;
+                let mut pows = [0.0f32; 2];
+                r.f32s(&mut pows)?;
+                m.state.beta1_pow = pows[0];
+                m.state.beta2_pow = pows[1];
+                r.f32s(m.adam_m.params_mut())?;
+                r.f32s(m.adam_v.params_mut())?;
+            }
+            Ok(())
+        },
+    )?;
+    Ok(true)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -794,9 +1042,10 @@ mod tests {
         }
     }
 
-    /// `bytes` (a format 8 file of one head, no turns) rewritten as format
-    /// `version` (4 to 7) wrote it: the config without `turn_episodes` (and,
-    /// before 7, without `heads`; before 6,
+    /// `bytes` (a format 9 file of one head, no turns, no deferred steps)
+    /// rewritten as format `version` (4 to 8) wrote it: the config without
+    /// `batch_delay` and the payload without the deferred steps' flag (and,
+    /// before 8, without `turn_episodes`; before 7, without `heads`; before 6,
     /// without `label_low_slack`; for 4, without `twin_immediate_after`),
     /// that version, lengths and CRC redone.
     #[cfg(feature = "std")]
@@ -804,10 +1053,10 @@ mod tests {
         let n = u32::from_le_bytes(bytes[HEADER_LEN..HEADER_LEN + 4].try_into().unwrap()) as usize;
         let (meta, c, opt, stats, rng): Blob =
             postcard::from_bytes(&bytes[HEADER_LEN + 4..HEADER_LEN + 4 + n]).unwrap();
-        assert_eq!((c.heads, c.turn_episodes), (1, 0));
+        assert_eq!((c.heads, c.turn_episodes, c.batch_delay), (1, 0, 0));
         // Postcard writes a tuple's fields one after another: the config's
-        // last field, `turn_episodes`, is a varint (0: one zero byte); before
-        // it `heads`, one byte (1); before that `label_low_slack`,
+        // last field, `batch_delay`, is a varint (0: one zero byte), before
+        // it `turn_episodes`, a varint too; before that `heads`, one byte (1); before that `label_low_slack`,
         // eight f32 zeros, 32 zero bytes; before that
         // `twin_immediate_after`, a varint (0: one zero byte).
         let mut zeros = 0;
@@ -822,11 +1071,15 @@ mod tests {
         let mut tmp = [0u8; BLOB_MAX];
         let full = postcard::to_slice(&(meta, c), &mut tmp).unwrap().len();
         assert_eq!(
-            (tmp[full - 2], tmp[full - 1]),
-            (1, 0),
-            "heads, turn_episodes"
+            (tmp[full - 3], tmp[full - 2], tmp[full - 1]),
+            (1, 0, 0),
+            "heads, turn_episodes, batch_delay"
         );
-        let end = if version <= 6 { full - 2 } else { full - 1 };
+        let end = match version {
+            8 => full - 1,
+            7 => full - 2,
+            _ => full - 3,
+        };
         let head = end - zeros;
         assert!(tmp[head..end].iter().all(|b| *b == 0));
         let tail = postcard::to_slice(&(opt, stats, rng), &mut tmp[head..])
@@ -838,7 +1091,9 @@ mod tests {
         out.extend_from_slice(&(blob.len() as u32).to_le_bytes());
         out.extend_from_slice(blob);
         out.resize(out.len().next_multiple_of(4), 0);
-        out.extend_from_slice(&bytes[HEADER_LEN + 4 + n.next_multiple_of(4)..bytes.len() - 4]);
+        // Without the deferred steps' flag (none: a u32 0) before the CRC.
+        assert_eq!(bytes[bytes.len() - 8..bytes.len() - 4], [0; 4]);
+        out.extend_from_slice(&bytes[HEADER_LEN + 4 + n.next_multiple_of(4)..bytes.len() - 8]);
         let payload = (out.len() - HEADER_LEN) as u64;
         out[56..64].copy_from_slice(&payload.to_le_bytes());
         let crc = CRC.checksum(&out);
@@ -848,8 +1103,8 @@ mod tests {
 
     #[cfg(feature = "std")]
     #[test]
-    fn format_4_to_7_checkpoints_still_load_and_continue_alike() {
-        for (version, twin) in [(4u16, 0u32), (5, 7), (6, 7), (7, 7)] {
+    fn format_4_to_8_checkpoints_still_load_and_continue_alike() {
+        for (version, twin) in [(4u16, 0u32), (5, 7), (6, 7), (7, 7), (8, 7)] {
             let mut a = taught(3, 400);
             let mut c = a.cfg;
             c.twin_immediate_after = twin;
@@ -877,7 +1132,7 @@ mod tests {
             older[8..10].copy_from_slice(&3u16.to_le_bytes());
             let e = inspect(&older).unwrap_err();
             assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
-            assert!(e.to_string().contains("versions 4 to 8"), "{e}");
+            assert!(e.to_string().contains("versions 4 to 9"), "{e}");
         }
     }
 

@@ -112,6 +112,12 @@ pub struct DeskOptions {
     /// With several heads, episodes each drives in turn while teaching
     /// (None: the preset's; 0: the first head always drives).
     pub turn_episodes: Option<u32>,
+    /// Where the mini-batch steps are taken (None: the world's default,
+    /// [`LearnerMode::default_for`]).
+    pub learner: Option<LearnerMode>,
+    /// With [`LearnerMode::Offload`], ticks between drawing a mini-batch
+    /// step and adding its change (None: the replay interval `b`).
+    pub batch_delay: Option<u32>,
     /// How far below the lower action bound a label may go, action units;
     /// one value for every dimension or one per dimension (None: the
     /// preset's; the paper's is 0).
@@ -181,6 +187,8 @@ impl Default for DeskOptions {
             twin_immediate_after: None,
             heads: None,
             turn_episodes: None,
+            learner: None,
+            batch_delay: None,
             label_low_slack: None,
             dead_zone: None,
             teacher_lateral_accel: None,
@@ -405,8 +413,50 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     if let Some(n) = opts.turn_episodes {
         cfg.turn_episodes = n;
     }
+    let mode = match (opts.learner, opts.batch_delay) {
+        (Some(m), _) => m,
+        (None, Some(_)) => LearnerMode::Offload,
+        (None, None) => LearnerMode::default_for(opts.sim),
+    };
+    cfg.batch_delay = match mode {
+        LearnerMode::Inline => 0,
+        LearnerMode::Offload => opts
+            .batch_delay
+            .unwrap_or(cfg.buffer_update_interval.max(1)),
+    };
     if let Some(slack) = opts.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);
+    }
+}
+
+/// Where Algorithm 1's mini-batch steps are taken (`--learner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LearnerMode {
+    /// In the tick that draws them: the paper's Algorithm 1 to the letter.
+    Inline,
+    /// On a worker thread, their change added `batch_delay` ticks later
+    /// (`LearnerConfig::batch_delay`, [`crate::offload`]).
+    Offload,
+}
+
+impl LearnerMode {
+    /// The default of each world: offload for Duckie, the robot's task,
+    /// whose ticks are real time on a small CPU; inline for Cart-Pole and
+    /// Car Racing, the paper's simulated-teacher experiments, run as the
+    /// paper ran them.
+    pub fn default_for(sim: SimKind) -> Self {
+        match sim {
+            SimKind::Duckie => LearnerMode::Offload,
+            _ => LearnerMode::Inline,
+        }
+    }
+
+    /// The mode's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LearnerMode::Inline => "inline",
+            LearnerMode::Offload => "offload",
+        }
     }
 }
 
@@ -470,6 +520,15 @@ pub fn start_record(
         "arch": std::env::consts::ARCH,
         "version": env!("CARGO_PKG_VERSION"),
     }))
+}
+
+/// The learner settings a desk run of these options uses, whatever its world.
+pub fn learner_config_of(opts: &DeskOptions) -> LearnerConfig {
+    match opts.sim {
+        SimKind::CartPole => cartpole_learner_config(opts),
+        SimKind::CarRacing => crate::pixel_desk::car_racing_learner_config(opts),
+        SimKind::Duckie => crate::duckie_desk::learner_config(opts),
+    }
 }
 
 /// The Cart-Pole learner settings for these options.
@@ -685,6 +744,8 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
             "twin_immediate_after": l.twin_immediate_after,
             "heads": l.heads.max(1),
             "turn_episodes": l.turn_episodes,
+            "learner": if l.batch_delay > 0 { "offload" } else { "inline" },
+            "batch_delay": l.batch_delay,
             "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
             "alpha": f.alpha,
             "tau": f.tau,
@@ -698,7 +759,11 @@ pub(crate) fn summary_json(p: &SummaryParts<'_>) -> Value {
         "updates": {"single": p.stats.single_updates, "batch": p.stats.batch_updates},
         "tick_work_us": stats_us(&r.work),
         "wake_lateness_us": stats_us(&r.lateness),
+        "sense_us": stats_us(&r.sense),
+        "agent_work_us": stats_us(&r.agent_work),
         "deadline_overruns": r.deadline_overruns,
+        "batch_overruns": r.batch_overruns,
+        "batch_wait_us": r.batch_wait_ns as f64 / 1e3,
         "sense_failures": r.sense_failures,
         "allocations_during_ticks": r.allocations_during_ticks,
         "frees_during_ticks": r.frees_during_ticks,

@@ -62,6 +62,7 @@ pub const fn config() -> LearnerConfig {
         label_low_slack: [0.0; MAX_DIMS],
         heads: 1,
         turn_episodes: 0,
+        batch_delay: 0,
     }
 }
 

@@ -276,9 +276,11 @@ impl Gemm {
 }
 
 /// Rows of a register tile in the SIMD kernels.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
 const MR: usize = 6;
 
 /// Runs `$tile::<R, …>` for a run-time row count `r` in 1..=MR.
+#[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
 macro_rules! by_rows {
     ($r:expr, $f:ident, [$($const:tt),*]; $($arg:expr),*) => {
         match $r {

@@ -68,6 +68,15 @@ pub struct LearnerConfig {
     /// before this field read as 0).
     #[serde(default)]
     pub turn_episodes: u32,
+    /// Control steps between drawing a tick's mini-batch steps and adding
+    /// the change they make to the weights (0: taken at once, the paper's
+    /// Algorithm 1 to the letter; D > 0: drawn at tick t from the state of
+    /// tick t, taken off the control thread on those weights and added at
+    /// tick t + D on top of the immediate steps made in between:
+    /// [`Learner::learn_deferred`], `offload::Offload`; logs and checkpoints
+    /// written before this field read as 0).
+    #[serde(default)]
+    pub batch_delay: u32,
 }
 
 /// What one call to [`Learner::learn`] did.
@@ -447,6 +456,96 @@ impl<
         h: &[f32; A],
         twin: Option<(&[f32; S], &[f32; A])>,
     ) -> LearnReport {
+        self.learn_into(t, s, a, h, twin, None)
+    }
+
+    /// [`Learner::learn_with_twin`] with the tick's mini-batch steps drawn
+    /// into `job` instead of taken ([`LearnerConfig::batch_delay`]): the
+    /// immediate step is taken here; each mini-batch step due draws its
+    /// pairs from the buffer as it stands at that point of the step, and
+    /// `job` keeps the weights they are to be taken on (`job.steps` 0: none
+    /// due). [`BatchJob::compute`] takes them, [`Learner::apply_change`]
+    /// adds the change.
+    pub fn learn_deferred(
+        &mut self,
+        t: u64,
+        s: &[f32; S],
+        a: &[f32; A],
+        h: &[f32; A],
+        twin: Option<(&[f32; S], &[f32; A])>,
+        job: &mut BatchJob<S, H1, H2, A, X>,
+    ) -> LearnReport {
+        job.steps = 0;
+        let rep = self.learn_into(t, s, a, h, twin, Some(&mut *job));
+        if job.steps > 0 {
+            job.tick = t;
+            job.computed = false;
+            job.heads = self.heads() as u8;
+            job.first.change = self.policy;
+            for (jh, h) in job.extra.iter_mut().zip(self.extra_in_use()) {
+                jh.change = h.policy;
+            }
+        }
+        rep
+    }
+
+    /// Adds a computed [`BatchJob`]'s change to the weights of each head it
+    /// holds (a job not computed adds nothing).
+    pub fn apply_change(&mut self, job: &BatchJob<S, H1, H2, A, X>) {
+        if !job.computed {
+            return;
+        }
+        let n = (job.heads as usize).min(self.heads());
+        let add = |w: &mut Mlp<S, H1, H2, A>, d: &Mlp<S, H1, H2, A>| {
+            for (w, d) in w.params_mut().iter_mut().zip(d.params()) {
+                *w += *d;
+            }
+        };
+        add(&mut self.policy, &job.first.change);
+        for (h, jh) in self.extra[..n - 1].iter_mut().zip(&job.extra) {
+            add(&mut h.policy, &jh.change);
+        }
+    }
+
+    /// Draws one mini-batch step of every head into `job` (the pairs each
+    /// head would train on now).
+    fn draw_batch(&mut self, job: &mut BatchJob<S, H1, H2, A, X>) {
+        let n = self.cfg.batch_size.max(1) as usize;
+        assert!(
+            n <= BATCH_ROWS,
+            "a deferred mini-batch holds at most BATCH_ROWS pairs"
+        );
+        let k = job.steps as usize;
+        job.steps += 1;
+        job.rows = n as u16;
+        let mut j = 0;
+        self.each_head(|_, h, buffer, _| {
+            let jh = if j == 0 {
+                &mut job.first
+            } else {
+                &mut job.extra[j - 1]
+            };
+            j += 1;
+            for r in k * n..(k + 1) * n {
+                // The buffer is not empty when a step is due.
+                if let Some(p) = buffer.sample(&mut *h.rng) {
+                    jh.x[r] = p.state;
+                    jh.y[r] = p.label;
+                }
+            }
+        });
+        self.stats.batch_updates += 1;
+    }
+
+    fn learn_into(
+        &mut self,
+        t: u64,
+        s: &[f32; S],
+        a: &[f32; A],
+        h: &[f32; A],
+        twin: Option<(&[f32; S], &[f32; A])>,
+        mut job: Option<&mut BatchJob<S, H1, H2, A, X>>,
+    ) -> LearnReport {
         let mut rep = LearnReport::default();
         let use_buffer = self.cfg.use_buffer;
         let min = (self.cfg.min_replay as usize).max(1);
@@ -472,7 +571,7 @@ impl<
                 rep.updates += 1;
             }
             if use_buffer && self.buffer.len() >= min {
-                self.train_batch();
+                self.batch_step(job.as_deref_mut());
                 rep.updates += 1;
             }
             if use_buffer {
@@ -484,7 +583,7 @@ impl<
         }
         let b = self.cfg.buffer_update_interval.max(1) as u64;
         if use_buffer && t.is_multiple_of(b) && self.buffer.len() >= min {
-            self.train_batch();
+            self.batch_step(job);
             rep.updates += 1;
         }
         if self.cfg.average_ticks > 0 {
@@ -509,6 +608,14 @@ impl<
                 state: *s,
                 label: *y,
             });
+        }
+    }
+
+    /// A mini-batch step of every head: taken now, or drawn into `job`.
+    fn batch_step(&mut self, job: Option<&mut BatchJob<S, H1, H2, A, X>>) {
+        match job {
+            Some(j) => self.draw_batch(j),
+            None => self.train_batch(),
         }
     }
 
@@ -575,7 +682,7 @@ fn train_single<const S: usize, const H1: usize, const H2: usize, const A: usize
         rows += 1;
     }
     let scale = cfg.single_step / (rows * A) as f32;
-    accumulate(w, &h, rows, scale, true);
+    accumulate(w, h.policy, rows, scale, true);
     apply_grad(w, &mut h, cfg);
 }
 
@@ -603,7 +710,7 @@ fn train_batch<const S: usize, const H1: usize, const H2: usize, const A: usize,
             w.batch.x[r] = pair.state;
             w.label[r] = pair.label;
         }
-        accumulate(w, &h, rows, scale, done == 0);
+        accumulate(w, h.policy, rows, scale, done == 0);
         done += rows;
     }
     apply_grad(w, &mut h, cfg);
@@ -614,19 +721,18 @@ fn train_batch<const S: usize, const H1: usize, const H2: usize, const A: usize,
 /// `w.grad` starts from zero).
 fn accumulate<const S: usize, const H1: usize, const H2: usize, const A: usize>(
     w: &mut Work<S, H1, H2, A>,
-    h: &HeadMut<'_, S, H1, H2, A>,
+    policy: &Mlp<S, H1, H2, A>,
     rows: usize,
     scale: f32,
     fresh: bool,
 ) {
-    h.policy.forward_rows(rows, &mut w.batch);
+    policy.forward_rows(rows, &mut w.batch);
     for r in 0..rows {
         for d in 0..A {
             w.batch.dy[r][d] = (w.batch.y[r][d] - w.label[r][d]) * scale;
         }
     }
-    h.policy
-        .backward_rows(rows, &mut w.batch, &mut w.grad, fresh);
+    policy.backward_rows(rows, &mut w.batch, &mut w.grad, fresh);
 }
 
 /// The optimiser's step of head `h` along `w.grad`.
@@ -643,6 +749,249 @@ fn apply_grad<const S: usize, const H1: usize, const H2: usize, const A: usize>(
         h.adam_m.params_mut(),
         h.adam_v.params_mut(),
     );
+}
+
+/// Pairs a [`BatchJob`] holds per head: two mini-batches of up to
+/// [`BATCH_ROWS`] (a correction's step and the periodic one can fall on the
+/// same tick).
+pub const JOB_ROWS: usize = 2 * BATCH_ROWS;
+
+/// One head's part of a [`BatchJob`].
+#[derive(Clone, Copy)]
+pub struct JobHead<const S: usize, const H1: usize, const H2: usize, const A: usize> {
+    /// The head's weights when the job was drawn; once computed, the
+    /// change its steps make to them.
+    pub change: Mlp<S, H1, H2, A>,
+    x: [[f32; S]; JOB_ROWS],
+    y: [[f32; A]; JOB_ROWS],
+}
+
+/// One tick's mini-batch steps ([`LearnerConfig::batch_delay`]): drawn on
+/// the control thread by [`Learner::learn_deferred`], taken anywhere by
+/// [`BatchJob::compute`], added by [`Learner::apply_change`]. Sized by the
+/// type (about `(1 + X) * (4 * PARAMS + JOB_ROWS * 4 * (S + A))` bytes):
+/// allocate it once, at start-up ([`BatchJob::boxed`]).
+#[derive(Clone, Copy)]
+pub struct BatchJob<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+> {
+    /// The control step that drew it; its change is added at
+    /// `tick + batch_delay`.
+    pub tick: u64,
+    /// Mini-batch steps it holds (0 to 2).
+    pub steps: u8,
+    /// Heads it holds.
+    pub heads: u8,
+    /// Pairs per mini-batch, `N`.
+    pub rows: u16,
+    /// The steps are taken: each head's `change` holds the change.
+    pub computed: bool,
+    /// The learner's own head.
+    pub first: JobHead<S, H1, H2, A>,
+    /// The extra heads (those past `heads - 1` unused).
+    pub extra: [JobHead<S, H1, H2, A>; X],
+}
+
+// SAFETY: every field is an integer, a bool, an f32 array or an `Mlp`
+// (itself `Zeroable`), for which all-zero bytes are a valid value.
+unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize> Zeroable
+    for JobHead<S, H1, H2, A>
+{
+}
+// SAFETY: as above; `computed: false` is the zero bool.
+unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    Zeroable for BatchJob<S, H1, H2, A, X>
+{
+}
+
+/// One head's optimiser state for the deferred mini-batch steps.
+#[derive(Clone, Copy)]
+pub struct BatchMoments<const S: usize, const H1: usize, const H2: usize, const A: usize> {
+    /// Adam's first moments (unused by SGD).
+    pub adam_m: Mlp<S, H1, H2, A>,
+    /// Adam's second moments (unused by SGD).
+    pub adam_v: Mlp<S, H1, H2, A>,
+    /// Steps taken and Adam's running powers.
+    pub state: OptimizerState,
+}
+
+/// The side that takes deferred mini-batch steps ([`BatchJob::compute`]):
+/// their own optimiser state per head (the immediate steps keep the
+/// learner's), carried from job to job in the order they were drawn, and
+/// scratch space. Allocate it once ([`BatchOptimizer::boxed`]).
+pub struct BatchOptimizer<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const X: usize,
+> {
+    /// The learner's own head's.
+    pub first: BatchMoments<S, H1, H2, A>,
+    /// The extra heads'.
+    pub extra: [BatchMoments<S, H1, H2, A>; X],
+    work: Work<S, H1, H2, A>,
+    next: Mlp<S, H1, H2, A>,
+}
+
+// SAFETY: as for `BatchJob`; `reset` then sets the optimiser states.
+unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize> Zeroable
+    for BatchMoments<S, H1, H2, A>
+{
+}
+// SAFETY: every field is zeroable (Work holds `Mlp`s, activations and f32 arrays).
+unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    Zeroable for BatchOptimizer<S, H1, H2, A, X>
+{
+}
+
+/// A zero `T` on the heap, never on the stack (jobs are megabytes).
+#[cfg(feature = "std")]
+fn zeroed_box<T: Zeroable>() -> std::boxed::Box<T> {
+    // SAFETY: all-zero bytes are a valid `T` (`Zeroable`).
+    unsafe { std::boxed::Box::<T>::new_zeroed().assume_init() }
+}
+
+#[cfg(feature = "std")]
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    BatchJob<S, H1, H2, A, X>
+{
+    /// An empty job on the heap, without passing through the stack.
+    pub fn boxed() -> std::boxed::Box<Self> {
+        zeroed_box()
+    }
+}
+
+#[cfg(feature = "std")]
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    BatchOptimizer<S, H1, H2, A, X>
+{
+    /// A fresh optimiser on the heap ([`BatchOptimizer::reset`]).
+    pub fn boxed() -> std::boxed::Box<Self> {
+        let mut b: std::boxed::Box<Self> = zeroed_box();
+        b.reset();
+        b
+    }
+}
+
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    BatchOptimizer<S, H1, H2, A, X>
+{
+    /// No steps taken: zero moments, fresh optimiser states.
+    pub fn reset(&mut self) {
+        for m in core::iter::once(&mut self.first).chain(self.extra.iter_mut()) {
+            m.adam_m.zero();
+            m.adam_v.zero();
+            m.state = OptimizerState::default();
+        }
+    }
+
+    /// Head `j`'s state (0: the learner's own).
+    pub fn head(&self, j: usize) -> &BatchMoments<S, H1, H2, A> {
+        if j == 0 {
+            &self.first
+        } else {
+            &self.extra[j - 1]
+        }
+    }
+
+    /// Head `j`'s state, mutable.
+    pub fn head_mut(&mut self, j: usize) -> &mut BatchMoments<S, H1, H2, A> {
+        if j == 0 {
+            &mut self.first
+        } else {
+            &mut self.extra[j - 1]
+        }
+    }
+}
+
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
+    BatchJob<S, H1, H2, A, X>
+{
+    /// Writes zeros over the whole job (so a fresh allocation's pages are
+    /// touched at start-up, not inside a tick).
+    pub fn clear(&mut self) {
+        self.tick = 0;
+        self.steps = 0;
+        self.heads = 0;
+        self.rows = 0;
+        self.computed = false;
+        for h in core::iter::once(&mut self.first).chain(self.extra.iter_mut()) {
+            h.change.zero();
+            h.x.fill([0.0; S]);
+            h.y.fill([0.0; A]);
+        }
+    }
+
+    /// Head `j`'s part (0: the learner's own).
+    pub fn head(&self, j: usize) -> &JobHead<S, H1, H2, A> {
+        if j == 0 {
+            &self.first
+        } else {
+            &self.extra[j - 1]
+        }
+    }
+
+    /// Head `j`'s part, mutable.
+    pub fn head_mut(&mut self, j: usize) -> &mut JobHead<S, H1, H2, A> {
+        if j == 0 {
+            &mut self.first
+        } else {
+            &mut self.extra[j - 1]
+        }
+    }
+
+    /// Takes the job's steps, one after another, on the weights it was drawn
+    /// with, with `opt`'s moments, and leaves in each head's `change` the
+    /// difference they make (each step exactly as an immediate mini-batch
+    /// step takes it: the same chunks, kernels and optimiser).
+    pub fn compute(&mut self, cfg: &LearnerConfig, opt: &mut BatchOptimizer<S, H1, H2, A, X>) {
+        if self.computed {
+            return;
+        }
+        let n = self.rows.max(1) as usize;
+        let scale = 1.0 / (n * A) as f32;
+        for j in 0..self.heads as usize {
+            let jh = if j == 0 {
+                &mut self.first
+            } else {
+                &mut self.extra[j - 1]
+            };
+            let (mom, work, next) = match j {
+                0 => (&mut opt.first, &mut opt.work, &mut opt.next),
+                _ => (&mut opt.extra[j - 1], &mut opt.work, &mut opt.next),
+            };
+            *next = jh.change;
+            for k in 0..self.steps as usize {
+                next.prepare_backward(&mut work.batch);
+                let mut done = 0;
+                while done < n {
+                    let rows = BATCH_ROWS.min(n - done);
+                    let at = k * n + done;
+                    work.batch.x[..rows].copy_from_slice(&jh.x[at..at + rows]);
+                    work.label[..rows].copy_from_slice(&jh.y[at..at + rows]);
+                    accumulate(work, next, rows, scale, done == 0);
+                    done += rows;
+                }
+                optim::apply(
+                    &cfg.optimizer,
+                    &mut mom.state,
+                    next.params_mut(),
+                    work.grad.params(),
+                    mom.adam_m.params_mut(),
+                    mom.adam_v.params_mut(),
+                );
+            }
+            for (c, w) in jh.change.params_mut().iter_mut().zip(next.params()) {
+                *c = *w - *c;
+            }
+        }
+        self.computed = true;
+    }
 }
 
 #[cfg(test)]

@@ -41,6 +41,8 @@ pub mod experiment;
 pub mod frames;
 #[cfg(feature = "std")]
 pub mod npy;
+#[cfg(feature = "std")]
+pub mod offload;
 #[cfg(feature = "desk")]
 pub mod pixel_desk;
 #[cfg(feature = "std")]

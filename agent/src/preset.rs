@@ -51,6 +51,7 @@ pub mod cartpole {
             label_low_slack: [0.0; MAX_DIMS],
             heads: 1,
             turn_episodes: 0,
+            batch_delay: 0,
         }
     }
 
@@ -143,6 +144,7 @@ pub mod car_racing {
             label_low_slack: [0.0; MAX_DIMS],
             heads: 1,
             turn_episodes: 0,
+            batch_delay: 0,
         }
     }
 

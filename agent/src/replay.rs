@@ -132,6 +132,19 @@ fn replay_on_this_thread<
         }
         format!("checkpoint at tick {}", meta.tick)
     };
+    // Deferred mini-batch steps are taken as each is drawn: the same
+    // weights as the worker thread gives the run.
+    let mut offload = match learner.config().batch_delay {
+        0 => None,
+        _ => {
+            let mut o = crate::offload::Offload::new(learner.config(), false)?;
+            if let Some(bytes) = from.filter(|_| !resumed.is_null()) {
+                o.restore_from(bytes, &learner)
+                    .map_err(|e| format!("--from: the deferred mini-batch steps: {e}"))?;
+            }
+            Some(o)
+        }
+    };
     let mut expect_t = start["start"]["tick"].as_u64().unwrap_or(0);
     // The episode the next tick belongs to (which head drives it).
     let mut episode = start["start"]["episode"].as_u64().unwrap_or(0);
@@ -218,13 +231,11 @@ fn replay_on_this_thread<
                         }
                         None => None,
                     };
-                    let rep = learner.learn_with_twin(
-                        tk.t,
-                        &s,
-                        &a,
-                        &h,
-                        twin.as_ref().map(|(ts, m)| (ts, m)),
-                    );
+                    let twin = twin.as_ref().map(|(ts, m)| (ts, m));
+                    let rep = match offload.as_mut() {
+                        Some(o) => o.learn(&mut learner, tk.t, &s, &a, &h, twin),
+                        None => learner.learn_with_twin(tk.t, &s, &a, &h, twin),
+                    };
                     out.learned += 1;
                     if rep.corrected {
                         out.corrections += 1;

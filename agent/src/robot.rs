@@ -91,6 +91,10 @@ mod drivers {
         /// Checkpoints, session log and resume (`--checkpoint-dir`, `--log`,
         /// ...); checkpoints default to robot.toml's `paths.checkpoint_dir`.
         pub session: crate::session::DeskSession,
+        /// Ticks between drawing a mini-batch step and adding its change,
+        /// taken by a worker thread (0: in the tick, `--learner inline`;
+        /// default the replay interval, `--learner offload`).
+        pub batch_delay: u32,
     }
 
     impl Default for RobotOptions {
@@ -103,6 +107,7 @@ mod drivers {
                 priority: 50,
                 stop: None,
                 session: Default::default(),
+                batch_delay: crate::duckie::config().buffer_update_interval,
             }
         }
     }
@@ -182,7 +187,9 @@ mod drivers {
                             dcoach_hw::gamepad::Gamepad::new_disconnected(gp_cfg)
                         }
                     };
-                    let mut learner = Box::new(preset::Learner::new(preset::config(), opts.seed));
+                    let mut lc = preset::config();
+                    lc.batch_delay = opts.batch_delay;
+                    let mut learner = Box::new(preset::Learner::new(lc, opts.seed));
                     if let Some(p) = &policy {
                         let (_, deployment) =
                             crate::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;

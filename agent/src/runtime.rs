@@ -16,6 +16,7 @@
 use crate::alloc_count;
 use crate::learner::{LearnReport, Learner};
 use crate::mapping::{FeedbackMapping, MAX_DIMS};
+use crate::offload::Offload;
 use dcoach_hw::{
     Actuator, Clock, ControlEvents, CorrectionInput, EpisodeEnd, EpisodeMonitor, Error, ErrorKind,
     Instant, Stamp, StateSensor, StepOutcome, TeacherSignals,
@@ -152,7 +153,8 @@ pub struct TickEnd {
 
 /// Sees the learner at the end of every tick (on the control thread, inside
 /// the tick): how checkpoints snapshot a consistent learner. Must not
-/// allocate, lock or block.
+/// allocate, lock or block (except to wait for the deferred mini-batch
+/// steps in flight, which a checkpoint holds).
 pub trait LearnerHook<
     const S: usize,
     const H1: usize,
@@ -162,8 +164,14 @@ pub trait LearnerHook<
     const X: usize,
 >
 {
-    /// Called after the tick's record, with the learner as the next tick sees it.
-    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>);
+    /// Called after the tick's record, with the learner as the next tick
+    /// sees it and its deferred mini-batch steps, if it defers them.
+    fn after_tick(
+        &mut self,
+        end: &TickEnd,
+        learner: &Learner<S, H1, H2, A, K, X>,
+        deferred: Option<&mut Offload<S, H1, H2, A, X>>,
+    );
 }
 
 impl<
@@ -175,7 +183,13 @@ impl<
         const X: usize,
     > LearnerHook<S, H1, H2, A, K, X> for ()
 {
-    fn after_tick(&mut self, _end: &TickEnd, _learner: &Learner<S, H1, H2, A, K, X>) {}
+    fn after_tick(
+        &mut self,
+        _end: &TickEnd,
+        _learner: &Learner<S, H1, H2, A, K, X>,
+        _deferred: Option<&mut Offload<S, H1, H2, A, X>>,
+    ) {
+    }
 }
 
 /// Where a run starts and how it can be stopped from outside.
@@ -306,6 +320,16 @@ pub struct RunReport {
     pub lateness: WorkStats,
     /// Ticks whose work ran past the next deadline, or periods skipped.
     pub deadline_overruns: u64,
+    /// Time in the observer (the camera or the simulator's render, and the
+    /// encoder where the observer runs it) per tick.
+    pub sense: WorkStats,
+    /// Tick work without the observer's part: act, listen, learn, record.
+    pub agent_work: WorkStats,
+    /// Deferred mini-batch steps not ready when due (the control thread
+    /// waited for them; `LearnerConfig::batch_delay`).
+    pub batch_overruns: u64,
+    /// Time the control thread waited for them, ns.
+    pub batch_wait_ns: u64,
     /// Ticks where sensing failed and the motors were stopped.
     pub sense_failures: u64,
     /// Ticks the actuator reported an error.
@@ -378,11 +402,21 @@ where
     E: EpisodeMonitor,
     CK: Clock,
 {
-    run_with(learner, hal, cfg, &RunControl::default(), sink, &mut ())
+    run_with(
+        learner,
+        hal,
+        cfg,
+        &RunControl::default(),
+        sink,
+        &mut (),
+        None,
+    )
 }
 
-/// [`run`] from a given step and episode, with a stop flag and a hook that
-/// sees the learner after every tick (checkpoints).
+/// [`run`] from a given step and episode, with a stop flag, a hook that
+/// sees the learner after every tick (checkpoints) and the learner's deferred
+/// mini-batch steps (`None` with `batch_delay` > 0: a fresh [`Offload`] with
+/// a worker thread, for this run only).
 pub fn run_with<
     const S: usize,
     const H1: usize,
@@ -402,6 +436,7 @@ pub fn run_with<
     ctl: &RunControl<'_>,
     sink: &mut dyn TickSink,
     hook: &mut dyn LearnerHook<S, H1, H2, A, K, X>,
+    offload: Option<&mut Offload<S, H1, H2, A, X>>,
 ) -> RunReport
 where
     O: Observer<S>,
@@ -410,8 +445,17 @@ where
     E: EpisodeMonitor,
     CK: Clock,
 {
+    let mut own = None;
+    let offload = match offload {
+        Some(o) => Some(o),
+        None if learner.config().batch_delay > 0 => {
+            let o = Offload::new(learner.config(), true).unwrap_or_else(|e| panic!("{e}"));
+            Some(own.insert(o))
+        }
+        None => None,
+    };
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_loop(learner, hal, cfg, ctl, sink, hook)
+        run_loop(learner, hal, cfg, ctl, sink, hook, offload)
     }));
     let _ = hal.actuator.stop();
     match result {
@@ -439,6 +483,7 @@ fn run_loop<
     ctl: &RunControl<'_>,
     sink: &mut dyn TickSink,
     hook: &mut dyn LearnerHook<S, H1, H2, A, K, X>,
+    mut offload: Option<&mut Offload<S, H1, H2, A, X>>,
 ) -> RunReport
 where
     O: Observer<S>,
@@ -448,6 +493,9 @@ where
     CK: Clock,
 {
     assert!(A <= MAX_DIMS);
+    let (overruns0, wait0) = offload
+        .as_ref()
+        .map_or((0, 0), |o| (o.overruns, o.waited_ns));
     let counting = alloc_count::is_installed();
     let allocs0 = alloc_count::allocations();
     let frees0 = alloc_count::frees();
@@ -457,7 +505,11 @@ where
         episodes_dropped: 0,
         work: WorkStats::default(),
         lateness: WorkStats::default(),
+        sense: WorkStats::default(),
+        agent_work: WorkStats::default(),
         deadline_overruns: 0,
+        batch_overruns: 0,
+        batch_wait_ns: 0,
         sense_failures: 0,
         actuator_errors: 0,
         allocations_during_ticks: 0,
@@ -511,6 +563,7 @@ where
             Ok(st) => (st, false),
             Err(_) => (Stamp::default(), true),
         };
+        let sense_ns = work_start.elapsed().as_nanos() as u64;
         // 2. act
         // Held stopped this tick (emergency stop, or waiting for START): no
         // action computed, nothing learned, whatever the teacher does now.
@@ -563,7 +616,11 @@ where
                     .twin(&mut s_twin)
                     .map(|m| core::array::from_fn(|d| m[d]));
             }
-            learner.learn_with_twin(t, &s, &a, &h, twin_sign.as_ref().map(|m| (&s_twin, m)))
+            let twin = twin_sign.as_ref().map(|m| (&s_twin, m));
+            match offload.as_deref_mut() {
+                Some(o) => o.learn(learner, t, &s, &a, &h, twin),
+                None => learner.learn_with_twin(t, &s, &a, &h, twin),
+            }
         } else {
             LearnReport::default()
         };
@@ -637,12 +694,15 @@ where
                 learning,
             },
             learner,
+            offload.as_deref_mut(),
         );
         alloc_count::exit_tick();
         // 7. account
         let work = work_start.elapsed().as_nanos() as u64;
         prev_work = work;
         report.work.add(work);
+        report.sense.add(sense_ns);
+        report.agent_work.add(work.saturating_sub(sense_ns));
         t += 1;
         report.ticks = t - ctl.start_tick;
         deadline = deadline.plus_nanos(period);
@@ -671,6 +731,10 @@ where
         keep_episode(&mut report, sink, rec);
     }
     report.run_seconds = deadline.since(start) as f64 * 1e-9;
+    if let Some(o) = &offload {
+        report.batch_overruns = o.overruns - overruns0;
+        report.batch_wait_ns = o.waited_ns - wait0;
+    }
     report.allocations_during_ticks = alloc_count::allocations() - allocs0;
     report.frees_during_ticks = alloc_count::frees() - frees0;
     report

@@ -19,6 +19,7 @@
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::desk::write_atomic;
 use crate::learner::Learner;
+use crate::offload::Offload;
 use crate::runtime::{EpisodeRecord, LearnerHook, TickEnd, TickRecord, TickSink};
 use crate::session_log::{self, kind, TickRow};
 use heapless::spsc::{Consumer, Producer, Queue};
@@ -209,7 +210,13 @@ impl<
         const X: usize,
     > CheckpointHook<'_, S, H1, H2, A, K, X>
 {
-    fn take(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>, wait: bool) -> bool {
+    fn take(
+        &mut self,
+        end: &TickEnd,
+        learner: &Learner<S, H1, H2, A, K, X>,
+        deferred: Option<&mut Offload<S, H1, H2, A, X>>,
+        wait: bool,
+    ) -> bool {
         let (Some(full), Some(empty)) = (self.full.as_mut(), self.empty.as_mut()) else {
             return true;
         };
@@ -231,14 +238,16 @@ impl<
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_millis() as u64)
             .unwrap_or(0);
-        let len = match checkpoint::snapshot(learner, self.preset, &self.meta, &mut buf) {
-            Ok(n) => n,
-            Err(_) => {
-                // Sized at start-up for this preset; cannot happen.
-                let _ = empty;
-                return true;
-            }
-        };
+        let deferred = deferred.map(|d| d as &mut dyn checkpoint::DeferredSteps<S, H1, H2, A, X>);
+        let len =
+            match checkpoint::snapshot_with(learner, deferred, self.preset, &self.meta, &mut buf) {
+                Ok(n) => n,
+                Err(_) => {
+                    // Sized at start-up for this preset; cannot happen.
+                    let _ = empty;
+                    return true;
+                }
+            };
         let ns = t0.elapsed().as_nanos() as u64;
         self.stats.snapshots += 1;
         self.stats.snapshot_total_ns += ns;
@@ -261,10 +270,11 @@ impl<
         &mut self,
         end: &TickEnd,
         learner: &Learner<S, H1, H2, A, K, X>,
+        deferred: Option<&mut Offload<S, H1, H2, A, X>>,
         reason: SaveReason,
     ) {
         self.pending = Some(reason);
-        self.take(end, learner, true);
+        self.take(end, learner, deferred, true);
     }
 }
 
@@ -277,7 +287,12 @@ impl<
         const X: usize,
     > LearnerHook<S, H1, H2, A, K, X> for CheckpointHook<'_, S, H1, H2, A, K, X>
 {
-    fn after_tick(&mut self, end: &TickEnd, learner: &Learner<S, H1, H2, A, K, X>) {
+    fn after_tick(
+        &mut self,
+        end: &TickEnd,
+        learner: &Learner<S, H1, H2, A, K, X>,
+        deferred: Option<&mut Offload<S, H1, H2, A, X>>,
+    ) {
         if self.full.is_none() {
             return;
         }
@@ -290,7 +305,7 @@ impl<
         }
         if self.pending.is_some() {
             let wait = self.wait;
-            self.take(end, learner, wait);
+            self.take(end, learner, deferred, wait);
         }
     }
 }
@@ -522,6 +537,7 @@ pub fn with_session<
     preset: &'static str,
     start: Value,
     meta: CheckpointMeta,
+    batch_delay: u32,
     f: impl FnOnce(&mut LogSink<'_, S, A>, &mut CheckpointHook<'_, S, H1, H2, A, K, X>) -> R,
 ) -> Result<(R, SessionStats), String> {
     if let Some(d) = &opts.checkpoint_dir {
@@ -584,7 +600,10 @@ pub fn with_session<
     let (mut empty_p, empty_c) = empty_q.split();
     let ck_dir = opts.checkpoint_dir.clone();
     if ck_dir.is_some() {
-        let cap = checkpoint::capacity::<S, H1, H2, A, K, X>();
+        let cap = match batch_delay {
+            0 => checkpoint::capacity::<S, H1, H2, A, K, X>(),
+            d => checkpoint::capacity_deferred::<S, H1, H2, A, K, X>(d),
+        };
         for _ in 0..2 {
             // Touch every page now, so the first snapshot does not page-fault
             // megabytes inside a tick.
@@ -783,6 +802,9 @@ pub struct StartPoint {
     pub meta: CheckpointMeta,
     /// The checkpoint resumed from.
     pub resumed: Option<Resumed>,
+    /// The bytes of that checkpoint when the learner defers its mini-batch
+    /// steps (the jobs in flight are put back from them).
+    pub deferred_from: Option<Vec<u8>>,
 }
 
 impl StartPoint {
@@ -864,6 +886,10 @@ pub fn prepare<
         start.learning = Some(r.meta.learning);
         start.meta.seed = r.meta.seed;
         start.meta.resumes = r.meta.resumes + 1;
+        if learner.config().batch_delay > 0 {
+            start.deferred_from =
+                Some(std::fs::read(&r.path).map_err(|e| format!("{}: {e}", r.path.display()))?);
+        }
         start.resumed = Some(r);
     }
     Ok(start)
@@ -918,39 +944,58 @@ where
     };
     let mut record = start_record;
     record["start"] = start.json();
-    with_session::<S, H1, H2, A, K, X, _>(&sess.opts, preset, record, start.meta, |log, hook| {
-        let report = {
-            let mut tee = crate::runtime::Tee(printer, log);
-            crate::runtime::run_with(learner, hal, cfg, &ctl, &mut tee, hook)
-        };
-        let last_ep = report.episodes.last();
-        let episode = match last_ep {
-            Some(e) if e.end.is_none() => e.index,
-            Some(e) => e.index + 1,
-            None => start.episode,
-        };
-        let end = TickEnd {
-            next_tick: start.tick + report.ticks,
-            episode,
-            run_ns: (report.run_seconds * 1e9) as u64,
-            save_requested: false,
-            learning: start.learning.unwrap_or(cfg.learning),
-        };
-        let reason = if report.stop == crate::runtime::StopReason::Stopped {
-            SaveReason::Signal
-        } else {
-            SaveReason::Final
-        };
-        hook.checkpoint_now(&end, learner, reason);
-        log.finish(&json!({
-            "ticks": report.ticks,
-            "final_tick": end.next_tick,
-            "stop": format!("{:?}", report.stop),
-            "weights_sha256": crate::desk::learner_sha256(learner),
-            "corrections": learner.stats.corrections,
-        }));
-        report
-    })
+    let delay = learner.config().batch_delay;
+    let mut offload = match delay {
+        0 => None,
+        _ => {
+            let mut o = Offload::new(learner.config(), true)?;
+            if let Some(bytes) = &start.deferred_from {
+                o.restore_from(bytes, learner)
+                    .map_err(|e| format!("the deferred mini-batch steps of the checkpoint: {e}"))?;
+            }
+            Some(o)
+        }
+    };
+    with_session::<S, H1, H2, A, K, X, _>(
+        &sess.opts,
+        preset,
+        record,
+        start.meta,
+        delay,
+        |log, hook| {
+            let report = {
+                let mut tee = crate::runtime::Tee(printer, log);
+                crate::runtime::run_with(learner, hal, cfg, &ctl, &mut tee, hook, offload.as_mut())
+            };
+            let last_ep = report.episodes.last();
+            let episode = match last_ep {
+                Some(e) if e.end.is_none() => e.index,
+                Some(e) => e.index + 1,
+                None => start.episode,
+            };
+            let end = TickEnd {
+                next_tick: start.tick + report.ticks,
+                episode,
+                run_ns: (report.run_seconds * 1e9) as u64,
+                save_requested: false,
+                learning: start.learning.unwrap_or(cfg.learning),
+            };
+            let reason = if report.stop == crate::runtime::StopReason::Stopped {
+                SaveReason::Signal
+            } else {
+                SaveReason::Final
+            };
+            hook.checkpoint_now(&end, learner, offload.as_mut(), reason);
+            log.finish(&json!({
+                "ticks": report.ticks,
+                "final_tick": end.next_tick,
+                "stop": format!("{:?}", report.stop),
+                "weights_sha256": crate::desk::learner_sha256(learner),
+                "corrections": learner.stats.corrections,
+            }));
+            report
+        },
+    )
 }
 
 /// The session part of a run summary: start, checkpoints, log, snapshot cost.

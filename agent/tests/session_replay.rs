@@ -119,6 +119,53 @@ fn a_resumed_session_continues_the_count_and_replays_from_its_checkpoint() {
 }
 
 #[test]
+fn an_offloaded_session_checkpoints_its_jobs_in_flight_resumes_and_replays_exactly() {
+    let d = tmp("offload");
+    let offload = |minutes| DeskOptions {
+        learner: Some(desk::LearnerMode::Offload),
+        ..opts(&d, minutes, 9)
+    };
+    let first = desk::run(&offload(2.0)).unwrap();
+    assert_eq!(first.summary["config"]["learner"], "offload");
+    assert_eq!(first.summary["config"]["batch_delay"], 10);
+    assert_eq!(first.summary["allocations_during_ticks"], 0);
+    // Every checkpoint holds the deferred steps; some are in flight at the end.
+    let ck = list_checkpoints(&d.join("ck")).unwrap();
+    let last = std::fs::read(&ck[0].1).unwrap();
+    let info = checkpoint::inspect(&last).unwrap();
+    assert_eq!((info.meta.tick, info.config.batch_delay), (2700, 10));
+    assert!(
+        info.deferred_jobs.is_some_and(|n| (1..=11).contains(&n)),
+        "{info:?}"
+    );
+    let log = SessionLog::open(&d.join("log")).unwrap();
+    let out = replay_cartpole(&log, None, Some(&last));
+    assert!(out.exact(), "{out:?}");
+    assert_eq!(out.weights_sha256, first.weights_sha256);
+    assert_eq!(out.checkpoint, Some((2700, true)));
+    // Resumed: the jobs in flight come back from the checkpoint, and the
+    // second session replays from it to the bit.
+    let second = desk::run(&offload(4.0)).unwrap();
+    assert_eq!(second.summary["session"]["start"]["tick"], 2700);
+    let log = SessionLog::open(&d.join("log")).unwrap();
+    let from = std::fs::read(log.resumed_from_copy().unwrap()).unwrap();
+    let last = std::fs::read(&list_checkpoints(&d.join("ck")).unwrap()[0].1).unwrap();
+    let out = replay_cartpole(&log, Some(&from), Some(&last));
+    assert!(out.exact(), "{out:?}");
+    assert_eq!(out.weights_sha256, second.weights_sha256);
+    // The same run inline learns other weights (the schedule differs).
+    let inline = DeskOptions {
+        learner: Some(desk::LearnerMode::Inline),
+        ..opts(&d.join("inline"), 2.0, 9)
+    };
+    assert_ne!(
+        desk::run(&inline).unwrap().weights_sha256,
+        first.weights_sha256
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn log_rotation_bounds_the_disk_and_keeps_every_segment_readable() {
     let d = tmp("rotate");
     let mut o = opts(&d, 10.0, 2);

@@ -51,6 +51,10 @@ PRESETS = {
         ("plain tick + periodic mini-batch (~ duckie_tick)", {"duckie_tick": 1}),
         ("corrected tick (inline)", {"duckie_tick": 1}),
         ("corrected tick on a replay tick (+1 mini-batch)", {"duckie_tick": 2, "duckie_act": -1}),
+        # --learner offload: the bench drains the worker after every call, so
+        # the count of duckie_tick_offload holds one job; take it out.
+        ("corrected tick, learner offload: control thread", {"duckie_tick_offload": 1, "duckie_batch_job": -1}),
+        ("offload worker: one mini-batch job (N 100)", {"duckie_batch_job": 1}),
     ],
 }
 
@@ -109,7 +113,7 @@ def main():
         "cartpole_act", "cartpole_train_step", "encoder_forward",
         "car_racing_features_paper", "car_racing_head_train_step", "car_racing_paper_tick",
         "car_racing_features_refined", "refined_head_train_step", "car_racing_refined_tick",
-        "duckie_act", "duckie_tick",
+        "duckie_act", "duckie_tick", "duckie_tick_offload", "duckie_batch_job",
     ]
     names.sort(key=lambda n: bench_order.index(n) if n in bench_order else 99)
 

@@ -16,7 +16,9 @@
 #   --force     recount even where a count is newer than binary and plugin
 # Environment: K (calls in the difference, default 10), JOBS (parallel qemu
 # runs, default 2), OUT (default target/robot-cpu), ARMV7_TARGET_DIR (default
-# target/armv7-a53: the armv7 build's RUSTFLAGS would invalidate target/).
+# target/armv7-a53: the armv7 build's RUSTFLAGS would invalidate target/),
+# MEASURES (space-separated names to count, default every bench measure;
+# the table then also uses counts left from earlier runs).
 set -euo pipefail
 self="$(cd "$(dirname "$0")" && pwd)/$(basename "$0")"
 cd "$(dirname "$0")/../.."
@@ -33,7 +35,7 @@ while [[ $# -gt 0 ]]; do
     --arch) shift; arch="${1:?--arch needs aarch64, armv7 or both}" ;;
     --identity) identity=1 ;;
     --force) force=1 ;;
-    -h|--help) sed -n 2,21p "$self"; exit 0 ;;
+    -h|--help) sed -n 2,23p "$self"; exit 0 ;;
     *) echo "estimate.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -86,7 +88,7 @@ if [[ $build == 1 ]]; then
 fi
 
 # --- counts ---
-names=$(sed -n '/^pub const NAMES/,/^];/p' agent/src/bench.rs | grep -o '"[a-z_]*"' | tr -d '"')
+names=${MEASURES:-$(sed -n '/^pub const NAMES/,/^];/p' agent/src/bench.rs | grep -o '"[a-z_]*"' | tr -d '"')}
 run_one() { # ARCH NAME CALLS
   local a="$1" n="$2" c="$3" f="$out/counts/$1/$2.$3.txt"
   local b="$bin64" q=(qemu-aarch64)

@@ -1,6 +1,6 @@
 //! `dcoach experiment`: the paper's simulated-teacher learning curves.
 
-use dcoach_agent::desk::{DeskOptions, SimKind};
+use dcoach_agent::desk::{DeskOptions, LearnerMode, SimKind};
 use dcoach_agent::experiment::{curve, median, minute_means, run_seeds, settle_minute};
 use serde_json::json;
 use std::path::PathBuf;
@@ -26,6 +26,15 @@ pub struct Args {
     /// Learning rate (default: the preset's).
     #[arg(long)]
     lr: Option<f32>,
+    /// Where the mini-batch steps are taken: inline (in the tick, the
+    /// paper's Algorithm 1) or offload (a worker thread, added D ticks
+    /// later; default: the world's, inline for cartpole and car-racing).
+    #[arg(long, value_parser = ["inline", "offload"])]
+    learner: Option<String>,
+    /// With --learner offload: ticks between drawing a mini-batch step and
+    /// adding its change (default: the replay interval b).
+    #[arg(long)]
+    batch_delay: Option<u32>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -62,21 +71,31 @@ pub fn run(a: Args) -> Result<(), String> {
         use_buffer: !a.no_buffer,
         lr: a.lr,
         eval_episodes: a.eval_episodes,
+        learner: a.learner.as_deref().map(|m| match m {
+            "offload" => LearnerMode::Offload,
+            _ => LearnerMode::Inline,
+        }),
+        batch_delay: a.batch_delay,
         ..DeskOptions::default()
     };
+    let mode = dcoach_agent::desk::learner_config_of(&base).batch_delay;
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1)
     });
     eprintln!(
-        "experiment: {} seeds {}..{}, {} min, p_err {}, buffer {}, {} threads",
+        "experiment: {} seeds {}..{}, {} min, p_err {}, buffer {}, learner {}, {} threads",
         sim.name(),
         seeds[0],
         seeds[seeds.len() - 1],
         a.minutes,
         a.p_err,
         if a.no_buffer { "off" } else { "on" },
+        match mode {
+            0 => "inline".to_string(),
+            d => format!("offload (D {d})"),
+        },
         threads
     );
     let t0 = std::time::Instant::now();
@@ -142,7 +161,7 @@ pub fn run(a: Args) -> Result<(), String> {
             })
             .collect();
         let doc = json!({
-            "env": sim.name(), "minutes": a.minutes, "p_err": a.p_err, "use_buffer": !a.no_buffer,
+            "env": sim.name(), "minutes": a.minutes, "p_err": a.p_err, "use_buffer": !a.no_buffer, "batch_delay": mode,
             "seeds": seeds, "mean_curve": mean_curve, "auc": auc,
             "median_settle_minute": median(&settle), "final_policy_mean": final_mean,
             "allocations_during_ticks": allocs, "runs": per_seed,

@@ -97,6 +97,16 @@ fn inspect_checkpoint(bytes: &[u8]) -> Result<(), String> {
             (_, n) => format!("taking turns driving, {n} episode(s) each"),
         }
     );
+    println!(
+        "  mini-batch steps: {}",
+        match (i.config.batch_delay, i.deferred_jobs) {
+            (0, _) => "inline (taken in the tick that draws them)".to_string(),
+            (d, jobs) => format!(
+                "offload, added {d} ticks after they are drawn ({} job(s) in flight held here)",
+                jobs.unwrap_or(0)
+            ),
+        }
+    );
     let cap = match i.config.buffer_capacity as usize {
         0 => i.preset.k as usize,
         c => c.min(i.preset.k as usize),

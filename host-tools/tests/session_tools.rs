@@ -61,7 +61,8 @@ fn replay_inspect_export_and_plot_a_desk_session() {
     );
     assert!(out.contains("tick 4050"), "{out}");
     assert!(
-        out.contains("dcoach checkpoint, format 8 (valid")
+        out.contains("dcoach checkpoint, format 9 (valid")
+            && out.contains("mini-batch steps: inline")
             && out.contains("twins in the immediate step from step 0")
             && out.contains("labels down to [0.0] below the lower bounds, 1 head(s)"),
         "{out}"

@@ -290,7 +290,20 @@ impl
         0,
     > for PanicAt
 {
-    fn after_tick(&mut self, end: &TickEnd, _l: &preset::Learner) {
+    fn after_tick(
+        &mut self,
+        end: &TickEnd,
+        _l: &preset::Learner,
+        _d: Option<
+            &mut dcoach_agent::offload::Offload<
+                { preset::S },
+                { preset::H1 },
+                { preset::H2 },
+                { preset::A },
+                0,
+            >,
+        >,
+    ) {
         if end.next_tick == self.0 {
             panic!("injected learner fault");
         }
@@ -322,6 +335,7 @@ fn a_panic_in_the_learner_stops_the_motors_before_unwinding_body() {
             &RunControl::default(),
             &mut (),
             &mut PanicAt(80),
+            None,
         )
     }));
     assert!(result.is_err(), "the panic must propagate");

@@ -98,6 +98,17 @@ OPTIONS:
                        policy's weights over about N control steps (the
                        policy itself still acts while teaching; default:
                        the preset's, 0 = off)
+    --learner MODE     where the mini-batch steps are taken: offload (a
+                       worker thread takes those drawn at tick t, on tick
+                       t's weights, and their change is added at t + D, D
+                       = --batch-delay) or inline (in the tick itself, the
+                       paper's Algorithm 1 to the letter); default offload
+                       for duckie, the robot's task (its ticks are real
+                       time), inline for cartpole and car-racing, the
+                       paper's simulated-teacher experiments
+    --batch-delay D    with --learner offload: ticks between drawing a
+                       mini-batch step and adding its change (default: the
+                       replay interval B)
     --heads N          car-racing: N policy heads (1 to 3) learn the same
                        corrections, each from its own initial weights and
                        mini-batches; the mean of all is scored, saved and
@@ -319,6 +330,24 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
                 }
                 o.heads = Some(n);
             }
+            "--learner" => {
+                o.learner = Some(match value(args, &mut i, a)? {
+                    "inline" => dcoach_agent::desk::LearnerMode::Inline,
+                    "offload" => dcoach_agent::desk::LearnerMode::Offload,
+                    other => {
+                        return Err(format!(
+                            "--learner: \"{other}\" is not a mode; use offload or inline"
+                        ))
+                    }
+                })
+            }
+            "--batch-delay" => {
+                let d: u32 = number(value(args, &mut i, a)?, a, "a whole number of control steps")?;
+                if d == 0 {
+                    return Err("--batch-delay: 0 ticks; use --learner inline to take the mini-batch steps in the tick".into());
+                }
+                o.batch_delay = Some(d);
+            }
             "--turn-episodes" => {
                 o.turn_episodes = Some(number(value(args, &mut i, a)?, a, "a whole number of episodes")?)
             }
@@ -460,6 +489,9 @@ fn parse(args: &[String]) -> Result<Option<DeskOptions>, String> {
             ));
         }
     }
+    if o.learner == Some(dcoach_agent::desk::LearnerMode::Inline) && o.batch_delay.is_some() {
+        return Err("--batch-delay is for --learner offload; drop one of the two".into());
+    }
     if o.refined && o.sim != SimKind::CarRacing {
         return Err(format!(
             "--settings refined is defined for --sim car-racing only (this run is {}); drop the flag or set --error-magnitude/--buffer-capacity/--dead-zone yourself",
@@ -541,6 +573,12 @@ fn run_robot(cfg: &std::path::Path, opts: &DeskOptions, minutes_given: bool) -> 
         save: opts.save.clone(),
         stop: Some(install_signals()),
         session: opts.session.clone(),
+        batch_delay: match opts.learner {
+            Some(dcoach_agent::desk::LearnerMode::Inline) => 0,
+            _ => opts
+                .batch_delay
+                .unwrap_or(dcoach_agent::duckie::config().buffer_update_interval),
+        },
         ..Default::default()
     };
     dcoach_agent::robot::run_robot(cfg, &ro)
@@ -662,6 +700,21 @@ fn main() -> ExitCode {
                 s["deadline_overruns"],
                 s["allocations_during_ticks"],
                 if r.report.allocation_counting { "" } else { " (counting allocator not installed)" }
+            );
+            println!(
+                "  of which sensing (camera or simulator, encoder) p50 {:.1} us, p99 {:.1} us; the rest (act, learn, record) p50 {:.1} us, p99 {:.1} us; learner {}",
+                s["sense_us"]["p50"].as_f64().unwrap_or(0.0),
+                s["sense_us"]["p99"].as_f64().unwrap_or(0.0),
+                s["agent_work_us"]["p50"].as_f64().unwrap_or(0.0),
+                s["agent_work_us"]["p99"].as_f64().unwrap_or(0.0),
+                match s["config"]["batch_delay"].as_u64().unwrap_or(0) {
+                    0 => "inline".to_string(),
+                    d => format!(
+                        "offload (D {d}; {} mini-batch jobs late, {:.1} ms waited)",
+                        s["batch_overruns"],
+                        s["batch_wait_us"].as_f64().unwrap_or(0.0) / 1e3
+                    ),
+                }
             );
             println!("weights sha256 {}", r.weights_sha256);
             if let Some(p) = &opts.save {
