@@ -55,7 +55,7 @@ qemu-aarch64-static "$robot_bin" "${off_args[@]}" --summary "$xdir/off-aarch64.j
 for arch in x86_64 aarch64; do
   s="$xdir/off-$arch.json"
   echo "$arch offload: corrections $(field "$s" corrections), batch_delay $(field "$s" batch_delay), weights_sha256 $(field "$s" weights_sha256)"
-  [[ "$(field "$s" batch_delay)" == 10 && "$(field "$s" allocations_during_ticks)" == 0 ]] || { echo "$arch offload run: not offloaded, or allocated" >&2; exit 1; }
+  [[ "$(field "$s" batch_delay)" == 1 && "$(field "$s" allocations_during_ticks)" == 0 ]] || { echo "$arch offload run: not offloaded, or allocated" >&2; exit 1; }
 done
 [[ "$(field "$xdir/off-x86_64.json" weights_sha256)" == "$(field "$xdir/off-aarch64.json" weights_sha256)" ]] \
   || { echo "offload weights differ between x86-64 and aarch64" >&2; exit 1; }

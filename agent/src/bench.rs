@@ -10,7 +10,7 @@
 
 use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
 use crate::gemm::{self, Kernel};
-use crate::learner::{BatchJob, BatchOptimizer};
+use crate::learner::{BatchJob, JobScratch};
 use crate::offload::Offload;
 use crate::pixels::PixelPipeline;
 use crate::preset::{car_racing as cr, cartpole};
@@ -583,7 +583,7 @@ fn duckie(plan: &Plan) -> [Measure; 4] {
     // adds the change of the job drawn D ticks before; the worker is given
     // the rest of the period (untimed).
     let mut cfg = duckie::config();
-    cfg.batch_delay = cfg.buffer_update_interval;
+    cfg.batch_delay = crate::learner::DEFAULT_BATCH_DELAY;
     let mut lo = Box::new(duckie::Learner::new(cfg, 0));
     fill(&mut lo, duckie::K);
     let off = std::cell::RefCell::new(Offload::new(&cfg, true).expect("the Duckie preset defers"));
@@ -608,7 +608,7 @@ fn duckie(plan: &Plan) -> [Measure; 4] {
     // The worker's part: one job of one mini-batch step, N 100.
     let mut job =
         BatchJob::<{ duckie::S }, { duckie::H1 }, { duckie::H2 }, { duckie::A }, 0>::boxed();
-    let mut opt = BatchOptimizer::boxed();
+    let mut opt = JobScratch::boxed();
     lo.learn_deferred(21, &z, &a, &[1.0, -1.0], None, &mut job);
     let drawn = job.clone();
     let job_us = plan.time(
@@ -622,7 +622,7 @@ fn duckie(plan: &Plan) -> [Measure; 4] {
     );
     let offloaded = Measure {
         name: "duckie_tick_offload",
-        what: "Duckie corrected tick, learner offloaded (D = b): preprocess + encode + act + immediate step + mini-batch drawn + a due change added",
+        what: "Duckie corrected tick, learner offloaded (D = 1): preprocess + encode + act + immediate step + mini-batch drawn + a due change added",
         us: tick_off,
         flop: None,
     };

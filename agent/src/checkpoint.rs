@@ -31,9 +31,8 @@
 //!                u32 1 if the deferred mini-batch steps follow, else 0
 //!                (`LearnerConfig::batch_delay`), then: u32 J jobs in
 //!                flight, oldest first, each u64 tick drawn, u32 steps and
-//!                per head in use P f32 weight change; per head in use the
-//!                deferred steps' optimiser: u64 steps, f32 beta1^t, f32
-//!                beta2^t, P f32 Adam m, P f32 Adam v
+//!                per head in use P f32 weight change, P f32 Adam m change,
+//!                P f32 Adam v change (zero with SGD)
 //! 64+L   4     CRC-32 (ISO-HDLC, as zlib) of every byte before it
 //! ```
 //! Writing is split so the control thread only copies: [`snapshot`] fills
@@ -42,7 +41,7 @@
 //! (a damaged file), then the preset (a file of another preset, naming both).
 
 use crate::buffer::Correction;
-use crate::learner::{BatchJob, BatchOptimizer, Learner, LearnerConfig, LearnerStats};
+use crate::learner::{BatchJob, Learner, LearnerConfig, LearnerStats};
 use crate::nn::Mlp;
 use crate::optim::OptimizerState;
 use core::fmt;
@@ -303,16 +302,12 @@ pub const fn capacity_deferred<
     delay: u32,
 ) -> usize {
     let p = Mlp::<S, H1, H2, A>::PARAMS;
-    let heads = 1 + X;
-    capacity::<S, H1, H2, A, K, X>()
-        + 4
-        + (delay as usize + 1) * (12 + heads * 4 * p)
-        + heads * deferred_head_len(p)
+    capacity::<S, H1, H2, A, K, X>() + 4 + (delay as usize + 1) * job_len(1 + X, p)
 }
 
-/// Payload bytes of one head's deferred-step optimiser with `p` parameters.
-const fn deferred_head_len(p: usize) -> usize {
-    8 + 4 + 4 + 8 * p
+/// Payload bytes of one deferred job of `heads` heads of `p` parameters.
+const fn job_len(heads: usize, p: usize) -> usize {
+    12 + heads * 12 * p
 }
 
 /// The deferred mini-batch steps a checkpoint holds: implemented by
@@ -325,24 +320,8 @@ pub trait DeferredSteps<
     const X: usize,
 >
 {
-    /// Runs `f` on every job in flight, oldest first (computed), then on
-    /// their optimiser.
-    fn visit(&mut self, f: &mut dyn FnMut(Deferred<'_, S, H1, H2, A, X>));
-}
-
-/// One part of the deferred mini-batch steps ([`DeferredSteps::visit`]).
-pub enum Deferred<
-    'a,
-    const S: usize,
-    const H1: usize,
-    const H2: usize,
-    const A: usize,
-    const X: usize,
-> {
-    /// A job in flight, computed.
-    Job(&'a BatchJob<S, H1, H2, A, X>),
-    /// The optimiser of the deferred steps.
-    Optimizer(&'a BatchOptimizer<S, H1, H2, A, X>),
+    /// Runs `f` on every job in flight, oldest first, each computed.
+    fn visit(&mut self, f: &mut dyn FnMut(&BatchJob<S, H1, H2, A, X>));
 }
 
 /// Payload bytes of one extra head with `p` parameters.
@@ -598,27 +577,19 @@ pub fn snapshot_with<
             let mut jobs = 0u32;
             let limit = learner.cfg.batch_delay as usize + 1;
             let mut room = true;
-            d.visit(&mut |part| match part {
-                Deferred::Job(job) => {
-                    if jobs as usize == limit {
-                        room = false;
-                        return;
-                    }
-                    jobs += 1;
-                    w.u64(job.tick);
-                    w.u32(job.steps as u32);
-                    for j in 0..heads {
-                        w.f32s(job.head(j).change.params());
-                    }
+            d.visit(&mut |job| {
+                if jobs as usize == limit {
+                    room = false;
+                    return;
                 }
-                Deferred::Optimizer(opt) => {
-                    for j in 0..heads {
-                        let m = opt.head(j);
-                        w.u64(m.state.steps);
-                        w.f32s(&[m.state.beta1_pow, m.state.beta2_pow]);
-                        w.f32s(m.adam_m.params());
-                        w.f32s(m.adam_v.params());
-                    }
+                jobs += 1;
+                w.u64(job.tick);
+                w.u32(job.steps as u32);
+                for j in 0..heads {
+                    let jh = job.head(j);
+                    w.f32s(jh.change.params());
+                    w.f32s(jh.adam_m.params());
+                    w.f32s(jh.adam_v.params());
                 }
             });
             if !room {
@@ -746,11 +717,8 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
             0 => None,
             1 => {
                 let jobs = r.u32()? as usize;
-                let heads = extra + 1;
-                let job_len = 12 + heads * 4 * p;
                 if jobs > config.batch_delay as usize + 1
-                    || (r.b.len() - r.at) as u64
-                        != jobs as u64 * job_len as u64 + (heads * deferred_head_len(p)) as u64
+                    || (r.b.len() - r.at) as u64 != jobs as u64 * job_len(extra + 1, p) as u64
                 {
                     return Err(CheckpointError::BadPayload);
                 }
@@ -917,21 +885,11 @@ pub type FillJob<
     const A: usize,
     const X: usize,
 > = &'a mut dyn FnMut(&mut BatchJob<S, H1, H2, A, X>) -> Result<(), CheckpointError>;
-/// Fills the deferred steps' optimiser from a checkpoint ([`restore_deferred`]).
-pub type FillOptimizer<
-    'a,
-    const S: usize,
-    const H1: usize,
-    const H2: usize,
-    const A: usize,
-    const X: usize,
-> = &'a mut dyn FnMut(&mut BatchOptimizer<S, H1, H2, A, X>) -> Result<(), CheckpointError>;
 
 /// Reads the deferred mini-batch steps a valid checkpoint of `learner`'s
-/// preset holds (as [`restore`] left `learner`): calls `fill(jobs, job,
-/// optimizer)` once, where `job` fills the next job in flight (oldest first)
-/// and `optimizer` their optimiser. Returns `false` (calling nothing) if the
-/// file holds none.
+/// preset holds (as [`restore`] left `learner`): calls `fill(jobs, job)`
+/// once, where `job` fills the next job in flight (oldest first, computed).
+/// Returns `false` (calling nothing) if the file holds none.
 pub fn restore_deferred<
     const S: usize,
     const H1: usize,
@@ -942,11 +900,7 @@ pub fn restore_deferred<
 >(
     bytes: &[u8],
     learner: &Learner<S, H1, H2, A, K, X>,
-    fill: &mut dyn FnMut(
-        usize,
-        FillJob<'_, S, H1, H2, A, X>,
-        FillOptimizer<'_, S, H1, H2, A, X>,
-    ) -> Result<(), CheckpointError>,
+    fill: &mut dyn FnMut(usize, FillJob<'_, S, H1, H2, A, X>) -> Result<(), CheckpointError>,
 ) -> Result<bool, CheckpointError> {
     let info = inspect(bytes)?;
     let Some(jobs) = info.deferred_jobs else {
@@ -957,42 +911,25 @@ pub fn restore_deferred<
         return Err(CheckpointError::BadPayload);
     }
     let heads = learner.heads();
-    let section = bytes.len() - 4 - jobs * (12 + heads * 4 * p) - heads * deferred_head_len(p);
     let mut r = Reader {
         b: &bytes[..bytes.len() - 4],
-        at: section,
+        at: bytes.len() - 4 - jobs * job_len(heads, p),
     };
-    let r = core::cell::RefCell::new(&mut r);
-    fill(
-        jobs,
-        &mut |job| {
-            let mut r = r.borrow_mut();
-            job.tick = r.u64()?;
-            job.steps = match r.u32()? {
-                n @ 1..=2 => n as u8,
-                _ => return Err(CheckpointError::BadPayload),
-            };
-            job.heads = heads as u8;
-            for j in 0..heads {
-                r.f32s(job.head_mut(j).change.params_mut())?;
-            }
-            Ok(())
-        },
-        &mut |opt| {
-            let mut r = r.borrow_mut();
-            for j in 0..heads {
-                let m = opt.head_mut(j);
-                m.state.steps = r.u64()?;
-                let mut pows = [0.0f32; 2];
-                r.f32s(&mut pows)?;
-                m.state.beta1_pow = pows[0];
-                m.state.beta2_pow = pows[1];
-                r.f32s(m.adam_m.params_mut())?;
-                r.f32s(m.adam_v.params_mut())?;
-            }
-            Ok(())
-        },
-    )?;
+    fill(jobs, &mut |job| {
+        job.tick = r.u64()?;
+        job.steps = match r.u32()? {
+            n @ 1..=2 => n as u8,
+            _ => return Err(CheckpointError::BadPayload),
+        };
+        job.heads = heads as u8;
+        for j in 0..heads {
+            let jh = job.head_mut(j);
+            r.f32s(jh.change.params_mut())?;
+            r.f32s(jh.adam_m.params_mut())?;
+            r.f32s(jh.adam_v.params_mut())?;
+        }
+        Ok(())
+    })?;
     Ok(true)
 }
 

@@ -116,7 +116,7 @@ pub struct DeskOptions {
     /// [`LearnerMode::default_for`]).
     pub learner: Option<LearnerMode>,
     /// With [`LearnerMode::Offload`], ticks between drawing a mini-batch
-    /// step and adding its change (None: the replay interval `b`).
+    /// step and adding its change (None: [`crate::learner::DEFAULT_BATCH_DELAY`]).
     pub batch_delay: Option<u32>,
     /// How far below the lower action bound a label may go, action units;
     /// one value for every dimension or one per dimension (None: the
@@ -422,7 +422,7 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
         LearnerMode::Inline => 0,
         LearnerMode::Offload => opts
             .batch_delay
-            .unwrap_or(cfg.buffer_update_interval.max(1)),
+            .unwrap_or(crate::learner::DEFAULT_BATCH_DELAY),
     };
     if let Some(slack) = opts.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);

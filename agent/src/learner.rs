@@ -79,6 +79,14 @@ pub struct LearnerConfig {
     pub batch_delay: u32,
 }
 
+/// The delay `--learner offload` takes unless told (`--batch-delay`), ticks:
+/// one, so the worker has a whole control period for a job and the steps
+/// stay as close to Algorithm 1 as a second core allows. Longer delays pile
+/// up steps computed on the same stale weights; with Adam and small labels
+/// (Car Racing's refined settings, D = 10) the teaching then never took off
+/// (docs/results.md).
+pub const DEFAULT_BATCH_DELAY: u32 = 1;
+
 /// What one call to [`Learner::learn`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LearnReport {
@@ -463,9 +471,10 @@ impl<
     /// into `job` instead of taken ([`LearnerConfig::batch_delay`]): the
     /// immediate step is taken here; each mini-batch step due draws its
     /// pairs from the buffer as it stands at that point of the step, and
-    /// `job` keeps the weights they are to be taken on (`job.steps` 0: none
-    /// due). [`BatchJob::compute`] takes them, [`Learner::apply_change`]
-    /// adds the change.
+    /// `job` keeps the weights and optimiser moments they are to be taken on
+    /// (`job.steps` 0: none due); the optimiser's step count moves on by the
+    /// job's steps at once. [`BatchJob::compute`] takes them,
+    /// [`Learner::apply_change`] adds the change.
     pub fn learn_deferred(
         &mut self,
         t: u64,
@@ -481,30 +490,52 @@ impl<
             job.tick = t;
             job.computed = false;
             job.heads = self.heads() as u8;
-            job.first.change = self.policy;
-            for (jh, h) in job.extra.iter_mut().zip(self.extra_in_use()) {
-                jh.change = h.policy;
-            }
+            let steps = job.steps;
+            let mut j = 0;
+            self.each_head(|_, h, _, cfg| {
+                let jh = job.head_mut(j);
+                j += 1;
+                jh.change.params_mut().copy_from_slice(h.policy.params());
+                jh.state = *h.opt_state;
+                if cfg.optimizer.kind == crate::optim::OptimizerKind::Adam {
+                    jh.adam_m.params_mut().copy_from_slice(h.adam_m.params());
+                    jh.adam_v.params_mut().copy_from_slice(h.adam_v.params());
+                }
+                // The job's steps count from here on: later steps' bias
+                // corrections see them, as they would inline.
+                for _ in 0..steps {
+                    h.opt_state.advance(&cfg.optimizer);
+                }
+            });
         }
         rep
     }
 
-    /// Adds a computed [`BatchJob`]'s change to the weights of each head it
-    /// holds (a job not computed adds nothing).
+    /// Adds a computed [`BatchJob`]'s change to the weights (and, with Adam,
+    /// the moments) of each head it holds (a job not computed adds nothing).
     pub fn apply_change(&mut self, job: &BatchJob<S, H1, H2, A, X>) {
         if !job.computed {
             return;
         }
         let n = (job.heads as usize).min(self.heads());
-        let add = |w: &mut Mlp<S, H1, H2, A>, d: &Mlp<S, H1, H2, A>| {
-            for (w, d) in w.params_mut().iter_mut().zip(d.params()) {
-                *w += *d;
+        let mut j = 0;
+        self.each_head(|_, h, _, cfg| {
+            if j >= n {
+                return;
             }
-        };
-        add(&mut self.policy, &job.first.change);
-        for (h, jh) in self.extra[..n - 1].iter_mut().zip(&job.extra) {
-            add(&mut h.policy, &jh.change);
-        }
+            let jh = job.head(j);
+            j += 1;
+            let add = |w: &mut Mlp<S, H1, H2, A>, d: &Mlp<S, H1, H2, A>| {
+                for (w, d) in w.params_mut().iter_mut().zip(d.params()) {
+                    *w += *d;
+                }
+            };
+            add(h.policy, &jh.change);
+            if cfg.optimizer.kind == crate::optim::OptimizerKind::Adam {
+                add(h.adam_m, &jh.adam_m);
+                add(h.adam_v, &jh.adam_v);
+            }
+        });
     }
 
     /// Draws one mini-batch step of every head into `job` (the pairs each
@@ -762,15 +793,23 @@ pub struct JobHead<const S: usize, const H1: usize, const H2: usize, const A: us
     /// The head's weights when the job was drawn; once computed, the
     /// change its steps make to them.
     pub change: Mlp<S, H1, H2, A>,
+    /// Adam's first moments when drawn; once computed, their change (zero
+    /// with SGD).
+    pub adam_m: Mlp<S, H1, H2, A>,
+    /// Adam's second moments when drawn; once computed, their change.
+    pub adam_v: Mlp<S, H1, H2, A>,
+    /// The head's optimiser state when drawn (before the job's steps).
+    pub state: OptimizerState,
     x: [[f32; S]; JOB_ROWS],
     y: [[f32; A]; JOB_ROWS],
 }
 
 /// One tick's mini-batch steps ([`LearnerConfig::batch_delay`]): drawn on
-/// the control thread by [`Learner::learn_deferred`], taken anywhere by
-/// [`BatchJob::compute`], added by [`Learner::apply_change`]. Sized by the
-/// type (about `(1 + X) * (4 * PARAMS + JOB_ROWS * 4 * (S + A))` bytes):
-/// allocate it once, at start-up ([`BatchJob::boxed`]).
+/// the control thread by [`Learner::learn_deferred`] with the weights and
+/// optimiser moments of that tick, taken anywhere by [`BatchJob::compute`],
+/// and added by [`Learner::apply_change`]. Sized by the type (about
+/// `(1 + X) * (12 * PARAMS + JOB_ROWS * 4 * (S + A))` bytes): allocate it
+/// once, at start-up ([`BatchJob::boxed`]).
 #[derive(Clone, Copy)]
 pub struct BatchJob<
     const S: usize,
@@ -788,7 +827,8 @@ pub struct BatchJob<
     pub heads: u8,
     /// Pairs per mini-batch, `N`.
     pub rows: u16,
-    /// The steps are taken: each head's `change` holds the change.
+    /// The steps are taken: each head's `change`, `adam_m` and `adam_v`
+    /// hold changes.
     pub computed: bool,
     /// The learner's own head.
     pub first: JobHead<S, H1, H2, A>,
@@ -796,8 +836,9 @@ pub struct BatchJob<
     pub extra: [JobHead<S, H1, H2, A>; X],
 }
 
-// SAFETY: every field is an integer, a bool, an f32 array or an `Mlp`
-// (itself `Zeroable`), for which all-zero bytes are a valid value.
+// SAFETY: every field is an integer, a bool, an f32 array, an
+// `OptimizerState` (an integer and two f32) or an `Mlp` (itself
+// `Zeroable`), for which all-zero bytes are a valid value.
 unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize> Zeroable
     for JobHead<S, H1, H2, A>
 {
@@ -808,44 +849,19 @@ unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize, co
 {
 }
 
-/// One head's optimiser state for the deferred mini-batch steps.
-#[derive(Clone, Copy)]
-pub struct BatchMoments<const S: usize, const H1: usize, const H2: usize, const A: usize> {
-    /// Adam's first moments (unused by SGD).
-    pub adam_m: Mlp<S, H1, H2, A>,
-    /// Adam's second moments (unused by SGD).
-    pub adam_v: Mlp<S, H1, H2, A>,
-    /// Steps taken and Adam's running powers.
-    pub state: OptimizerState,
-}
-
-/// The side that takes deferred mini-batch steps ([`BatchJob::compute`]):
-/// their own optimiser state per head (the immediate steps keep the
-/// learner's), carried from job to job in the order they were drawn, and
-/// scratch space. Allocate it once ([`BatchOptimizer::boxed`]).
-pub struct BatchOptimizer<
-    const S: usize,
-    const H1: usize,
-    const H2: usize,
-    const A: usize,
-    const X: usize,
-> {
-    /// The learner's own head's.
-    pub first: BatchMoments<S, H1, H2, A>,
-    /// The extra heads'.
-    pub extra: [BatchMoments<S, H1, H2, A>; X],
+/// Scratch space of [`BatchJob::compute`]: the weights and moments the
+/// steps move, and the products' buffers. Allocate it once
+/// ([`JobScratch::boxed`]); it carries nothing from job to job.
+pub struct JobScratch<const S: usize, const H1: usize, const H2: usize, const A: usize> {
     work: Work<S, H1, H2, A>,
     next: Mlp<S, H1, H2, A>,
+    next_m: Mlp<S, H1, H2, A>,
+    next_v: Mlp<S, H1, H2, A>,
 }
 
-// SAFETY: as for `BatchJob`; `reset` then sets the optimiser states.
-unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize> Zeroable
-    for BatchMoments<S, H1, H2, A>
-{
-}
 // SAFETY: every field is zeroable (Work holds `Mlp`s, activations and f32 arrays).
-unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
-    Zeroable for BatchOptimizer<S, H1, H2, A, X>
+unsafe impl<const S: usize, const H1: usize, const H2: usize, const A: usize> Zeroable
+    for JobScratch<S, H1, H2, A>
 {
 }
 
@@ -867,45 +883,14 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
 }
 
 #[cfg(feature = "std")]
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
-    BatchOptimizer<S, H1, H2, A, X>
-{
-    /// A fresh optimiser on the heap ([`BatchOptimizer::reset`]).
+impl<const S: usize, const H1: usize, const H2: usize, const A: usize> JobScratch<S, H1, H2, A> {
+    /// Scratch space on the heap, every page written.
     pub fn boxed() -> std::boxed::Box<Self> {
         let mut b: std::boxed::Box<Self> = zeroed_box();
-        b.reset();
+        b.next.zero();
+        b.next_m.zero();
+        b.next_v.zero();
         b
-    }
-}
-
-impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize>
-    BatchOptimizer<S, H1, H2, A, X>
-{
-    /// No steps taken: zero moments, fresh optimiser states.
-    pub fn reset(&mut self) {
-        for m in core::iter::once(&mut self.first).chain(self.extra.iter_mut()) {
-            m.adam_m.zero();
-            m.adam_v.zero();
-            m.state = OptimizerState::default();
-        }
-    }
-
-    /// Head `j`'s state (0: the learner's own).
-    pub fn head(&self, j: usize) -> &BatchMoments<S, H1, H2, A> {
-        if j == 0 {
-            &self.first
-        } else {
-            &self.extra[j - 1]
-        }
-    }
-
-    /// Head `j`'s state, mutable.
-    pub fn head_mut(&mut self, j: usize) -> &mut BatchMoments<S, H1, H2, A> {
-        if j == 0 {
-            &mut self.first
-        } else {
-            &mut self.extra[j - 1]
-        }
     }
 }
 
@@ -922,6 +907,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
         self.computed = false;
         for h in core::iter::once(&mut self.first).chain(self.extra.iter_mut()) {
             h.change.zero();
+            h.adam_m.zero();
+            h.adam_v.zero();
+            h.state = OptimizerState::default();
             h.x.fill([0.0; S]);
             h.y.fill([0.0; A]);
         }
@@ -945,27 +933,36 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
         }
     }
 
-    /// Takes the job's steps, one after another, on the weights it was drawn
-    /// with, with `opt`'s moments, and leaves in each head's `change` the
-    /// difference they make (each step exactly as an immediate mini-batch
-    /// step takes it: the same chunks, kernels and optimiser).
-    pub fn compute(&mut self, cfg: &LearnerConfig, opt: &mut BatchOptimizer<S, H1, H2, A, X>) {
+    /// Takes the job's steps, one after another, on the weights and
+    /// optimiser moments it was drawn with, and leaves in each head's
+    /// `change`, `adam_m` and `adam_v` the difference they make (each step
+    /// exactly as an immediate mini-batch step takes it: the same chunks,
+    /// kernels and optimiser).
+    pub fn compute(&mut self, cfg: &LearnerConfig, scratch: &mut JobScratch<S, H1, H2, A>) {
         if self.computed {
             return;
         }
         let n = self.rows.max(1) as usize;
         let scale = 1.0 / (n * A) as f32;
+        let adam = cfg.optimizer.kind == crate::optim::OptimizerKind::Adam;
+        let JobScratch {
+            work,
+            next,
+            next_m,
+            next_v,
+        } = scratch;
         for j in 0..self.heads as usize {
             let jh = if j == 0 {
                 &mut self.first
             } else {
                 &mut self.extra[j - 1]
             };
-            let (mom, work, next) = match j {
-                0 => (&mut opt.first, &mut opt.work, &mut opt.next),
-                _ => (&mut opt.extra[j - 1], &mut opt.work, &mut opt.next),
-            };
-            *next = jh.change;
+            next.params_mut().copy_from_slice(jh.change.params());
+            if adam {
+                next_m.params_mut().copy_from_slice(jh.adam_m.params());
+                next_v.params_mut().copy_from_slice(jh.adam_v.params());
+            }
+            let mut state = jh.state;
             for k in 0..self.steps as usize {
                 next.prepare_backward(&mut work.batch);
                 let mut done = 0;
@@ -979,15 +976,22 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
                 }
                 optim::apply(
                     &cfg.optimizer,
-                    &mut mom.state,
+                    &mut state,
                     next.params_mut(),
                     work.grad.params(),
-                    mom.adam_m.params_mut(),
-                    mom.adam_v.params_mut(),
+                    next_m.params_mut(),
+                    next_v.params_mut(),
                 );
             }
-            for (c, w) in jh.change.params_mut().iter_mut().zip(next.params()) {
-                *c = *w - *c;
+            let diff = |out: &mut Mlp<S, H1, H2, A>, moved: &Mlp<S, H1, H2, A>| {
+                for (c, w) in out.params_mut().iter_mut().zip(moved.params()) {
+                    *c = *w - *c;
+                }
+            };
+            diff(&mut jh.change, next);
+            if adam {
+                diff(&mut jh.adam_m, next_m);
+                diff(&mut jh.adam_v, next_v);
             }
         }
         self.computed = true;

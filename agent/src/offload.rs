@@ -5,19 +5,22 @@
 //! samples from the buffer as it stands, and the weights of that tick) into a
 //! job and hands it to a worker thread; `D = batch_delay` ticks later it adds
 //! the change those steps make, on top of the immediate steps taken in
-//! between. The worker takes the jobs one after another in the order they
-//! were drawn, with optimiser moments of their own, so the weights depend on
-//! the log alone: the same with a worker or without one (`threaded: false`
+//! between. Each job starts from the optimiser's moments of its tick and
+//! hands back their change too (Adam), and the optimiser's step count moves
+//! on when the job is drawn, so the deferred steps are Algorithm 1's with
+//! stale weights, nothing else. The worker takes the jobs one after another
+//! in the order they were drawn, so the weights depend on the log alone: the same with a worker or without one (`threaded: false`
 //! computes each job when it is drawn, as `dcoach replay` does), on every
 //! machine. A job not ready when due is waited for and counted
 //! ([`Offload::overruns`]).
 //!
-//! Memory: `D + 1` jobs and one optimiser, allocated (and touched) at
-//! start-up; a tick only moves slot numbers and copies weights. The hand-over
+//! Memory: `D + 1` jobs and the worker's scratch, allocated (and touched) at
+//! start-up; a tick only moves slot numbers and copies weights (and, with
+//! Adam, moments). The hand-over
 //! is a `Mutex` + `Condvar` (futexes on Linux, no allocation) rather than a
 //! channel, whose blocking paths may allocate.
 
-use crate::learner::{BatchJob, BatchOptimizer, LearnReport, Learner, LearnerConfig};
+use crate::learner::{BatchJob, JobScratch, LearnReport, Learner, LearnerConfig};
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
@@ -45,7 +48,7 @@ struct Shared<const S: usize, const H1: usize, const H2: usize, const A: usize, 
     slots: Box<[Mutex<Slot<S, H1, H2, A, X>>]>,
     queue: Mutex<Queue>,
     changed: Condvar,
-    optimizer: Mutex<Box<BatchOptimizer<S, H1, H2, A, X>>>,
+    scratch: Mutex<Box<JobScratch<S, H1, H2, A>>>,
 }
 
 /// A job drawn and not yet added.
@@ -112,12 +115,13 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
                 failed: false,
             }),
             changed: Condvar::new(),
-            optimizer: Mutex::new(BatchOptimizer::boxed()),
+            scratch: Mutex::new(JobScratch::boxed()),
         });
         let worker = if threaded {
             let sh = Arc::clone(&shared);
             let w = std::thread::Builder::new()
                 .name("dcoach-learner".into())
+                .stack_size(16 << 20)
                 .spawn(move || work(&sh))
                 .map_err(|e| format!("cannot start the learner's worker thread: {e}"))?;
             Some(w)
@@ -174,8 +178,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
             slot.cfg = *learner.config();
             let rep = learner.learn_deferred(t, s, a, h, twin, &mut slot.job);
             if slot.job.steps > 0 && self.worker.is_none() {
-                slot.job
-                    .compute(&slot.cfg, &mut lock(&self.shared.optimizer));
+                slot.job.compute(&slot.cfg, &mut lock(&self.shared.scratch));
             }
             (rep, slot.job.steps)
         };
@@ -254,36 +257,34 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
 
     /// Puts back the deferred steps a checkpoint of `learner` holds
     /// (`bytes`, already restored into `learner`); `Ok(false)` if it holds
-    /// none (then nothing is in flight and the optimiser starts fresh).
+    /// none (then nothing is in flight).
     pub fn restore_from<const K: usize>(
         &mut self,
         bytes: &[u8],
         learner: &Learner<S, H1, H2, A, K, X>,
     ) -> Result<bool, crate::checkpoint::CheckpointError> {
         let cfg = *learner.config();
-        crate::checkpoint::restore_deferred(bytes, learner, &mut |jobs, f, g| {
+        crate::checkpoint::restore_deferred(bytes, learner, &mut |jobs, f| {
             if jobs > self.free.len() {
                 return Err(crate::checkpoint::CheckpointError::BadPayload);
             }
-            self.restore(&cfg, jobs, &mut |_, job| f(job), &mut |o| g(o))
+            self.restore(&cfg, jobs, &mut |_, job| f(job))
         })
     }
 
-    /// Puts back the jobs and optimiser a checkpoint holds: `jobs` jobs, each
-    /// filled by `f(index, job)` (computed), due `D` after the tick each
-    /// was drawn, and the optimiser filled by `g`. Only on an offload with
-    /// nothing in flight; errs if there are more jobs than `D + 1` slots.
+    /// Puts back the jobs a checkpoint holds: `jobs` jobs, each filled by
+    /// `f(index, job)` (computed), due `D` after the tick each was drawn.
+    /// Only on an offload with nothing in flight, and at most `D + 1` jobs.
     pub fn restore<E>(
         &mut self,
         cfg: &LearnerConfig,
         jobs: usize,
         f: &mut dyn FnMut(usize, &mut BatchJob<S, H1, H2, A, X>) -> Result<(), E>,
-        g: &mut dyn FnMut(&mut BatchOptimizer<S, H1, H2, A, X>) -> Result<(), E>,
     ) -> Result<(), E> {
         assert!(self.in_flight.is_empty(), "restore before the first tick");
         assert!(
             jobs <= self.free.len(),
-            "a checkpoint of batch_delay D holds at most D jobs"
+            "a checkpoint of batch_delay D holds at most D + 1 jobs"
         );
         for k in 0..jobs {
             let i = self.free.pop().expect("checked above");
@@ -307,7 +308,7 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
             q.launched = self.launched;
             q.done = self.launched;
         }
-        g(&mut lock(&self.shared.optimizer))
+        Ok(())
     }
 }
 
@@ -315,16 +316,11 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
     crate::checkpoint::DeferredSteps<S, H1, H2, A, X> for Offload<S, H1, H2, A, X>
 {
     /// Waits for the jobs in flight ([`Offload::drain`]), then shows them.
-    fn visit(&mut self, f: &mut dyn FnMut(crate::checkpoint::Deferred<'_, S, H1, H2, A, X>)) {
+    fn visit(&mut self, f: &mut dyn FnMut(&BatchJob<S, H1, H2, A, X>)) {
         self.drain();
         for fl in &self.in_flight {
-            f(crate::checkpoint::Deferred::Job(
-                &lock(&self.shared.slots[fl.slot]).job,
-            ));
+            f(&lock(&self.shared.slots[fl.slot]).job);
         }
-        f(crate::checkpoint::Deferred::Optimizer(&lock(
-            &self.shared.optimizer,
-        )));
     }
 }
 
@@ -366,7 +362,7 @@ fn work<const S: usize, const H1: usize, const H2: usize, const A: usize, const 
         let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let mut slot = lock(&sh.slots[i]);
             let slot = &mut *slot;
-            slot.job.compute(&slot.cfg, &mut lock(&sh.optimizer));
+            slot.job.compute(&slot.cfg, &mut lock(&sh.scratch));
         }))
         .is_ok();
         next = first + 1;
@@ -389,7 +385,7 @@ fn work<const S: usize, const H1: usize, const H2: usize, const A: usize, const 
 mod tests {
     use super::Offload;
     use crate::checkpoint::{self, CheckpointMeta};
-    use crate::learner::{BatchJob, BatchOptimizer, Learner, LearnerConfig};
+    use crate::learner::{BatchJob, JobScratch, Learner, LearnerConfig};
     use crate::optim::OptimizerConfig;
     use crate::preset::cartpole;
 
@@ -457,12 +453,11 @@ mod tests {
         assert_ne!(c.policy.params(), a.policy.params());
     }
 
-    #[test]
-    fn a_deferred_step_is_the_inline_step_added_d_ticks_later() {
+    /// The change one deferred periodic step makes (weights, Adam's
+    /// moments) against the inline step taken on the same learner state.
+    fn deferred_against_inline(cfg: LearnerConfig) {
         // Learnt alike up to tick 29 (inline); tick 30 takes only the
         // periodic step (no correction, b 10).
-        let mut cfg = cartpole::config();
-        cfg.min_replay = 1;
         let mut inline = cartpole::Learner::new(cfg, 7);
         let mut deferred = cartpole::Learner::new(cfg, 7);
         for t in 0..30 {
@@ -474,6 +469,7 @@ mod tests {
             }
         }
         let before = deferred.policy;
+        let (m0, v0) = (deferred.adam_m, deferred.adam_v);
         let (s, _) = tick(31);
         inline.learn(30, &s, &[0.0], &[0.0]);
         let mut job = BatchJob::<4, 64, 64, 1, 0>::boxed();
@@ -484,20 +480,25 @@ mod tests {
             before.params(),
             "nothing added yet"
         );
-        let mut opt = BatchOptimizer::<4, 64, 64, 1, 0>::boxed();
-        job.compute(deferred.config(), &mut opt);
+        assert_eq!(
+            deferred.opt_state, inline.opt_state,
+            "the step is counted when drawn"
+        );
+        let mut scratch = JobScratch::<4, 64, 64, 1>::boxed();
+        job.compute(deferred.config(), &mut scratch);
         // The change is the inline step's, to the bit; the same pairs drawn.
-        for ((d, w1), w0) in job
-            .first
-            .change
-            .params()
-            .iter()
-            .zip(inline.policy.params())
-            .zip(before.params())
-        {
-            assert_eq!(d.to_bits(), (*w1 - *w0).to_bits());
-        }
+        let same_change = |d: &crate::nn::Mlp<4, 64, 64, 1>, w1: &[f32], w0: &[f32]| {
+            for ((d, w1), w0) in d.params().iter().zip(w1).zip(w0) {
+                assert_eq!(d.to_bits(), (*w1 - *w0).to_bits());
+            }
+        };
+        same_change(&job.first.change, inline.policy.params(), before.params());
         assert!(job.first.change.params().iter().any(|d| *d != 0.0));
+        let adam = cfg.optimizer.kind == crate::optim::OptimizerKind::Adam;
+        if adam {
+            same_change(&job.first.adam_m, inline.adam_m.params(), m0.params());
+            same_change(&job.first.adam_v, inline.adam_v.params(), v0.params());
+        }
         deferred.apply_change(&job);
         for ((w, w0), d) in deferred
             .policy
@@ -508,6 +509,27 @@ mod tests {
         {
             assert_eq!(w.to_bits(), (*w0 + *d).to_bits());
         }
+        if adam {
+            for ((v, v0), d) in deferred
+                .adam_v
+                .params()
+                .iter()
+                .zip(v0.params())
+                .zip(job.first.adam_v.params())
+            {
+                assert_eq!(v.to_bits(), (*v0 + *d).to_bits());
+            }
+        }
+    }
+
+    #[test]
+    fn a_deferred_step_is_the_inline_step_added_d_ticks_later() {
+        let mut cfg = cartpole::config();
+        cfg.min_replay = 1;
+        deferred_against_inline(cfg);
+        let mut adam = cfg;
+        adam.optimizer = OptimizerConfig::adam(1e-3);
+        deferred_against_inline(adam);
         // Through an offload of D 4: the change lands on tick 34, not before.
         let mut cfg4 = cfg;
         cfg4.batch_delay = 4;

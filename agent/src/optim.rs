@@ -58,6 +58,18 @@ pub struct OptimizerState {
     pub beta2_pow: f32,
 }
 
+impl OptimizerState {
+    /// Counts one step of `cfg`'s optimiser (what [`apply`] does to the
+    /// state before it moves the parameters).
+    pub fn advance(&mut self, cfg: &OptimizerConfig) {
+        self.steps += 1;
+        if cfg.kind == OptimizerKind::Adam {
+            self.beta1_pow *= cfg.beta1;
+            self.beta2_pow *= cfg.beta2;
+        }
+    }
+}
+
 impl Default for OptimizerState {
     fn default() -> Self {
         OptimizerState {
@@ -78,7 +90,7 @@ pub fn apply(
     m: &mut [f32],
     v: &mut [f32],
 ) {
-    st.steps += 1;
+    st.advance(cfg);
     match cfg.kind {
         OptimizerKind::Sgd => {
             let lr = cfg.lr;
@@ -87,8 +99,6 @@ pub fn apply(
             }
         }
         OptimizerKind::Adam => {
-            st.beta1_pow *= cfg.beta1;
-            st.beta2_pow *= cfg.beta2;
             let c1 = 1.0 / (1.0 - st.beta1_pow);
             let c2 = 1.0 / (1.0 - st.beta2_pow);
             let k = AdamStep {

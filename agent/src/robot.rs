@@ -93,7 +93,7 @@ mod drivers {
         pub session: crate::session::DeskSession,
         /// Ticks between drawing a mini-batch step and adding its change,
         /// taken by a worker thread (0: in the tick, `--learner inline`;
-        /// default the replay interval, `--learner offload`).
+        /// default [`crate::learner::DEFAULT_BATCH_DELAY`], `--learner offload`).
         pub batch_delay: u32,
     }
 
@@ -107,7 +107,7 @@ mod drivers {
                 priority: 50,
                 stop: None,
                 session: Default::default(),
-                batch_delay: crate::duckie::config().buffer_update_interval,
+                batch_delay: crate::learner::DEFAULT_BATCH_DELAY,
             }
         }
     }

@@ -121,8 +121,10 @@ fn a_resumed_session_continues_the_count_and_replays_from_its_checkpoint() {
 #[test]
 fn an_offloaded_session_checkpoints_its_jobs_in_flight_resumes_and_replays_exactly() {
     let d = tmp("offload");
+    // D 10: the periodic step of tick 2690 is still in flight at the end.
     let offload = |minutes| DeskOptions {
         learner: Some(desk::LearnerMode::Offload),
+        batch_delay: Some(10),
         ..opts(&d, minutes, 9)
     };
     let first = desk::run(&offload(2.0)).unwrap();
@@ -134,6 +136,14 @@ fn an_offloaded_session_checkpoints_its_jobs_in_flight_resumes_and_replays_exact
     let last = std::fs::read(&ck[0].1).unwrap();
     let info = checkpoint::inspect(&last).unwrap();
     assert_eq!((info.meta.tick, info.config.batch_delay), (2700, 10));
+    let in_flight: Vec<usize> = ck
+        .iter()
+        .map(|(_, p)| {
+            let b = std::fs::read(p).unwrap();
+            checkpoint::inspect(&b).unwrap().deferred_jobs.unwrap()
+        })
+        .collect();
+    assert!(in_flight.iter().all(|n| *n <= 11), "{in_flight:?}");
     assert!(
         info.deferred_jobs.is_some_and(|n| (1..=11).contains(&n)),
         "{info:?}"

@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long, value_parser = ["inline", "offload"])]
     learner: Option<String>,
     /// With --learner offload: ticks between drawing a mini-batch step and
-    /// adding its change (default: the replay interval b).
+    /// adding its change (default 1).
     #[arg(long)]
     batch_delay: Option<u32>,
     /// Worker threads (default: all cores).

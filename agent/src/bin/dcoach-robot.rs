@@ -107,8 +107,8 @@ OPTIONS:
                        time), inline for cartpole and car-racing, the
                        paper's simulated-teacher experiments
     --batch-delay D    with --learner offload: ticks between drawing a
-                       mini-batch step and adding its change (default: the
-                       replay interval B)
+                       mini-batch step and adding its change (default 1: the
+                       worker has one control period for a job)
     --heads N          car-racing: N policy heads (1 to 3) learn the same
                        corrections, each from its own initial weights and
                        mini-batches; the mean of all is scored, saved and
@@ -577,7 +577,7 @@ fn run_robot(cfg: &std::path::Path, opts: &DeskOptions, minutes_given: bool) -> 
             Some(dcoach_agent::desk::LearnerMode::Inline) => 0,
             _ => opts
                 .batch_delay
-                .unwrap_or(dcoach_agent::duckie::config().buffer_update_interval),
+                .unwrap_or(dcoach_agent::learner::DEFAULT_BATCH_DELAY),
         },
         ..Default::default()
     };
