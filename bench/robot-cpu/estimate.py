@@ -179,7 +179,7 @@ def main():
           " = within it at the high end only; MISSES = over it at both ends (time / period).")
     print("IPC needed = the instructions per cycle the core must sustain for the work to take"
           " exactly one period (free of any IPC assumption).")
-    print("All control-thread work on one core, learning inline; ESTIMATES, not measurements.")
+    print("Each row: one thread's work on one core (learning inline unless the row says offload); ESTIMATES, not measurements.")
     if o.json:
         with open(o.json, "w") as f:
             json.dump(out, f, indent=1)
