@@ -79,9 +79,15 @@ short_run() { # short_run NAME SIM MINUTES [FLAGS...]
   [[ "$a" == "$b" ]] || { echo "$name: weights differ between x86-64 and aarch64" >&2; exit 1; }
 }
 short_run car-racing car-racing 0.1 --encoder models/encoder-car-racing.dcm --settings refined
+short_run car-racing-offload car-racing 0.1 --encoder models/encoder-car-racing.dcm --settings refined --learner offload
 # Duckie learns off the control thread by default (--learner offload).
 short_run duckie duckie 0.15
-echo "identical weights_sha256 on x86-64 and aarch64 (qemu) for Car Racing (inline) and Duckie (offload)"
+short_run duckie-inline duckie 0.15 --learner inline
+for w in car-racing duckie; do
+  [[ "$(field "$xdir/$w-x86_64.json" weights_sha256)" != "$(field "$xdir/$w-$([[ $w == duckie ]] && echo inline || echo offload)-x86_64.json" weights_sha256)" ]] \
+    || { echo "$w: inline and offload learnt the same weights: not deferred?" >&2; exit 1; }
+done
+echo "identical weights_sha256 on x86-64 and aarch64 (qemu) for Car Racing and Duckie, inline and offload"
 echo "== replay of the aarch64 run's session log on this x86-64 workstation"
 "$dcoach_bin" replay "$xdir/aarch64-log" --checkpoint "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
 "$dcoach_bin" inspect "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"

@@ -7,18 +7,20 @@
 //! the change those steps make, on top of the immediate steps taken in
 //! between. Each job starts from the optimiser's moments of its tick and
 //! hands back their change too (Adam), and the optimiser's step count moves
-//! on when the job is drawn, so the deferred steps are Algorithm 1's with
-//! stale weights, nothing else. The worker takes the jobs one after another
-//! in the order they were drawn, so the weights depend on the log alone: the same with a worker or without one (`threaded: false`
+//! on when the job is drawn, so the deferred steps are Algorithm 1's on
+//! weights up to D ticks old, nothing else. The worker takes the jobs one
+//! after another in the order they were drawn, so the weights depend on the
+//! log alone: the same with a worker or without one (`threaded: false`
 //! computes each job when it is drawn, as `dcoach replay` does), on every
 //! machine. A job not ready when due is waited for and counted
 //! ([`Offload::overruns`]).
 //!
 //! Memory: `D + 1` jobs and the worker's scratch, allocated (and touched) at
 //! start-up; a tick only moves slot numbers and copies weights (and, with
-//! Adam, moments). The hand-over
-//! is a `Mutex` + `Condvar` (futexes on Linux, no allocation) rather than a
-//! channel, whose blocking paths may allocate.
+//! Adam, moments). The hand-over is a `Mutex` + `Condvar` (futexes on Linux,
+//! no allocation) rather than a channel, whose blocking paths may allocate.
+//! Written by hand: no crate offers a fixed-slot, allocation-free hand-over
+//! whose results are applied at a fixed tick.
 
 use crate::learner::{BatchJob, JobScratch, LearnReport, Learner, LearnerConfig};
 use std::collections::VecDeque;
