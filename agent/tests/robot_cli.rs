@@ -227,3 +227,18 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         assert!(err.contains(want), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn version_names_the_build_and_the_kernel() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dcoach-robot"))
+        .arg("--version")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        s.starts_with(&format!("dcoach-robot {} (", env!("CARGO_PKG_VERSION")))
+            && s.contains("kernel"),
+        "{s}"
+    );
+}

@@ -71,7 +71,9 @@ OPTIONS:
     --p-err P          probability that a correction is wrong (default 0)
     --alpha A          feedback probability at the start (default 0.6)
     --tau T            feedback decay per step (default: the preset's)
-    --lr LR            learning rate (default: the preset's, 0.003)
+    --lr LR            learning rate (default: the preset's: 0.003 cartpole
+                       and car-racing, 0.001 duckie, 3e-5 car-racing
+                       --settings refined)
     --no-buffer        the paper's ablation: no correction buffer
     --adam, --sgd      Adam or plain SGD instead of the preset's optimiser
                        (SGD, Adam in car-racing --settings refined)
@@ -181,10 +183,11 @@ OPTIONS:
     --log DIR          write the session log (every tick) here
     --log-max-mb MB    size of one log segment file (default 64)
     --log-keep N       log segment files kept, oldest deleted (default 16)
+    -h, --help         this text
+    -V, --version      the version, the CPU architecture and the kernel in use
 
 SIGTERM or SIGINT stops the motors, writes a checkpoint and exits; a second
 signal exits at once.
-    -h, --help         this text
 ";
 
 fn value<'a>(args: &'a [String], i: &mut usize, flag: &str) -> Result<&'a str, String> {
@@ -626,6 +629,15 @@ fn record_robot_frames(
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if matches!(args.first().map(String::as_str), Some("-V" | "--version")) {
+        println!(
+            "dcoach-robot {} ({}, kernel {:?})",
+            env!("CARGO_PKG_VERSION"),
+            std::env::consts::ARCH,
+            dcoach_agent::gemm::kernel()
+        );
+        return ExitCode::SUCCESS;
+    }
     if args.first().map(String::as_str) == Some("bench") {
         return match dcoach_agent::bench::main_with(&args[1..]) {
             Ok(()) => ExitCode::SUCCESS,
