@@ -876,61 +876,49 @@ pub fn restore<
     Ok(info.meta)
 }
 
-/// Fills the next deferred job from a checkpoint ([`restore_deferred`]).
-pub type FillJob<
-    'a,
+/// Reads deferred job `k` (0: the oldest in flight) of a valid checkpoint
+/// holding `jobs` of them (`CheckpointInfo::deferred_jobs`) for `heads`
+/// heads into `job`, computed: tick, steps and the changes.
+pub fn read_deferred_job<
     const S: usize,
     const H1: usize,
     const H2: usize,
     const A: usize,
-    const X: usize,
-> = &'a mut dyn FnMut(&mut BatchJob<S, H1, H2, A, X>) -> Result<(), CheckpointError>;
-
-/// Reads the deferred mini-batch steps a valid checkpoint of `learner`'s
-/// preset holds (as [`restore`] left `learner`): calls `fill(jobs, job)`
-/// once, where `job` fills the next job in flight (oldest first, computed).
-/// Returns `false` (calling nothing) if the file holds none.
-pub fn restore_deferred<
-    const S: usize,
-    const H1: usize,
-    const H2: usize,
-    const A: usize,
-    const K: usize,
     const X: usize,
 >(
     bytes: &[u8],
-    learner: &Learner<S, H1, H2, A, K, X>,
-    fill: &mut dyn FnMut(usize, FillJob<'_, S, H1, H2, A, X>) -> Result<(), CheckpointError>,
-) -> Result<bool, CheckpointError> {
-    let info = inspect(bytes)?;
-    let Some(jobs) = info.deferred_jobs else {
-        return Ok(false);
-    };
-    let p = Mlp::<S, H1, H2, A>::PARAMS;
-    if info.preset.params() != p {
-        return Err(CheckpointError::BadPayload);
-    }
-    let heads = learner.heads();
+    jobs: usize,
+    heads: usize,
+    k: usize,
+    job: &mut BatchJob<S, H1, H2, A, X>,
+) -> Result<(), CheckpointError> {
+    let len = job_len(heads, Mlp::<S, H1, H2, A>::PARAMS);
+    let end = bytes
+        .len()
+        .checked_sub(4)
+        .ok_or(CheckpointError::BadPayload)?;
+    let first = end
+        .checked_sub(jobs * len)
+        .filter(|_| k < jobs && heads <= 1 + X)
+        .ok_or(CheckpointError::BadPayload)?;
     let mut r = Reader {
-        b: &bytes[..bytes.len() - 4],
-        at: bytes.len() - 4 - jobs * job_len(heads, p),
+        b: &bytes[..end],
+        at: first + k * len,
     };
-    fill(jobs, &mut |job| {
-        job.tick = r.u64()?;
-        job.steps = match r.u32()? {
-            n @ 1..=2 => n as u8,
-            _ => return Err(CheckpointError::BadPayload),
-        };
-        job.heads = heads as u8;
-        for j in 0..heads {
-            let jh = job.head_mut(j);
-            r.f32s(jh.change.params_mut())?;
-            r.f32s(jh.adam_m.params_mut())?;
-            r.f32s(jh.adam_v.params_mut())?;
-        }
-        Ok(())
-    })?;
-    Ok(true)
+    job.tick = r.u64()?;
+    job.steps = match r.u32()? {
+        n @ 1..=2 => n as u8,
+        _ => return Err(CheckpointError::BadPayload),
+    };
+    job.heads = heads as u8;
+    for j in 0..heads {
+        let jh = job.head_mut(j);
+        r.f32s(jh.change.params_mut())?;
+        r.f32s(jh.adam_m.params_mut())?;
+        r.f32s(jh.adam_v.params_mut())?;
+    }
+    job.computed = true;
+    Ok(())
 }
 
 #[cfg(test)]

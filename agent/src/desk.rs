@@ -413,19 +413,30 @@ pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
     if let Some(n) = opts.turn_episodes {
         cfg.turn_episodes = n;
     }
-    let mode = match (opts.learner, opts.batch_delay) {
-        (Some(m), _) => m,
-        (None, Some(_)) => LearnerMode::Offload,
-        (None, None) => LearnerMode::default_for(opts.sim),
-    };
-    cfg.batch_delay = match mode {
-        LearnerMode::Inline => 0,
-        LearnerMode::Offload => opts
-            .batch_delay
-            .unwrap_or(crate::learner::DEFAULT_BATCH_DELAY),
-    };
+    cfg.batch_delay = opts.batch_delay_for(opts.sim);
     if let Some(slack) = opts.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);
+    }
+}
+
+impl DeskOptions {
+    /// `LearnerConfig::batch_delay` of a run of `sim` with these flags: 0
+    /// with `--learner inline`, `--batch-delay` (or
+    /// [`crate::learner::DEFAULT_BATCH_DELAY`]) with `--learner offload`;
+    /// `--batch-delay` alone means offload; neither, the world's default
+    /// ([`LearnerMode::default_for`]).
+    pub fn batch_delay_for(&self, sim: SimKind) -> u32 {
+        let mode = match (self.learner, self.batch_delay) {
+            (Some(m), _) => m,
+            (None, Some(_)) => LearnerMode::Offload,
+            (None, None) => LearnerMode::default_for(sim),
+        };
+        match mode {
+            LearnerMode::Inline => 0,
+            LearnerMode::Offload => self
+                .batch_delay
+                .unwrap_or(crate::learner::DEFAULT_BATCH_DELAY),
+        }
     }
 }
 
@@ -520,15 +531,6 @@ pub fn start_record(
         "arch": std::env::consts::ARCH,
         "version": env!("CARGO_PKG_VERSION"),
     }))
-}
-
-/// The learner settings a desk run of these options uses, whatever its world.
-pub fn learner_config_of(opts: &DeskOptions) -> LearnerConfig {
-    match opts.sim {
-        SimKind::CartPole => cartpole_learner_config(opts),
-        SimKind::CarRacing => crate::pixel_desk::car_racing_learner_config(opts),
-        SimKind::Duckie => crate::duckie_desk::learner_config(opts),
-    }
 }
 
 /// The Cart-Pole learner settings for these options.

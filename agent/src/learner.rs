@@ -551,11 +551,7 @@ impl<
         job.rows = n as u16;
         let mut j = 0;
         self.each_head(|_, h, buffer, _| {
-            let jh = if j == 0 {
-                &mut job.first
-            } else {
-                &mut job.extra[j - 1]
-            };
+            let jh = job.head_mut(j);
             j += 1;
             for r in k * n..(k + 1) * n {
                 // The buffer is not empty when a step is due.
@@ -721,30 +717,65 @@ fn train_single<const S: usize, const H1: usize, const H2: usize, const A: usize
 /// (in chunks of up to [`BATCH_ROWS`], the same gradient bit for bit).
 fn train_batch<const S: usize, const H1: usize, const H2: usize, const A: usize, const K: usize>(
     w: &mut Work<S, H1, H2, A>,
-    mut h: HeadMut<'_, S, H1, H2, A>,
+    h: HeadMut<'_, S, H1, H2, A>,
     cfg: &LearnerConfig,
     buffer: &CorrectionBuffer<S, A, K>,
 ) {
-    let n = cfg.batch_size.max(1) as usize;
     if buffer.is_empty() {
         return;
     }
-    h.policy.prepare_backward(&mut w.batch);
+    let rng = &mut *h.rng;
+    mini_batch_step(
+        w,
+        h.policy,
+        h.adam_m,
+        h.adam_v,
+        h.opt_state,
+        cfg,
+        |w, _, rows| {
+            for r in 0..rows {
+                // Not empty (above): a pair every draw.
+                if let Some(pair) = buffer.sample(rng) {
+                    w.batch.x[r] = pair.state;
+                    w.label[r] = pair.label;
+                }
+            }
+        },
+    );
+}
+
+/// One optimiser step of `policy` on a mini-batch of `N` pairs
+/// (`cfg.batch_size`), in chunks of up to [`BATCH_ROWS`]: `fill(w, from,
+/// rows)` puts pairs `from..from + rows` into `w.batch.x` / `w.label`. The
+/// same gradient bit for bit whatever the chunks; the immediate step's
+/// mini-batch and a deferred job's both come here.
+fn mini_batch_step<const S: usize, const H1: usize, const H2: usize, const A: usize>(
+    w: &mut Work<S, H1, H2, A>,
+    policy: &mut Mlp<S, H1, H2, A>,
+    adam_m: &mut Mlp<S, H1, H2, A>,
+    adam_v: &mut Mlp<S, H1, H2, A>,
+    state: &mut OptimizerState,
+    cfg: &LearnerConfig,
+    mut fill: impl FnMut(&mut Work<S, H1, H2, A>, usize, usize),
+) {
+    let n = cfg.batch_size.max(1) as usize;
+    policy.prepare_backward(&mut w.batch);
     let scale = 1.0 / (n * A) as f32;
     let mut done = 0;
     while done < n {
         let rows = BATCH_ROWS.min(n - done);
-        for r in 0..rows {
-            let Some(pair) = buffer.sample(&mut *h.rng) else {
-                return;
-            };
-            w.batch.x[r] = pair.state;
-            w.label[r] = pair.label;
-        }
-        accumulate(w, h.policy, rows, scale, done == 0);
+        fill(w, done, rows);
+        accumulate(w, policy, rows, scale, done == 0);
         done += rows;
     }
-    apply_grad(w, &mut h, cfg);
+    optim::apply(
+        &cfg.optimizer,
+        state,
+        policy.params_mut(),
+        w.grad.params(),
+        adam_m.params_mut(),
+        adam_v.params_mut(),
+    );
 }
 
 /// Adds the gradient of `scale * 0.5 * sum_d (pi(s)_d - y_d)^2` over the
@@ -943,7 +974,9 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
             return;
         }
         let n = self.rows.max(1) as usize;
-        let scale = 1.0 / (n * A) as f32;
+        // The job's N, whatever `cfg` says now.
+        let mut cfg = *cfg;
+        cfg.batch_size = n as u16;
         let adam = cfg.optimizer.kind == crate::optim::OptimizerKind::Adam;
         let JobScratch {
             work,
@@ -951,36 +984,29 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
             next_m,
             next_v,
         } = scratch;
+        let steps = self.steps as usize;
         for j in 0..self.heads as usize {
-            let jh = if j == 0 {
-                &mut self.first
-            } else {
-                &mut self.extra[j - 1]
-            };
+            let jh = self.head_mut(j);
             next.params_mut().copy_from_slice(jh.change.params());
             if adam {
                 next_m.params_mut().copy_from_slice(jh.adam_m.params());
                 next_v.params_mut().copy_from_slice(jh.adam_v.params());
             }
             let mut state = jh.state;
-            for k in 0..self.steps as usize {
-                next.prepare_backward(&mut work.batch);
-                let mut done = 0;
-                while done < n {
-                    let rows = BATCH_ROWS.min(n - done);
-                    let at = k * n + done;
-                    work.batch.x[..rows].copy_from_slice(&jh.x[at..at + rows]);
-                    work.label[..rows].copy_from_slice(&jh.y[at..at + rows]);
-                    accumulate(work, next, rows, scale, done == 0);
-                    done += rows;
-                }
-                optim::apply(
-                    &cfg.optimizer,
+            for k in 0..steps {
+                let (x, y) = (&jh.x, &jh.y);
+                mini_batch_step(
+                    work,
+                    next,
+                    next_m,
+                    next_v,
                     &mut state,
-                    next.params_mut(),
-                    work.grad.params(),
-                    next_m.params_mut(),
-                    next_v.params_mut(),
+                    &cfg,
+                    |w, from, rows| {
+                        let at = k * n + from;
+                        w.batch.x[..rows].copy_from_slice(&x[at..at + rows]);
+                        w.label[..rows].copy_from_slice(&y[at..at + rows]);
+                    },
                 );
             }
             let diff = |out: &mut Mlp<S, H1, H2, A>, moved: &Mlp<S, H1, H2, A>| {

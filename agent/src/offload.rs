@@ -142,11 +142,6 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
         })
     }
 
-    /// Ticks between drawing a job and adding its change (`D`).
-    pub fn delay(&self) -> u64 {
-        self.delay
-    }
-
     /// Whether a worker thread takes the jobs.
     pub fn threaded(&self) -> bool {
         self.worker.is_some()
@@ -258,59 +253,43 @@ impl<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: 
     }
 
     /// Puts back the deferred steps a checkpoint of `learner` holds
-    /// (`bytes`, already restored into `learner`); `Ok(false)` if it holds
-    /// none (then nothing is in flight).
+    /// (`bytes`, already restored into `learner`), each due `D` after the
+    /// tick it was drawn; `Ok(false)` if it holds none. Only before the
+    /// first tick.
     pub fn restore_from<const K: usize>(
         &mut self,
         bytes: &[u8],
         learner: &Learner<S, H1, H2, A, K, X>,
     ) -> Result<bool, crate::checkpoint::CheckpointError> {
-        let cfg = *learner.config();
-        crate::checkpoint::restore_deferred(bytes, learner, &mut |jobs, f| {
-            if jobs > self.free.len() {
-                return Err(crate::checkpoint::CheckpointError::BadPayload);
-            }
-            self.restore(&cfg, jobs, &mut |_, job| f(job))
-        })
-    }
-
-    /// Puts back the jobs a checkpoint holds: `jobs` jobs, each filled by
-    /// `f(index, job)` (computed), due `D` after the tick each was drawn.
-    /// Only on an offload with nothing in flight, and at most `D + 1` jobs.
-    pub fn restore<E>(
-        &mut self,
-        cfg: &LearnerConfig,
-        jobs: usize,
-        f: &mut dyn FnMut(usize, &mut BatchJob<S, H1, H2, A, X>) -> Result<(), E>,
-    ) -> Result<(), E> {
         assert!(self.in_flight.is_empty(), "restore before the first tick");
-        assert!(
-            jobs <= self.free.len(),
-            "a checkpoint of batch_delay D holds at most D + 1 jobs"
-        );
+        let Some(jobs) = crate::checkpoint::inspect(bytes)?.deferred_jobs else {
+            return Ok(false);
+        };
+        if jobs > self.free.len() {
+            return Err(crate::checkpoint::CheckpointError::BadPayload);
+        }
         for k in 0..jobs {
-            let i = self.free.pop().expect("checked above");
+            let i = *self.free.last().expect("checked above");
             let mut slot = lock(&self.shared.slots[i]);
-            slot.cfg = *cfg;
-            f(k, &mut slot.job)?;
-            slot.job.computed = true;
+            slot.cfg = *learner.config();
+            crate::checkpoint::read_deferred_job(bytes, jobs, learner.heads(), k, &mut slot.job)?;
             let due = slot.job.tick + self.delay;
             drop(slot);
+            self.free.pop();
             // Already computed: the worker never sees it.
-            let number = self.launched;
-            self.launched += 1;
             self.in_flight.push_back(InFlight {
                 slot: i,
-                number,
+                number: self.launched,
                 due,
             });
+            self.launched += 1;
         }
         if self.worker.is_some() {
             let mut q = lock(&self.shared.queue);
             q.launched = self.launched;
             q.done = self.launched;
         }
-        Ok(())
+        Ok(true)
     }
 }
 

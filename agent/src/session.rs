@@ -366,6 +366,22 @@ pub fn resume_newest<
     preset: &str,
     learner: &mut Learner<S, H1, H2, A, K, X>,
 ) -> Result<Option<Resumed>, String> {
+    Ok(newest_valid(dir, preset, learner)?.map(|(r, _)| r))
+}
+
+/// [`resume_newest`], with the bytes of the file it loaded.
+fn newest_valid<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    dir: &Path,
+    preset: &str,
+    learner: &mut Learner<S, H1, H2, A, K, X>,
+) -> Result<Option<(Resumed, Vec<u8>)>, String> {
     let files = list_checkpoints(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     if files.is_empty() {
         return Ok(None);
@@ -381,12 +397,13 @@ pub fn resume_newest<
         };
         match checkpoint::restore(&bytes, preset, learner) {
             Ok(meta) => {
-                return Ok(Some(Resumed {
+                let r = Resumed {
                     path: path.clone(),
                     meta,
                     policy_sha256: crate::desk::params_sha256(learner.policy.params()),
                     refused,
-                }))
+                };
+                return Ok(Some((r, bytes)));
             }
             Err(e @ checkpoint::CheckpointError::PresetMismatch { .. }) => {
                 return Err(format!("{}: {e}", path.display()))
@@ -854,20 +871,21 @@ pub fn prepare<
     };
     let resumed = match (&sess.resume, dir) {
         (ResumeMode::Fresh, _) | (ResumeMode::Auto, None) => None,
-        (ResumeMode::Auto, Some(d)) => resume_newest(d, preset, learner)?,
+        (ResumeMode::Auto, Some(d)) => newest_valid(d, preset, learner)?,
         (ResumeMode::From(p), _) => {
             let bytes = std::fs::read(p).map_err(|e| format!("--resume {}: {e}", p.display()))?;
             let meta = checkpoint::restore(&bytes, preset, learner)
                 .map_err(|e| format!("--resume {}: {e}", p.display()))?;
-            Some(Resumed {
+            let r = Resumed {
                 path: p.clone(),
                 meta,
                 policy_sha256: crate::desk::params_sha256(learner.policy.params()),
                 refused: Vec::new(),
-            })
+            };
+            Some((r, bytes))
         }
     };
-    if let Some(r) = resumed {
+    if let Some((r, bytes)) = resumed {
         for (p, e) in &r.refused {
             eprintln!(
                 "dcoach: refused checkpoint {}: {e}; using the previous one",
@@ -886,9 +904,10 @@ pub fn prepare<
         start.learning = Some(r.meta.learning);
         start.meta.seed = r.meta.seed;
         start.meta.resumes = r.meta.resumes + 1;
+        // The very bytes restored (not the file read again): the jobs in
+        // flight they hold go back when the offload starts.
         if learner.config().batch_delay > 0 {
-            start.deferred_from =
-                Some(std::fs::read(&r.path).map_err(|e| format!("{}: {e}", r.path.display()))?);
+            start.deferred_from = Some(bytes);
         }
         start.resumed = Some(r);
     }

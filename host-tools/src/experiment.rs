@@ -78,7 +78,7 @@ pub fn run(a: Args) -> Result<(), String> {
         batch_delay: a.batch_delay,
         ..DeskOptions::default()
     };
-    let mode = dcoach_agent::desk::learner_config_of(&base).batch_delay;
+    let mode = base.batch_delay_for(sim);
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())

@@ -576,12 +576,7 @@ fn run_robot(cfg: &std::path::Path, opts: &DeskOptions, minutes_given: bool) -> 
         save: opts.save.clone(),
         stop: Some(install_signals()),
         session: opts.session.clone(),
-        batch_delay: match opts.learner {
-            Some(dcoach_agent::desk::LearnerMode::Inline) => 0,
-            _ => opts
-                .batch_delay
-                .unwrap_or(dcoach_agent::learner::DEFAULT_BATCH_DELAY),
-        },
+        batch_delay: opts.batch_delay_for(SimKind::Duckie),
         ..Default::default()
     };
     dcoach_agent::robot::run_robot(cfg, &ro)
