@@ -239,7 +239,34 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Calls per repeat and repeats of measure `name` (`iters` calls a
+    /// repeat unless the plan says otherwise), or `None` when it is skipped.
+    fn rounds(&self, name: &str, iters: u32) -> Option<(u32, usize)> {
+        if self.only.as_deref().is_some_and(|o| o != name) {
+            return None;
+        }
+        Some(match (self.calls, self.quick) {
+            (Some(n), _) => (n, 1),
+            (None, true) => ((iters / 10).max(1), 3),
+            (None, false) => (iters, 9),
+        })
+    }
+
     /// µs per call of `f`, the measure `name` (`iters` calls a repeat).
+    fn time(&self, name: &str, mut f: impl FnMut(), iters: u32) -> f64 {
+        let Some((iters, reps)) = self.rounds(name, iters) else {
+            return f64::NAN;
+        };
+        if self.calls.is_some() {
+            let t = Instant::now();
+            for _ in 0..iters {
+                f();
+            }
+            return t.elapsed().as_secs_f64() * 1e6 / iters.max(1) as f64;
+        }
+        median_us(f, iters, reps)
+    }
+
     /// [`Plan::time`] of `f` alone with `between` after every call, untimed
     /// (e.g. waiting for a worker thread as the rest of a tick period would).
     fn time_paced(
@@ -249,13 +276,8 @@ impl Plan {
         mut between: impl FnMut(),
         iters: u32,
     ) -> f64 {
-        if self.only.as_deref().is_some_and(|o| o != name) {
+        let Some((iters, reps)) = self.rounds(name, iters) else {
             return f64::NAN;
-        }
-        let (iters, reps) = match (self.calls, self.quick) {
-            (Some(n), _) => (n, 1),
-            (None, true) => ((iters / 10).max(1), 3),
-            (None, false) => (iters, 9),
         };
         if self.calls.is_none() {
             f();
@@ -275,24 +297,6 @@ impl Plan {
             .collect();
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
-    }
-
-    fn time(&self, name: &str, mut f: impl FnMut(), iters: u32) -> f64 {
-        if self.only.as_deref().is_some_and(|o| o != name) {
-            return f64::NAN;
-        }
-        if let Some(n) = self.calls {
-            let t = Instant::now();
-            for _ in 0..n {
-                f();
-            }
-            return t.elapsed().as_secs_f64() * 1e6 / n.max(1) as f64;
-        }
-        if self.quick {
-            median_us(f, (iters / 10).max(1), 3)
-        } else {
-            median_us(f, iters, 9)
-        }
     }
 }
 
@@ -610,11 +614,20 @@ fn duckie(plan: &Plan) -> [Measure; 4] {
         BatchJob::<{ duckie::S }, { duckie::H1 }, { duckie::H2 }, { duckie::A }, 0>::boxed();
     let mut opt = JobScratch::boxed();
     lo.learn_deferred(21, &z, &a, &[1.0, -1.0], None, &mut job);
-    let drawn = job.clone();
+    // Computing turns the drawn weights into their change: put only the
+    // weights back before each call (SGD: no moments to restore).
+    let mut drawn = Box::new(lo.policy);
+    drawn
+        .params_mut()
+        .copy_from_slice(job.first.change.params());
     let job_us = plan.time(
         "duckie_batch_job",
         || {
-            job.clone_from(&drawn);
+            job.first
+                .change
+                .params_mut()
+                .copy_from_slice(drawn.params());
+            job.computed = false;
             job.compute(&cfg, &mut opt);
             black_box(&job.first.change);
         },
