@@ -11,7 +11,7 @@ shift || true
 out="${BENCH_OUT:-bench/out}"
 mkdir -p "$out"
 summary="$out/realtime_duckie_${minutes}min.json"
-cargo build --release -q -p dcoach-agent --bin dcoach-robot
+cargo build --release -q -p dcoach-robot --bin dcoach-robot
 bin="${CARGO_TARGET_DIR:-target}/release/dcoach-robot"
 echo "== $minutes real minutes at 30 Hz (Duckie, right lane, simulated teacher); $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)"
 "$bin" --sim duckie --task right-lane --realtime --minutes "$minutes" --eval-episodes 3 \

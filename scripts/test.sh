@@ -14,26 +14,38 @@ cargo test --workspace
 echo "== hardware drivers (dcoach-hw, every driver feature): pty, FIFO, I2C mock, generated frames"
 cargo test -p dcoach-hw --all-features
 
-echo "== robot binary with every driver, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi)"
-cargo build --release -p dcoach-agent --bin dcoach-robot --features robot-drivers --target aarch64-unknown-linux-musl
-robot_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/dcoach-robot"
-file "$robot_bin"
-file "$robot_bin" | grep -q "statically linked" || { echo "dcoach-robot is not statically linked" >&2; exit 1; }
-qemu-aarch64-static "$robot_bin" --help >/dev/null
+echo "== the robot app's robot build (every driver, no simulator): robot.toml files, hw-check against this machine"
+cargo test -p dcoach-robot --no-default-features --features drivers
+robot_tree=$(cargo tree -p dcoach-robot --no-default-features --features drivers -e normal --target aarch64-unknown-linux-musl)
+if grep -q "dcoach-sims" <<<"$robot_tree"; then echo "the robot build links dcoach-sims" >&2; exit 1; fi
+echo "cargo tree: the robot build depends on $(grep -o 'dcoach-[a-z]*' <<<"$robot_tree" | sort -u | tr '\n' ' ')(no dcoach-sims)"
 
-echo "== hw-check (every hw driver linked in), static for aarch64-unknown-linux-musl"
-cargo build --release -p dcoach-hw --bin hw-check --all-features --target aarch64-unknown-linux-musl
-hwcheck_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/hw-check"
-file "$hwcheck_bin"
-file "$hwcheck_bin" | grep -q "statically linked" || { echo "hw-check is not statically linked" >&2; exit 1; }
-qemu-aarch64-static "$hwcheck_bin" --help >/dev/null
+echo "== the robot build, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi): dcoach-robot and hw-check"
+cargo build --release -p dcoach-robot --no-default-features --features drivers --target aarch64-unknown-linux-musl
+xdir=$(mktemp -d)
+for b in dcoach-robot hw-check; do
+  bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/$b"
+  file "$bin"
+  file "$bin" | grep -q "statically linked" || { echo "$b is not statically linked" >&2; exit 1; }
+  qemu-aarch64-static "$bin" --help >/dev/null
+  cp "$bin" "$xdir/robot-build-$b"
+done
+if qemu-aarch64-static "$xdir/robot-build-dcoach-robot" --sim cartpole 2>"$xdir/refused"; then
+  echo "the robot build ran a desk world" >&2; exit 1
+fi
+grep -q "robot build" "$xdir/refused" || { cat "$xdir/refused" >&2; exit 1; }
+echo "robot build: static, refuses --sim with: $(cat "$xdir/refused")"
+
+echo "== the desk build for aarch64 (the simulated worlds, for the exactness checks below)"
+cargo build --release -p dcoach-robot --bin dcoach-robot --target aarch64-unknown-linux-musl
+robot_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/dcoach-robot"
+file "$robot_bin" | grep -q "statically linked" || { echo "dcoach-robot (desk) is not statically linked" >&2; exit 1; }
 
 echo "== cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu"
 # (debug builds: the workspace tests built them; the numeric crates are optimised in dev too)
-cargo build -p dcoach-agent --bin dcoach-robot -p dcoach-host --bin dcoach
+cargo build -p dcoach-robot --bin dcoach-robot -p dcoach-host --bin dcoach
 native_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach-robot"
 dcoach_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach"
-xdir=$(mktemp -d)
 desk_args=(--sim cartpole --minutes 2 --seed 7 --quiet --eval-episodes 3 --checkpoint-every 20)
 "$native_bin" "${desk_args[@]}" --summary "$xdir/x86_64.json" --checkpoint-dir "$xdir/x86_64-ck" --log "$xdir/x86_64-log"
 qemu-aarch64-static "$robot_bin" "${desk_args[@]}" --summary "$xdir/aarch64.json" --checkpoint-dir "$xdir/aarch64-ck" --log "$xdir/aarch64-log"
@@ -93,7 +105,7 @@ echo "== replay of the aarch64 run's session log on this x86-64 workstation"
 "$dcoach_bin" inspect "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
 if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; then
   echo "== the same desk run as the armv7 build under qemu (DB18/DB19)"
-  cargo build --release -p dcoach-agent --bin dcoach-robot --features robot-drivers --target armv7-unknown-linux-musleabihf
+  cargo build --release -p dcoach-robot --bin dcoach-robot --target armv7-unknown-linux-musleabihf
   arm_bin="${CARGO_TARGET_DIR:-target}/armv7-unknown-linux-musleabihf/release/dcoach-robot"
   file "$arm_bin" | grep -q "statically linked" || { echo "armv7 dcoach-robot is not statically linked" >&2; exit 1; }
   qemu-arm-static "$arm_bin" "${desk_args[@]}" --summary "$xdir/armv7.json"

@@ -3,8 +3,10 @@
 //!
 //! The core is `#![no_std]` without `alloc`: every array is sized by a const
 //! generic or a preset constant, so the compiler sizes all memory. The `std`
-//! feature adds the control-tick runtime, the real clock and the
-//! `dcoach-robot` binary.
+//! feature adds the control-tick runtime, the real clock, sessions
+//! (checkpoints, log, replay) and the files below them; `desk` adds the desk
+//! runs of the simulated worlds. The `dcoach-robot` binary is the `robot/`
+//! crate.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
@@ -29,33 +31,29 @@ pub mod alloc_count;
 pub mod bench;
 #[cfg(feature = "std")]
 pub mod clock;
+#[cfg(feature = "std")]
+pub mod console;
 #[cfg(feature = "desk")]
 pub mod desk;
-#[cfg(feature = "desk")]
-pub mod duckie_desk;
 #[cfg(feature = "std")]
 pub mod duckie_features;
 #[cfg(feature = "desk")]
 pub mod experiment;
 #[cfg(feature = "std")]
-pub mod frames;
+pub mod files;
 #[cfg(feature = "std")]
 pub mod npy;
 #[cfg(feature = "std")]
 pub mod offload;
-#[cfg(feature = "desk")]
-pub mod pixel_desk;
 #[cfg(feature = "std")]
 pub mod pixels;
-#[cfg(feature = "desk")]
-pub mod replay;
 #[cfg(feature = "std")]
-pub mod robot;
+pub mod replay;
 #[cfg(feature = "std")]
 pub mod rt;
 #[cfg(feature = "std")]
 pub mod runtime;
-#[cfg(feature = "desk")]
+#[cfg(feature = "std")]
 pub mod session;
 #[cfg(feature = "std")]
 pub mod session_log;

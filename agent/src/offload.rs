@@ -26,6 +26,53 @@ use crate::learner::{BatchJob, JobScratch, LearnReport, Learner, LearnerConfig};
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
+/// Where Algorithm 1's mini-batch steps are taken (`--learner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LearnerMode {
+    /// In the tick that draws them: the paper's Algorithm 1 to the letter.
+    Inline,
+    /// On a worker thread, their change added `batch_delay` ticks later
+    /// (`LearnerConfig::batch_delay`, [`Offload`]).
+    Offload,
+}
+
+impl LearnerMode {
+    /// The mode's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            LearnerMode::Inline => "inline",
+            LearnerMode::Offload => "offload",
+        }
+    }
+
+    /// The mode named `s` (`inline` or `offload`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "inline" => Ok(LearnerMode::Inline),
+            "offload" => Ok(LearnerMode::Offload),
+            other => Err(format!(
+                "--learner: \"{other}\" is not a mode; use offload or inline"
+            )),
+        }
+    }
+
+    /// The batch delay D, control steps, that `--learner mode` and
+    /// `--batch-delay d` ask for: 0 inline; `d` (or
+    /// [`crate::learner::DEFAULT_BATCH_DELAY`]) offload; `d` alone means
+    /// offload; neither, `default`.
+    pub fn batch_delay(mode: Option<Self>, d: Option<u32>, default: Self) -> u32 {
+        let mode = match (mode, d) {
+            (Some(m), _) => m,
+            (None, Some(_)) => LearnerMode::Offload,
+            (None, None) => default,
+        };
+        match mode {
+            LearnerMode::Inline => 0,
+            LearnerMode::Offload => d.unwrap_or(crate::learner::DEFAULT_BATCH_DELAY),
+        }
+    }
+}
+
 /// A job slot: the job and the settings it is to be taken with.
 struct Slot<const S: usize, const H1: usize, const H2: usize, const A: usize, const X: usize> {
     job: Box<BatchJob<S, H1, H2, A, X>>,

@@ -3,7 +3,7 @@
 //! policy reproduces every logged action and the final weights bit for bit.
 
 use crate::checkpoint;
-use crate::desk::params_sha256;
+use crate::files::params_sha256;
 use crate::learner::{Learner, LearnerConfig};
 use crate::session_log::{LogEntry, SessionLog};
 
@@ -265,6 +265,6 @@ fn replay_on_this_thread<
             start["start"]["tick"]
         ));
     }
-    out.weights_sha256 = crate::desk::learner_sha256(&learner);
+    out.weights_sha256 = crate::files::learner_sha256(&learner);
     Ok(out)
 }

@@ -6,8 +6,11 @@
 //! 3. listen: the [`CorrectionInput`] reports the teacher's signals, the
 //!    [`FeedbackMapping`] turns them into `h`;
 //! 4. learn: Algorithm 1 with `(s, a, h)`;
-//! 5. record: a [`TickRecord`] goes to the [`TickSink`] (which must not block);
-//! 6. account: work time, deadline, episode bookkeeping.
+//! 5. outcome: the [`EpisodeMonitor`]'s reward and episode end;
+//! 6. record: a [`TickRecord`] goes to the [`TickSink`] (which must not block);
+//! 7. episode end: the monitor resets (and waits for START), the
+//!    [`LearnerHook`] runs (checkpoints);
+//! 8. account: work time, deadline.
 //!
 //! Sense and act come first so a slow learning step never delays the
 //! actuator. Nothing here allocates during a tick: every buffer is sized
@@ -627,7 +630,8 @@ where
         if rep.corrected {
             ep_corrections += 1;
         }
-        // 6a. episode bookkeeping (before the record so it carries the end);
+        // 5. outcome: the monitor's reward and episode end (before the record,
+        // so it carries the end);
         // a tick spent waiting for START belongs to no episode.
         let mut out = if waited {
             StepOutcome::default()
@@ -642,7 +646,7 @@ where
             ep_steps += 1;
             ep_progress = out.progress;
         }
-        // 5. record
+        // 6. record
         sink.record(&TickRecord {
             t,
             deadline,
@@ -662,6 +666,7 @@ where
             prev_work_ns: prev_work,
             policy: learner.policy.params(),
         });
+        // 7. episode end (reset, wait for START) and the hook (checkpoints)
         if let Some(end) = out.end {
             let rec = EpisodeRecord {
                 index: ep_index,
@@ -697,7 +702,7 @@ where
             offload.as_deref_mut(),
         );
         alloc_count::exit_tick();
-        // 7. account
+        // 8. account
         let work = work_start.elapsed().as_nanos() as u64;
         prev_work = work;
         report.work.add(work);

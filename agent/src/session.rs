@@ -17,7 +17,7 @@
 //! since simulated time has no deadline.
 
 use crate::checkpoint::{self, CheckpointMeta};
-use crate::desk::write_atomic;
+use crate::files::write_atomic;
 use crate::learner::Learner;
 use crate::offload::Offload;
 use crate::runtime::{EpisodeRecord, LearnerHook, TickEnd, TickRecord, TickSink};
@@ -400,7 +400,7 @@ fn newest_valid<
                 let r = Resumed {
                     path: path.clone(),
                     meta,
-                    policy_sha256: crate::desk::params_sha256(learner.policy.params()),
+                    policy_sha256: crate::files::params_sha256(learner.policy.params()),
                     refused,
                 };
                 return Ok(Some((r, bytes)));
@@ -708,7 +708,7 @@ pub fn with_session<
                                                 .params()
                                         ];
                                     let sha = checkpoint::read_policy(&job.buf[..n], &mut pol)
-                                        .map(|_| crate::desk::params_sha256(&pol))
+                                        .map(|_| crate::files::params_sha256(&pol))
                                         .unwrap_or_default();
                                     if let Some(w) = log.as_mut() {
                                         let rec = json!({
@@ -879,7 +879,7 @@ pub fn prepare<
             let r = Resumed {
                 path: p.clone(),
                 meta,
-                policy_sha256: crate::desk::params_sha256(learner.policy.params()),
+                policy_sha256: crate::files::params_sha256(learner.policy.params()),
                 refused: Vec::new(),
             };
             Some((r, bytes))
@@ -1009,7 +1009,7 @@ where
                 "ticks": report.ticks,
                 "final_tick": end.next_tick,
                 "stop": format!("{:?}", report.stop),
-                "weights_sha256": crate::desk::learner_sha256(learner),
+                "weights_sha256": crate::files::learner_sha256(learner),
                 "corrections": learner.stats.corrections,
             }));
             report

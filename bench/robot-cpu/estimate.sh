@@ -65,8 +65,8 @@ fi
 # --- builds ---
 if [[ $build == 1 ]]; then
   if want aarch64; then
-    echo "== build aarch64-unknown-linux-musl (robot-drivers)"
-    cargo build --release -q -p dcoach-agent --bin dcoach-robot --features robot-drivers \
+    echo "== build aarch64-unknown-linux-musl (desk + drivers)"
+    cargo build --release -q -p dcoach-robot --bin dcoach-robot --features drivers \
       --target aarch64-unknown-linux-musl
   fi
   if want armv7; then
@@ -76,14 +76,14 @@ if [[ $build == 1 ]]; then
     a7() {
       CARGO_TARGET_DIR="$a7dir" RUSTFLAGS="-C target-cpu=cortex-a53" \
       CARGO_TARGET_ARMV7_UNKNOWN_LINUX_GNUEABIHF_LINKER=arm-linux-gnueabihf-gcc \
-        cargo build --release -q -p dcoach-agent --bin dcoach-robot \
+        cargo build --release -q -p dcoach-robot --bin dcoach-robot \
         --target armv7-unknown-linux-gnueabihf "$@"
     }
-    a7 --features robot-drivers || { echo "   robot-drivers failed; default features"; a7; }
+    a7 --features drivers || { echo "   drivers failed; default features"; a7; }
   fi
   if [[ $identity == 1 ]]; then
     echo "== build native (x86-64)"
-    cargo build --release -q -p dcoach-agent --bin dcoach-robot
+    cargo build --release -q -p dcoach-robot --bin dcoach-robot
   fi
 fi
 

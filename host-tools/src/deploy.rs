@@ -197,17 +197,18 @@ fn bundle(a: &Args) -> Result<(PathBuf, String), String> {
     let binary = match &a.binary {
         Some(b) => b.clone(),
         None => {
-            println!("building: cargo build --release -p dcoach-agent --bin dcoach-robot --features robot-drivers --target {}", a.target);
+            println!("building: cargo build --release -p dcoach-robot --bin dcoach-robot --no-default-features --features drivers --target {}", a.target);
             let st = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
                 .args([
                     "build",
                     "--release",
                     "-p",
-                    "dcoach-agent",
+                    "dcoach-robot",
                     "--bin",
                     "dcoach-robot",
+                    "--no-default-features",
                     "--features",
-                    "robot-drivers",
+                    "drivers",
                     "--target",
                     &a.target,
                 ])

@@ -1,7 +1,11 @@
 //! `dcoach experiment`: the paper's simulated-teacher learning curves.
 
+use dcoach_agent::desk::DeskResult;
 use dcoach_agent::desk::{DeskOptions, LearnerMode, SimKind};
-use dcoach_agent::experiment::{curve, median, minute_means, run_seeds, settle_minute};
+use dcoach_agent::experiment::{
+    curve, first_minute_reaching, median, median_curve, minute_means, minute_track_fraction,
+    run_seeds, settle_minute,
+};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -47,6 +51,10 @@ pub struct Args {
     /// Write per-seed and mean curves as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Frozen encoder of a world seen through a camera (car-racing: required;
+    /// duckie: default the shipped one, `pooled` for the fixed stand-in).
+    #[arg(long)]
+    encoder: Option<PathBuf>,
 }
 
 fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
@@ -71,11 +79,10 @@ pub fn run(a: Args) -> Result<(), String> {
         use_buffer: !a.no_buffer,
         lr: a.lr,
         eval_episodes: a.eval_episodes,
-        learner: a.learner.as_deref().map(|m| match m {
-            "offload" => LearnerMode::Offload,
-            _ => LearnerMode::Inline,
-        }),
+        learner: a.learner.as_deref().map(LearnerMode::parse).transpose()?,
         batch_delay: a.batch_delay,
+        encoder: a.encoder.clone(),
+        print_episodes: false,
         ..DeskOptions::default()
     };
     let mode = base.batch_delay_for(sim);
@@ -101,6 +108,9 @@ pub fn run(a: Args) -> Result<(), String> {
     let t0 = std::time::Instant::now();
     let results = run_seeds(&base, &seeds, threads)?;
     let wall = t0.elapsed().as_secs_f64();
+    if sim == SimKind::Duckie {
+        return print_track_curve(&a, &results, &seeds, mode, wall);
+    }
     let mean_curve = curve(&results, minutes);
     let settle: Vec<Option<f64>> = results
         .iter()
@@ -167,6 +177,82 @@ pub fn run(a: Args) -> Result<(), String> {
             "allocations_during_ticks": allocs, "runs": per_seed,
         });
         std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap())
+            .map_err(|e| format!("--json {}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Duckie's curve: the track fraction per simulated minute (the median over
+/// seeds of each seed's per-minute mean, and each seed's), the first minute
+/// each seed reaches 90 %, and each final policy alone.
+fn print_track_curve(
+    a: &Args,
+    results: &[DeskResult],
+    seeds: &[u64],
+    batch_delay: u32,
+    wall: f64,
+) -> Result<(), String> {
+    let m = a.minutes.ceil() as usize;
+    let per: Vec<Vec<Option<f64>>> = results
+        .iter()
+        .map(|r| minute_track_fraction(&r.report.episodes, m))
+        .collect();
+    let med = median_curve(&per, m);
+    println!(
+        "minute  median track %   per-seed mean track % of the episodes ending in that minute"
+    );
+    for (i, v) in med.iter().enumerate() {
+        let row: Vec<String> = per
+            .iter()
+            .map(|p| p[i].map_or_else(|| "    -".into(), |x| format!("{:5.1}", 100.0 * x)))
+            .collect();
+        println!("{:6}  {:12.1}    {}", i + 1, 100.0 * v, row.join(" "));
+    }
+    let firsts: Vec<Option<f64>> = per
+        .iter()
+        .map(|p| first_minute_reaching(p, 0.9).map(|m| m as f64))
+        .collect();
+    println!(
+        "first minute with mean track fraction >= 90 %: {:?}; median {}",
+        firsts
+            .iter()
+            .map(|f| f.map(|x| x as u32))
+            .collect::<Vec<_>>(),
+        median(&firsts)
+    );
+    let finals: Vec<f64> = results
+        .iter()
+        .map(|r| {
+            r.summary["final_track_fraction_mean"]
+                .as_f64()
+                .unwrap_or(0.0)
+        })
+        .collect();
+    let mean = finals.iter().sum::<f64>() / finals.len().max(1) as f64;
+    let sd = (finals.iter().map(|f| (f - mean).powi(2)).sum::<f64>()
+        / (finals.len().max(2) - 1) as f64)
+        .sqrt();
+    println!(
+        "final policy without teacher ({} episodes each): mean track % {:.1} (s.d. over seeds {:.1}); per seed {:?}",
+        a.eval_episodes,
+        100.0 * mean,
+        100.0 * sd,
+        finals.iter().map(|f| (1000.0 * f).round() / 10.0).collect::<Vec<_>>()
+    );
+    let allocs: u64 = results
+        .iter()
+        .map(|r| r.report.allocations_during_ticks)
+        .sum();
+    println!("allocations during ticks (all runs): {allocs}");
+    println!("wall time {wall:.1} s");
+    if let Some(path) = &a.json {
+        let doc = json!({
+            "env": "duckie", "minutes": a.minutes, "p_err": a.p_err, "batch_delay": batch_delay,
+            "seeds": seeds, "median_curve": med, "per_seed": per, "first_minute_90": firsts,
+            "final": finals, "final_mean": mean, "allocations_during_ticks": allocs,
+            "weights_sha256": results.iter().map(|r| r.weights_sha256.clone()).collect::<Vec<_>>(),
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&doc).unwrap())
             .map_err(|e| format!("--json {}: {e}", path.display()))?;
     }
     Ok(())

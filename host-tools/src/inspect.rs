@@ -2,7 +2,7 @@
 
 use clap::Args as ClapArgs;
 use dcoach_agent::checkpoint;
-use dcoach_agent::desk::params_sha256;
+use dcoach_agent::files::params_sha256;
 use dcoach_agent::model;
 use dcoach_agent::session_log::{self, LogEntry};
 use std::path::PathBuf;

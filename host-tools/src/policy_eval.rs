@@ -1,9 +1,9 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
+use dcoach_agent::desk::car_racing::{load_policy_as, mean_std, policy_input, score_tracks_with};
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::model::Deployment;
-use dcoach_agent::pixel_desk::{load_policy_as, mean_std, policy_input, score_tracks_with};
 use dcoach_agent::preset::car_racing::MOTION_S;
 use serde_json::json;
 use std::path::Path;

@@ -378,7 +378,7 @@ pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderW
     let shape = EncoderWeights::shape();
     let mut buf = vec![0u8; shape.file_len(EncoderWeights::PARAMS)];
     let n = model::write_model(&shape, w.params(), &mut buf).map_err(|e| e.to_string())?;
-    dcoach_agent::desk::write_atomic(path, &buf[..n])
+    dcoach_agent::files::write_atomic(path, &buf[..n])
         .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(w)
 }
@@ -442,7 +442,7 @@ pub fn run(a: Args) -> Result<(), String> {
         "encoder: {} ({} parameters, sha256 {})",
         a.out.display(),
         EncoderWeights::PARAMS,
-        dcoach_agent::desk::params_sha256(w.params())
+        dcoach_agent::files::params_sha256(w.params())
     );
     let png = a.png.clone().unwrap_or_else(|| a.out.with_extension("png"));
     let mut rng = Pcg64Mcg::seed_from_u64(a.seed ^ 0x9A9);

@@ -462,7 +462,7 @@ fn duckie_in_a_window() {
         &mut p,
     )
     .expect("a Duckie pixel policy");
-    let shipped = dcoach_agent::duckie_desk::shipped_encoder().unwrap();
+    let shipped = dcoach_agent::desk::duckie::shipped_encoder().unwrap();
     assert_eq!(enc.params(), shipped.params());
 
     assert_eq!((img.0, img.1), (WIN_W, WIN_H));

@@ -25,8 +25,6 @@ pub mod signals;
 
 #[cfg(feature = "camera-v4l")]
 pub mod camera;
-#[cfg(feature = "config")]
-pub mod config;
 #[cfg(feature = "std")]
 pub mod device;
 pub mod frame;

@@ -1,5 +1,5 @@
-//! Plain settings of every driver (`std`): filled from `robot.toml` by
-//! [`crate::config`] (feature `config`) or built in code; each driver
+//! Plain settings of every driver (`std`): filled from `robot.toml`
+//! (by `dcoach_robot::config`) or built in code; each driver
 //! module re-exports its own.
 
 use crate::joystick::GamepadMapping;

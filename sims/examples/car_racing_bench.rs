@@ -1,6 +1,6 @@
 //! Steps per second of the Car Racing world with the 96×96 observation
 //! rendered every step, one thread; random (steer, gas) actions and resets
-//! like the Gymnasium side of `bench/car_racing_vs_gym.sh`.
+//! like the Gymnasium side of `research/scripts/car_racing_vs_gym.sh`.
 //!
 //! `cargo run --release -p dcoach-sims --example car_racing_bench -- [STEPS] [--no-render]`
 use dcoach_sims::car_racing::{CarRacing, CarRacingConfig};

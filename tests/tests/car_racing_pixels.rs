@@ -4,9 +4,9 @@
 //! allocation during ticks with the encoder in the loop.
 
 use dcoach_agent::alloc_count::CountingAllocator;
+use dcoach_agent::desk::car_racing::{mean_std, score_tracks_with, EVAL_SEED_BASE};
 use dcoach_agent::desk::{self, DeskOptions, SimKind};
 use dcoach_agent::model::Deployment;
-use dcoach_agent::pixel_desk::{mean_std, score_tracks_with, EVAL_SEED_BASE};
 use dcoach_agent::pixels::load_encoder;
 use dcoach_agent::preset::car_racing;
 use std::path::PathBuf;
@@ -235,7 +235,7 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
         std::thread::Builder::new()
             .stack_size(dcoach_agent::learner::LEARNER_STACK)
             .spawn(move || {
-                use dcoach_agent::pixel_desk::{load_policy_as, policy_input};
+                use dcoach_agent::desk::car_racing::{load_policy_as, policy_input};
                 assert_eq!(policy_input(&p).unwrap(), car_racing::MOTION_S);
                 let (_, heads, deployment) =
                     load_policy_as::<{ car_racing::MOTION_S }>(&p).unwrap();

@@ -6,12 +6,12 @@ use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::duckie as preset;
 use dcoach_agent::duckie_features::{Features, GrayObserver};
 use dcoach_agent::mapping::FeedbackMapping;
-use dcoach_agent::robot::RobotMonitor;
 use dcoach_agent::runtime::{self, Hal, RunConfig, RunControl, TickEnd, TickRecord, TickSink};
 use dcoach_hw::{
     Actuator, Camera, ControlEvents, CorrectionInput, EpisodeEnd, ErrorKind, ErrorType,
     FrameFormat, Kinematics, Stamp, TeacherSignals,
 };
+use dcoach_robot::robot::RobotMonitor;
 use dcoach_sims::duckie::{
     self, DuckieActuator, DuckieCamera, DuckieConfig, DuckieMonitor, DuckieTeacher, DuckieWorld,
 };

@@ -16,11 +16,11 @@ mod triple;
 mod view;
 
 use dcoach_agent::clock::RealClock;
-use dcoach_agent::desk::write_atomic;
 use dcoach_agent::duckie;
 use dcoach_agent::duckie_features::{Features, GrayObserver};
 use dcoach_agent::encoder::Encoder;
 use dcoach_agent::encoder::EncoderWeights;
+use dcoach_agent::files::write_atomic;
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
 use dcoach_agent::model::{self, Shape};
@@ -549,7 +549,7 @@ pub fn run(a: Args) -> Result<(), String> {
         (Some(e), _) => Some(load_encoder(e)?),
         (None, Env::CartPole) => None,
         // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
-        (None, Env::Duckie) => Some(dcoach_agent::duckie_desk::shipped_encoder()?),
+        (None, Env::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
         // A trained Car Racing encoder in the repository (run from its root).
         (None, Env::CarRacing) => {
             let shipped = PathBuf::from("models/encoder-car-racing.dcm");

@@ -1,0 +1,598 @@
+//! Desk runs from pixels: Car Racing seen through its 96×96 camera, the
+//! frozen encoder, the 256-300-300-3 head (512-300-300-3 seeing the view's
+//! motion too, `--motion`), and the path-following teacher
+//! with the paper's feedback model, through the same runtime as the robot
+//! (feature `desk`). Also the teacher-free scoring of a learned policy.
+
+use super::options::{self, DeskOptions};
+use super::summary::{self, DeskResult};
+use crate::encoder::{EncoderWeights, LATENT};
+use crate::learner::LearnerConfig;
+use crate::mapping::FeedbackMapping;
+use crate::model::{self, Deployment};
+use crate::nn::{Activations, Mlp};
+use crate::pixels::{PixelObserver, PixelPipeline};
+use crate::preset::car_racing;
+use crate::runtime::{Hal, RunConfig};
+use bytemuck::Zeroable;
+use dcoach_sims::car_racing::{
+    CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
+    CarRacingTeacher, PursuitParams,
+};
+use dcoach_sims::FeedbackSettings;
+use serde_json::json;
+use std::borrow::Borrow;
+use std::cell::RefCell;
+
+/// First track seed of the teacher-free evaluation at the end of a desk run
+/// (tracks `EVAL_SEED_BASE + k`; `dcoach eval` scores seeds 0.. by default).
+pub const EVAL_SEED_BASE: u64 = 1_000_000;
+
+/// The Car Racing learner settings for these options: the paper's, or with
+/// `--settings refined` this project's ([`car_racing::refined`]).
+pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
+    let mut cfg = if opts.refined {
+        car_racing::refined()
+    } else {
+        car_racing::config()
+    };
+    options::apply_learner_flags(&mut cfg, opts);
+    cfg
+}
+
+/// The simulated teacher's feedback settings for these options (the refined
+/// settings' teacher has a dead zone).
+pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
+    let mut preset = FeedbackSettings::CAR_RACING;
+    if opts.refined {
+        preset.dead_zone[..car_racing::A].copy_from_slice(&car_racing::REFINED_DEAD_ZONE);
+    }
+    options::feedback_settings(opts, preset)
+}
+
+/// The simulated teacher's path follower for these options: the default
+/// one, or with the refined settings slower in bends, slowing only for
+/// bends near enough to see and easing off the gas near its speed target;
+/// `--teacher-lateral-accel`, `--teacher-gas-gain` and
+/// `--teacher-horizon-max` override either.
+pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
+    let mut p = PursuitParams::default();
+    if opts.refined {
+        p.a_lat = car_racing::REFINED_TEACHER_A_LAT;
+        p.gas_gain = car_racing::REFINED_TEACHER_GAS_GAIN;
+        p.horizon_max = car_racing::REFINED_TEACHER_HORIZON_MAX;
+    }
+    PursuitParams {
+        a_lat: opts.teacher_lateral_accel.unwrap_or(p.a_lat),
+        gas_gain: opts.teacher_gas_gain.unwrap_or(p.gas_gain),
+        horizon_max: opts.teacher_horizon_max.unwrap_or(p.horizon_max),
+        ..p
+    }
+}
+
+/// Writes the simulated teacher's settings into a session record or a
+/// summary's `config`, under the same keys in both.
+fn put_teacher_params(v: &mut serde_json::Value, p: &PursuitParams) {
+    v["teacher_lateral_accel"] = json!(p.a_lat);
+    v["teacher_gas_gain"] = json!(p.gas_gain);
+    v["teacher_horizon_max"] = json!(p.horizon_max);
+}
+
+/// Whether each correction also teaches its left–right mirror: `--mirror`,
+/// else on with the refined settings.
+pub fn car_racing_mirror(opts: &DeskOptions) -> bool {
+    opts.mirror.unwrap_or(opts.refined)
+}
+
+/// Candidate tracks per teaching episode (`--teaching-tracks`; 1, a random
+/// track, unless asked: the hardest of three measured no better on average,
+/// docs/results.md).
+pub fn car_racing_teaching_tracks(opts: &DeskOptions) -> u32 {
+    opts.teaching_tracks.unwrap_or(1)
+}
+
+/// The world options of a desk run (rendering on; the authors' optional
+/// no-new-tile limit if asked for).
+pub fn world_config(no_progress_steps: Option<u32>) -> CarRacingConfig {
+    CarRacingConfig {
+        render: true,
+        no_progress_steps,
+        ..Default::default()
+    }
+}
+
+/// One track's result of a teacher-free evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackScore {
+    /// Track seed.
+    pub seed: u64,
+    /// Gymnasium score (sum of rewards).
+    pub score: f64,
+    /// Env steps.
+    pub steps: u32,
+    /// Fraction of tiles visited.
+    pub progress: f64,
+}
+
+/// A Car Racing policy driving from the camera without a teacher: the
+/// frozen encoder's pipeline and the head's activations, allocated once; a
+/// head of `S` = [`LATENT`] inputs sees the latent, one of
+/// [`car_racing::MOTION_S`] also the view's motion.
+pub struct PixelDriver<const S: usize = LATENT> {
+    /// Preprocessing and encoder buffers.
+    pub pipe: Box<PixelPipeline>,
+    acts: Box<Activations<S, 300, 300, 3>>,
+    /// The head's input from the last frame (its latent first).
+    pub z: [f32; S],
+    /// Drive the policy made left–right symmetric: the mean of its output on
+    /// the view and the mirrored output on the mirrored view (one more
+    /// encode and head pass per step).
+    pub symmetric: bool,
+    zm: [f32; S],
+}
+
+impl<const S: usize> PixelDriver<S> {
+    /// A driver seeing through `encoder`.
+    pub fn new(encoder: EncoderWeights) -> Self {
+        PixelDriver {
+            pipe: PixelPipeline::boxed(encoder),
+            acts: Box::new(Zeroable::zeroed()),
+            z: [0.0; S],
+            symmetric: false,
+            zm: [0.0; S],
+        }
+    }
+
+    /// A driver seeing through `encoder`, driving as `deployment` says.
+    pub fn deployed(encoder: EncoderWeights, deployment: Deployment) -> Self {
+        let mut d = Self::new(encoder);
+        d.symmetric = deployment == Deployment::Symmetric;
+        d
+    }
+
+    /// A new track: the view's past is forgotten (heads that see motion).
+    pub fn reset(&mut self) {
+        self.pipe.reset_motion();
+    }
+
+    /// `a = clip(pi(encode(frame)))` to the Car Racing bounds, for a 96×96
+    /// RGB frame.
+    pub fn act(&mut self, policy: &Mlp<S, 300, 300, 3>, frame: &[u8]) -> [f32; 3] {
+        self.act_heads(core::slice::from_ref(&policy), frame)
+    }
+
+    /// [`PixelDriver::act`] for an ensemble: the mean of the heads' outputs
+    /// (each made symmetric if [`PixelDriver::symmetric`]), clipped.
+    pub fn act_heads<P: Borrow<Mlp<S, 300, 300, 3>>>(
+        &mut self,
+        heads: &[P],
+        frame: &[u8],
+    ) -> [f32; 3] {
+        self.pipe
+            .frame
+            .copy_from_slice(&frame[..crate::preprocess::FRAME_BYTES]);
+        self.pipe.features(&mut self.z, self.symmetric);
+        if self.symmetric {
+            self.pipe.mirrored_features(&mut self.zm);
+        }
+        let mut sum = [0.0f32; 3];
+        for h in heads {
+            let policy = h.borrow();
+            policy.forward(&self.z, &mut self.acts);
+            let mut y = self.acts.y;
+            if self.symmetric {
+                policy.forward(&self.zm, &mut self.acts);
+                y = crate::pixels::symmetric_mean(&y, &self.acts.y);
+            }
+            for (s, v) in sum.iter_mut().zip(y) {
+                *s += v;
+            }
+        }
+        let n = heads.len().max(1) as f32;
+        car_racing::clip_action(&sum.map(|v| v / n))
+    }
+}
+
+/// Reads a Car Racing pixel policy written by `dcoach-robot --save`: its
+/// encoder, its heads (one, or more for an ensemble; boxed: 672 KB each) and
+/// how it is to be driven.
+pub fn load_policy(
+    path: &std::path::Path,
+) -> Result<(EncoderWeights, Vec<Box<car_racing::Policy>>, Deployment), String> {
+    load_policy_as::<LATENT>(path)
+}
+
+/// The heads and encoder of a policy file, as [`load_policy`] reads them.
+pub type LoadedPolicy<const S: usize> = (EncoderWeights, Vec<Box<Mlp<S, 300, 300, 3>>>, Deployment);
+
+/// [`load_policy`] for heads of `S` inputs ([`LATENT`], or
+/// [`car_racing::MOTION_S`] for heads that see the view's motion); a file of
+/// other heads is refused, naming both shapes ([`policy_input`] tells which).
+pub fn load_policy_as<const S: usize>(path: &std::path::Path) -> Result<LoadedPolicy<S>, String> {
+    use crate::pixels::{decode_pixel_policy, pixel_policy_error, read_pixel_policy};
+    let bytes = read_pixel_policy(path)?;
+    let n = model::bundle_heads(&bytes)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .max(1);
+    let mut heads: Vec<Box<Mlp<S, 300, 300, 3>>> =
+        (0..n).map(|_| Box::new(Zeroable::zeroed())).collect();
+    let mut slices: Vec<&mut [f32]> = heads.iter_mut().map(|h| h.params_mut()).collect();
+    let (enc, deployment) =
+        decode_pixel_policy(path, &bytes, &car_racing::shape_of::<S>(), &mut slices)?;
+    Ok((enc, heads, deployment))
+}
+
+/// The input size of the first head in the pixel policy at `path`
+/// ([`LATENT`], or [`car_racing::MOTION_S`] for a head that sees the view's
+/// motion), read from its header.
+pub fn policy_input(path: &std::path::Path) -> Result<usize, String> {
+    use crate::pixels::{pixel_policy_error, read_pixel_policy};
+    let bytes = read_pixel_policy(path)?;
+    let enc = model::declared_len(&bytes)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .min(bytes.len());
+    let rest = &bytes[enc..];
+    let head = model::declared_len(rest)
+        .map_err(|e| pixel_policy_error(path, e))?
+        .min(rest.len());
+    let shape = model::read_shape(&rest[..head]).map_err(|e| pixel_policy_error(path, e))?;
+    Ok(shape.dims().first().copied().unwrap_or(0) as usize)
+}
+
+/// Scores `policy` seen through `encoder` on each track seed without a
+/// teacher (Gymnasium's episode rules: 1000 steps, or the lap, or off the
+/// playfield), on `threads` threads; results in seed order.
+pub fn score_tracks(
+    encoder: &EncoderWeights,
+    policy: &car_racing::Policy,
+    seeds: &[u64],
+    threads: usize,
+) -> Vec<TrackScore> {
+    score_tracks_with(
+        encoder,
+        core::slice::from_ref(&policy),
+        seeds,
+        threads,
+        Deployment::Alone,
+    )
+}
+
+/// [`score_tracks`] for the mean of `heads` (one or more), driven as
+/// `deployment` says ([`PixelDriver::deployed`]).
+pub fn score_tracks_with<const S: usize, P: Borrow<Mlp<S, 300, 300, 3>> + Sync>(
+    encoder: &EncoderWeights,
+    heads: &[P],
+    seeds: &[u64],
+    threads: usize,
+    deployment: Deployment,
+) -> Vec<TrackScore> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(vec![None; seeds.len()]);
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1).min(seeds.len().max(1)) {
+            scope.spawn(|| {
+                let mut driver = PixelDriver::deployed(*encoder, deployment);
+                let mut world = CarRacing::new(world_config(None), 0);
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= seeds.len() {
+                        break;
+                    }
+                    world.reset(seeds[i]);
+                    driver.reset();
+                    let mut score = 0.0;
+                    loop {
+                        let a = driver.act_heads(heads, world.frame());
+                        let st = world.step(a);
+                        score += st.reward;
+                        if st.end.is_some() {
+                            break;
+                        }
+                    }
+                    out.lock().unwrap()[i] = Some(TrackScore {
+                        seed: seeds[i],
+                        score,
+                        steps: world.steps,
+                        progress: world.visited_count as f64 / world.n_tiles().max(1) as f64,
+                    });
+                }
+            });
+        }
+    });
+    out.into_inner().unwrap().into_iter().flatten().collect()
+}
+
+/// Frames back a head of `S` inputs sees the view's motion over (0: none).
+fn motion_frames<const S: usize>() -> usize {
+    if S == car_racing::MOTION_S {
+        crate::motion::MOTION_FRAMES
+    } else {
+        0
+    }
+}
+
+/// Mean and population standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    (
+        m,
+        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt(),
+    )
+}
+
+/// Runs one Car Racing desk session from pixels (`opts.encoder` required).
+pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
+    if car_racing_motion(opts) {
+        run_car_racing_as::<{ car_racing::MOTION_S }>(opts)
+    } else {
+        run_car_racing_as::<{ car_racing::S }>(opts)
+    }
+}
+
+/// Whether the heads also see the view's motion (`--motion`, on with
+/// `--settings refined`; [`car_racing::REFINED_MOTION`]).
+pub fn car_racing_motion(opts: &DeskOptions) -> bool {
+    opts.motion
+        .unwrap_or(opts.refined && car_racing::REFINED_MOTION)
+}
+
+/// [`run_car_racing`] with heads of `S` inputs (the latent, or the latent
+/// and its motion).
+fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, String> {
+    let enc_path = opts.encoder.as_ref().ok_or(
+        "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
+    )?;
+    let weights = crate::pixels::load_encoder(enc_path)?;
+    let rate = car_racing::RATE_HZ;
+    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    options::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
+    let settings = car_racing_feedback(opts);
+    let lcfg = car_racing_learner_config(opts);
+    let teaching_tracks = car_racing_teaching_tracks(opts);
+    let wcfg = CarRacingConfig {
+        track_choice: teaching_tracks,
+        ..world_config(opts.no_progress_steps)
+    };
+    let teacher_params = car_racing_teacher_params(opts);
+    let mirror = car_racing_mirror(opts);
+    let run_cfg = RunConfig {
+        rate_hz: rate,
+        max_ticks: Some(ticks),
+        mapping: FeedbackMapping::decoupled(car_racing::A),
+        learning: true,
+        episode_capacity: ticks as usize + 1,
+    };
+    // The learner (about 17 MB with room for three heads) is built and run on a
+    // control thread with a large stack.
+    let (learner, (report, session_stats), given, wrong, start) = std::thread::scope(|scope| {
+        let handle = std::thread::Builder::new()
+            .name("dcoach-tick".into())
+            .stack_size(crate::learner::LEARNER_STACK)
+            .spawn_scoped(scope, move || {
+                let mut learner = Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.seed));
+                // Checkpoints and the session log; simulated time waits for the I/O thread.
+                let mut dsess = opts.session.clone();
+                dsess.opts.wait_when_full = !opts.realtime;
+                let start = crate::session::prepare(&dsess, "car-racing", &mut learner, opts.seed)?;
+                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                let mut run_cfg = run_cfg;
+                run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
+                let mut record = options::start_record(
+                    "car-racing",
+                    [
+                        S,
+                        car_racing::H1,
+                        car_racing::H2,
+                        car_racing::A,
+                        car_racing::K,
+                    ],
+                    opts,
+                    world_seed,
+                    rate,
+                    learner.config(),
+                    &settings,
+                    ticks,
+                )?;
+                record["encoder"] = json!(enc_path.display().to_string());
+                record["mirror"] = json!(mirror);
+                record["motion_frames"] = json!(motion_frames::<S>());
+                record["teaching_tracks"] = json!(teaching_tracks);
+                put_teacher_params(&mut record, &teacher_params);
+                record["encoder_sha256"] = json!(crate::files::params_sha256(weights.params()));
+                let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
+                let mut teacher =
+                    CarRacingTeacher::new(&world, teacher_params, settings, world_seed);
+                teacher.t = start.tick;
+                let mut observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
+                observer.mirror = mirror;
+                let mut hal = Hal {
+                    observer,
+                    actuator: CarRacingActuator::new(&world),
+                    input: teacher,
+                    monitor: CarRacingMonitor::new(&world),
+                    clock: options::DeskClock::new(opts.realtime),
+                };
+                let (report, st) = crate::console::with_printer(opts.print_episodes, |sink| {
+                    crate::session::run_session(
+                        &mut learner,
+                        &mut hal,
+                        &run_cfg,
+                        &dsess,
+                        "car-racing",
+                        record,
+                        &start,
+                        sink,
+                    )
+                })?;
+                let (given, wrong) = (hal.input.model.given, hal.input.model.wrong);
+                Ok::<_, String>((learner, (report, st), given, wrong, start))
+            })
+            .map_err(|e| format!("cannot start the control thread: {e}"))?;
+        handle
+            .join()
+            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
+    })?;
+
+    // The final policy, without teacher, on tracks no run trains on.
+    let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
+        .map(|k| EVAL_SEED_BASE + k)
+        .collect();
+    // A policy taught with mirror twins is deployed made symmetric: scored
+    // so here, and its bundle records it so `dcoach eval` drives it alike.
+    let deployment = if mirror {
+        Deployment::Symmetric
+    } else {
+        Deployment::Alone
+    };
+    let heads: Vec<&Mlp<S, 300, 300, 3>> = learner.deployed_heads().collect();
+    let scores = score_tracks_with(
+        &weights,
+        &heads,
+        &seeds,
+        opts.eval_threads.max(1),
+        deployment,
+    );
+    let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
+    let sha = crate::files::learner_sha256(&learner);
+    if let Some(path) = &opts.save {
+        let es = EncoderWeights::shape();
+        let ps = car_racing::shape_of::<S>();
+        let mut buf = vec![
+            0u8;
+            model::bundle_len(
+                &es,
+                EncoderWeights::PARAMS,
+                &ps,
+                Mlp::<S, 300, 300, 3>::PARAMS,
+                heads.len(),
+                deployment
+            )
+        ];
+        let params: Vec<&[f32]> = heads.iter().map(|h| h.params()).collect();
+        let n = model::write_bundle(&es, weights.params(), &ps, &params, deployment, &mut buf)
+            .map_err(|e| e.to_string())?;
+        crate::files::write_atomic(path, &buf[..n])
+            .map_err(|e| format!("--save {}: {e}", path.display()))?;
+    }
+    let mut summary = summary::summary_json(&summary::SummaryParts {
+        opts,
+        rate_hz: rate,
+        learner: &lcfg,
+        buffer_capacity: learner.buffer.capacity(),
+        stats: &learner.stats,
+        feedback: &settings,
+        given,
+        wrong,
+        report: &report,
+        final_returns: &final_returns,
+        sha: &sha,
+        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        track_fraction: false,
+    });
+    summary["config"]["encoder"] = json!(enc_path.display().to_string());
+    summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
+    put_teacher_params(&mut summary["config"], &teacher_params);
+    summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
+    summary["config"]["mirror"] = json!(mirror);
+    summary["config"]["motion_frames"] = json!(motion_frames::<S>());
+    summary["config"]["teaching_tracks"] = json!(teaching_tracks);
+    summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
+    summary::write_summary(opts, &summary)?;
+    Ok(DeskResult {
+        summary,
+        report,
+        final_returns,
+        weights_sha256: sha,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_refined_teacher_takes_bends_slower_and_eases_off_and_the_flags_override_both() {
+        let mut o = DeskOptions {
+            sim: options::SimKind::CarRacing,
+            ..Default::default()
+        };
+        let default = PursuitParams::default();
+        assert_eq!(car_racing_teacher_params(&o), default);
+        o.refined = true;
+        let r = car_racing_teacher_params(&o);
+        assert_eq!(r.a_lat, car_racing::REFINED_TEACHER_A_LAT);
+        assert!(r.a_lat < default.a_lat);
+        assert_eq!(r.gas_gain, car_racing::REFINED_TEACHER_GAS_GAIN);
+        assert_eq!(default.gas_gain, 0.0, "the default teacher floors it");
+        assert_eq!(r.horizon_max, car_racing::REFINED_TEACHER_HORIZON_MAX);
+        assert_eq!(default.horizon_max, 0.0, "no preview limit by default");
+        assert_eq!(
+            PursuitParams {
+                a_lat: default.a_lat,
+                gas_gain: default.gas_gain,
+                horizon_max: default.horizon_max,
+                ..r
+            },
+            default
+        );
+        o.teacher_horizon_max = Some(0.0);
+        assert_eq!(car_racing_teacher_params(&o).horizon_max, 0.0);
+        o.teacher_horizon_max = None;
+        o.teacher_lateral_accel = Some(150.0);
+        o.teacher_gas_gain = Some(0.0);
+        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.0);
+        o.refined = false;
+        o.teacher_gas_gain = Some(0.2);
+        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
+        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.2);
+    }
+
+    #[test]
+    fn the_refined_settings_teach_two_heads_the_paper_one_and_the_flag_overrides_both() {
+        let mut o = DeskOptions {
+            sim: options::SimKind::CarRacing,
+            ..Default::default()
+        };
+        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        o.refined = true;
+        assert_eq!(
+            car_racing_learner_config(&o).heads,
+            car_racing::REFINED_HEADS
+        );
+        assert_eq!(car_racing::REFINED_HEADS, 2);
+        // Taking turns at driving, a track each; the flag overrides it.
+        assert_eq!(car_racing_learner_config(&o).turn_episodes, 1);
+        o.turn_episodes = Some(0);
+        assert_eq!(car_racing_learner_config(&o).turn_episodes, 0);
+        o.heads = Some(1);
+        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        o.refined = false;
+        o.heads = Some(3);
+        assert_eq!(car_racing_learner_config(&o).heads, 3);
+        assert_eq!(car_racing::Learner::MAX_HEADS, 3);
+    }
+
+    #[test]
+    fn the_refined_heads_see_the_views_motion_the_papers_do_not_and_the_flag_overrides_both() {
+        let mut o = DeskOptions {
+            sim: options::SimKind::CarRacing,
+            ..Default::default()
+        };
+        assert!(!car_racing_motion(&o), "the paper's head sees the latent");
+        o.refined = true;
+        assert!(car_racing_motion(&o));
+        o.motion = Some(false);
+        assert!(!car_racing_motion(&o));
+        o.refined = false;
+        o.motion = Some(true);
+        assert!(car_racing_motion(&o));
+        assert_eq!(motion_frames::<{ car_racing::MOTION_S }>(), 4);
+        assert_eq!(motion_frames::<{ car_racing::S }>(), 0);
+        assert_eq!(car_racing::MOTION_S, 2 * car_racing::S);
+    }
+}

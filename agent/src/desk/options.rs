@@ -1,0 +1,373 @@
+//! The options of a desk run and what every world's run shares: the
+//! flags applied to a preset's learner and teacher, the session log's start
+//! record, the desk clock.
+
+use crate::learner::LearnerConfig;
+pub use crate::offload::LearnerMode;
+use dcoach_hw::Clock;
+use dcoach_sims::{FeedbackSettings, SimClock};
+use serde_json::{json, Value};
+use std::path::PathBuf;
+
+/// Which simulated world.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimKind {
+    /// Continuous Cart-Pole.
+    CartPole,
+    /// Car Racing from pixels (needs an encoder).
+    CarRacing,
+    /// Duckie Racing: the lane simulator's camera (encoder shipped).
+    Duckie,
+}
+
+impl SimKind {
+    /// Parses a `--sim` value.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "cartpole" | "cart-pole" => Ok(SimKind::CartPole),
+            "car-racing" | "car_racing" | "carracing" => Ok(SimKind::CarRacing),
+            "duckie" => Ok(SimKind::Duckie),
+            other => Err(format!(
+                "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing, duckie"
+            )),
+        }
+    }
+    /// Action dimensions of this world's policy.
+    pub fn action_dim(self) -> usize {
+        match self {
+            SimKind::CartPole => crate::preset::cartpole::A,
+            SimKind::CarRacing => crate::preset::car_racing::A,
+            SimKind::Duckie => crate::duckie::A,
+        }
+    }
+    /// The name used in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimKind::CartPole => "cartpole",
+            SimKind::CarRacing => "car-racing",
+            SimKind::Duckie => "duckie",
+        }
+    }
+}
+
+/// Options of one desk run (the `dcoach-robot --sim ...` flags).
+#[derive(Debug, Clone)]
+pub struct DeskOptions {
+    /// The world.
+    pub sim: SimKind,
+    /// Simulated (or, with `realtime`, real) minutes to teach.
+    pub minutes: f64,
+    /// Seed of every random stream of the run.
+    pub seed: u64,
+    /// Probability that a correction is wrong.
+    pub p_err: f64,
+    /// Feedback schedule `alpha` (None: the preset's).
+    pub alpha: Option<f64>,
+    /// Feedback schedule `tau` per step (None: the preset's).
+    pub tau: Option<f64>,
+    /// Use the correction buffer (false: the paper's ablation).
+    pub use_buffer: bool,
+    /// Learning rate (None: the preset's).
+    pub lr: Option<f32>,
+    /// Pace ticks with the real clock instead of the simulated one.
+    pub realtime: bool,
+    /// Episodes to evaluate the final policy without teacher.
+    pub eval_episodes: u32,
+    /// Print one line per episode.
+    pub print_episodes: bool,
+    /// Write the summary JSON here.
+    pub summary: Option<PathBuf>,
+    /// Write the learned policy here.
+    pub save: Option<PathBuf>,
+    /// The frozen encoder model (worlds seen through a camera).
+    pub encoder: Option<PathBuf>,
+    /// The optimiser instead of the preset's (`--adam`, `--sgd`; None: the preset's).
+    pub optimizer: Option<crate::optim::OptimizerKind>,
+    /// Error magnitude `e` (None: the preset's).
+    pub error_magnitude: Option<f32>,
+    /// Correction buffer capacity in pairs (None: the preset's).
+    pub buffer_capacity: Option<u32>,
+    /// Replay a mini-batch every this many control steps (None: the preset's `b`).
+    pub replay_interval: Option<u32>,
+    /// Weight of Algorithm 1's immediate step on each new pair (None: the preset's).
+    pub single_step: Option<f32>,
+    /// Weight average over about this many control steps (None: the preset's; 0 off).
+    pub average_ticks: Option<u32>,
+    /// Control steps before mirror twins join the immediate step (None: the preset's).
+    pub twin_immediate_after: Option<u32>,
+    /// Heads learning the same corrections, deployed as the mean of their
+    /// outputs (None: the preset's; Car Racing holds up to 3).
+    pub heads: Option<u8>,
+    /// With several heads, episodes each drives in turn while teaching
+    /// (None: the preset's; 0: the first head always drives).
+    pub turn_episodes: Option<u32>,
+    /// Where the mini-batch steps are taken (None: the world's default,
+    /// [`LearnerMode::default_for`]).
+    pub learner: Option<LearnerMode>,
+    /// With [`LearnerMode::Offload`], ticks between drawing a mini-batch
+    /// step and adding its change (None: [`crate::learner::DEFAULT_BATCH_DELAY`]).
+    pub batch_delay: Option<u32>,
+    /// How far below the lower action bound a label may go, action units;
+    /// one value for every dimension or one per dimension (None: the
+    /// preset's; the paper's is 0).
+    pub label_low_slack: Option<Vec<f32>>,
+    /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
+    /// most this, action units; one value for every dimension or one per
+    /// dimension (None: the preset's; the paper's is 0).
+    pub dead_zone: Option<Vec<f64>>,
+    /// Car Racing: the simulated teacher's allowed lateral acceleration in
+    /// bends, m/s² (None: the settings' own).
+    pub teacher_lateral_accel: Option<f64>,
+    /// Car Racing: the simulated teacher's gas per m/s below its speed
+    /// target, 1/(m/s), 0 = full gas (None: the settings' own).
+    pub teacher_gas_gain: Option<f64>,
+    /// Car Racing: the farthest bend the simulated teacher slows down for,
+    /// metres, 0 = no limit (None: the settings' own).
+    pub teacher_horizon_max: Option<f64>,
+    /// Car Racing: this project's refined settings instead of the paper's
+    /// (see `preset::car_racing::refined`).
+    pub refined: bool,
+    /// Car Racing: each correction also teaches its left–right mirror
+    /// (None: on with the refined settings, off with the paper's).
+    pub mirror: Option<bool>,
+    /// Car Racing: the heads also see the view's motion, the latent's change
+    /// over the last frames (`--motion on|off`; None: on with `--settings
+    /// refined`).
+    pub motion: Option<bool>,
+    /// Car Racing: end an episode after this many steps without a new tile
+    /// (the authors' experiment option; `None`: Gymnasium's rules).
+    pub no_progress_steps: Option<u32>,
+    /// Car Racing: each teaching episode drives the hardest of this many
+    /// candidate tracks (None: the settings' own; 1 = a random track, as Gymnasium).
+    pub teaching_tracks: Option<u32>,
+    /// Threads for the final teacher-free evaluation.
+    pub eval_threads: usize,
+    /// Duckie: which task (free driving or the right lane).
+    pub task: dcoach_sims::duckie::DuckieTask,
+    /// Duckie: one layout index for every episode (`None`: drawn per episode).
+    pub track: Option<usize>,
+    /// Checkpoints, session log, resume and the stop flag.
+    pub session: crate::session::DeskSession,
+}
+
+impl Default for DeskOptions {
+    fn default() -> Self {
+        DeskOptions {
+            sim: SimKind::CartPole,
+            minutes: 10.0,
+            seed: 0,
+            p_err: 0.0,
+            alpha: None,
+            tau: None,
+            use_buffer: true,
+            lr: None,
+            realtime: false,
+            eval_episodes: 10,
+            print_episodes: true,
+            summary: None,
+            save: None,
+            encoder: None,
+            optimizer: None,
+            error_magnitude: None,
+            buffer_capacity: None,
+            replay_interval: None,
+            single_step: None,
+            average_ticks: None,
+            twin_immediate_after: None,
+            heads: None,
+            turn_episodes: None,
+            learner: None,
+            batch_delay: None,
+            label_low_slack: None,
+            dead_zone: None,
+            teacher_lateral_accel: None,
+            teacher_gas_gain: None,
+            teacher_horizon_max: None,
+            refined: false,
+            mirror: None,
+            motion: None,
+            no_progress_steps: None,
+            teaching_tracks: None,
+            eval_threads: 1,
+            task: dcoach_sims::duckie::DuckieTask::RightLane,
+            track: None,
+            session: Default::default(),
+        }
+    }
+}
+
+/// The clock of a desk run: the real one (`--realtime`) or simulated time,
+/// so each world's session is written (and compiled) once for both.
+#[derive(Debug, Clone, Copy)]
+pub enum DeskClock {
+    /// CLOCK_MONOTONIC, ticks paced at the world's rate.
+    Real(crate::clock::RealClock),
+    /// Simulated time from zero: waits return at once.
+    Sim(SimClock),
+}
+
+impl DeskClock {
+    /// The real clock when `realtime`, else simulated time.
+    pub fn new(realtime: bool) -> Self {
+        if realtime {
+            DeskClock::Real(crate::clock::RealClock)
+        } else {
+            DeskClock::Sim(SimClock::new())
+        }
+    }
+}
+
+impl dcoach_hw::ErrorType for DeskClock {
+    type Error = dcoach_hw::ErrorKind;
+}
+
+impl Clock for DeskClock {
+    fn now(&mut self) -> dcoach_hw::Instant {
+        match self {
+            DeskClock::Real(c) => c.now(),
+            DeskClock::Sim(c) => c.now(),
+        }
+    }
+
+    fn wait_until(&mut self, deadline: dcoach_hw::Instant) -> Result<(), Self::Error> {
+        match self {
+            DeskClock::Real(c) => c.wait_until(deadline),
+            DeskClock::Sim(c) => match c.wait_until(deadline) {
+                Ok(()) => Ok(()),
+                Err(never) => match never {},
+            },
+        }
+    }
+}
+
+/// Applies the learner flags every world shares (`--no-buffer`, `--adam`, `--sgd`,
+/// `--lr`, `--error-magnitude`, `--buffer-capacity`, `--replay-interval`,
+/// `--single-step`, `--average-ticks`, `--twin-immediate-after`,
+/// `--label-low-slack`) to a preset's settings.
+pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
+    cfg.use_buffer = opts.use_buffer;
+    if let Some(kind) = opts.optimizer {
+        cfg.optimizer.kind = kind;
+    }
+    if let Some(lr) = opts.lr {
+        cfg.optimizer.lr = lr;
+    }
+    if let Some(e) = opts.error_magnitude {
+        cfg.error_magnitude = e;
+    }
+    if let Some(k) = opts.buffer_capacity {
+        cfg.buffer_capacity = k;
+    }
+    if let Some(b) = opts.replay_interval {
+        cfg.buffer_update_interval = b;
+    }
+    if let Some(w) = opts.single_step {
+        cfg.single_step = w;
+    }
+    if let Some(n) = opts.average_ticks {
+        cfg.average_ticks = n;
+    }
+    if let Some(n) = opts.twin_immediate_after {
+        cfg.twin_immediate_after = n;
+    }
+    if let Some(n) = opts.heads {
+        cfg.heads = n;
+    }
+    if let Some(n) = opts.turn_episodes {
+        cfg.turn_episodes = n;
+    }
+    cfg.batch_delay = opts.batch_delay_for(opts.sim);
+    if let Some(slack) = opts.label_low_slack.as_deref() {
+        cfg.label_low_slack = per_dimension(slack);
+    }
+}
+
+impl DeskOptions {
+    /// `LearnerConfig::batch_delay` of a run of `sim` with these flags: 0
+    /// with `--learner inline`, `--batch-delay` (or
+    /// [`crate::learner::DEFAULT_BATCH_DELAY`]) with `--learner offload`;
+    /// `--batch-delay` alone means offload; neither, the world's default
+    /// ([`LearnerMode::default_for`]).
+    pub fn batch_delay_for(&self, sim: SimKind) -> u32 {
+        LearnerMode::batch_delay(
+            self.learner,
+            self.batch_delay,
+            LearnerMode::default_for(sim),
+        )
+    }
+}
+
+impl LearnerMode {
+    /// The default of each world: offload for Duckie, the robot's task,
+    /// whose ticks are real time on a small CPU; inline for Cart-Pole and
+    /// Car Racing, the paper's simulated-teacher experiments, run as the
+    /// paper ran them.
+    pub fn default_for(sim: SimKind) -> Self {
+        match sim {
+            SimKind::Duckie => LearnerMode::Offload,
+            _ => LearnerMode::Inline,
+        }
+    }
+}
+
+/// A flag's values as one per action dimension: a single value for every
+/// dimension, or one each (the rest 0).
+fn per_dimension<T: Copy + Default, const N: usize>(values: &[T]) -> [T; N] {
+    match values {
+        [all] => [*all; N],
+        per_dim => core::array::from_fn(|d| per_dim.get(d).copied().unwrap_or_default()),
+    }
+}
+
+/// Refuses a `--buffer-capacity` larger than the preset's buffer type holds.
+pub fn check_buffer_capacity(opts: &DeskOptions, max: usize, world: &str) -> Result<(), String> {
+    match opts.buffer_capacity {
+        Some(k) if k as usize > max || k == 0 => Err(format!(
+            "--buffer-capacity {k}: the {world} preset holds 1 to {max} pairs; pick a value in that range"
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// The simulated teacher's feedback settings: the preset's, overridden by
+/// `--alpha`, `--tau`, `--p-err` and `--dead-zone`.
+pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> FeedbackSettings {
+    FeedbackSettings {
+        alpha: opts.alpha.unwrap_or(preset.alpha),
+        tau: opts.tau.unwrap_or(preset.tau),
+        p_err: opts.p_err,
+        dead_zone: opts
+            .dead_zone
+            .as_deref()
+            .map_or(preset.dead_zone, per_dimension),
+    }
+}
+
+/// The session log's start record of a desk run (worlds add their own
+/// fields): what `dcoach replay` needs to run the session again.
+#[allow(clippy::too_many_arguments)]
+pub fn start_record(
+    preset: &str,
+    shape: [usize; 5],
+    opts: &DeskOptions,
+    world_seed: u64,
+    rate_hz: f64,
+    learner: &LearnerConfig,
+    feedback: &FeedbackSettings,
+    target_ticks: u64,
+) -> Result<Value, String> {
+    Ok(json!({
+        "preset": preset,
+        "shape": shape,
+        "seed": opts.seed,
+        "world_seed": world_seed,
+        "env": opts.sim.name(),
+        "rate_hz": rate_hz,
+        "realtime": opts.realtime,
+        "learner_config": serde_json::to_value(learner).map_err(|e| e.to_string())?,
+        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": &feedback.dead_zone[..opts.sim.action_dim()]},
+        "target_ticks": target_ticks,
+        "arch": std::env::consts::ARCH,
+        "version": env!("CARGO_PKG_VERSION"),
+    }))
+}

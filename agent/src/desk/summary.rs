@@ -1,0 +1,154 @@
+//! The outcome of a desk run and the one summary builder every world's run
+//! calls, adding its own fields.
+
+use super::options::DeskOptions;
+use crate::files::write_atomic;
+use crate::learner::LearnerConfig;
+use crate::runtime::{RunReport, WorkStats};
+use crate::session_log::end_name;
+use dcoach_sims::FeedbackSettings;
+use serde_json::{json, Value};
+
+/// The outcome of a desk run.
+#[derive(Debug, Clone)]
+pub struct DeskResult {
+    /// The summary as written to `--summary`.
+    pub summary: Value,
+    /// The runtime's report.
+    pub report: RunReport,
+    /// Returns of the final policy without teacher.
+    pub final_returns: Vec<f64>,
+    /// SHA-256 of the final policy parameters (little-endian f32).
+    pub weights_sha256: String,
+}
+
+/// p50, p99, max and mean of `w`, microseconds.
+pub fn stats_us(w: &WorkStats) -> Value {
+    json!({
+        "p50": w.quantile_ns(0.5) as f64 / 1e3,
+        "p99": w.quantile_ns(0.99) as f64 / 1e3,
+        "max": w.max_ns as f64 / 1e3,
+        "mean": w.mean_ns() / 1e3,
+    })
+}
+
+/// Mean of `v` (0 when empty).
+pub fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        0.0
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+/// What every desk run's summary reports, whatever the world.
+pub struct SummaryParts<'a> {
+    /// The run's options.
+    pub opts: &'a DeskOptions,
+    /// Control rate, ticks per second.
+    pub rate_hz: f64,
+    /// The learner's settings.
+    pub learner: &'a LearnerConfig,
+    /// Buffer capacity `K` of the preset.
+    pub buffer_capacity: usize,
+    /// The learner's counters at the end.
+    pub stats: &'a crate::learner::LearnerStats,
+    /// The teacher's feedback settings.
+    pub feedback: &'a FeedbackSettings,
+    /// Corrections the teacher gave.
+    pub given: u64,
+    /// Corrections with a wrong dimension.
+    pub wrong: u64,
+    /// The runtime's report.
+    pub report: &'a RunReport,
+    /// Returns of the final policy without teacher.
+    pub final_returns: &'a [f64],
+    /// SHA-256 of the final policy.
+    pub sha: &'a str,
+    /// The session block (checkpoints, log, resume).
+    pub session: Value,
+    /// Add each episode's `track_fraction` (worlds that measure progress).
+    pub track_fraction: bool,
+}
+
+/// The summary JSON every desk run writes; callers add their world's fields.
+pub fn summary_json(p: &SummaryParts<'_>) -> Value {
+    let (l, f, r) = (p.learner, p.feedback, p.report);
+    let episodes: Vec<Value> = r
+        .episodes
+        .iter()
+        .map(|e| {
+            let mut v = json!({
+                "return": e.ret,
+                "steps": e.steps,
+                "corrections": e.corrections,
+                "end_minute": e.end_minute,
+                "end": end_name(e.end),
+            });
+            if p.track_fraction {
+                v["track_fraction"] = json!(e.progress.max(0.0));
+            }
+            v
+        })
+        .collect();
+    json!({
+        "env": p.opts.sim.name(),
+        "seed": p.opts.seed,
+        "steps": r.ticks,
+        "sim_minutes": r.run_seconds / 60.0,
+        "realtime": p.opts.realtime,
+        "rate_hz": p.rate_hz,
+        "config": {
+            "optimizer": format!("{:?}", l.optimizer.kind),
+            "lr": l.optimizer.lr,
+            "buffer_capacity": p.buffer_capacity,
+            "batch_size": l.batch_size,
+            "buffer_update_interval": l.buffer_update_interval,
+            "min_replay": l.min_replay,
+            "error_magnitude": l.error_magnitude,
+            "use_buffer": l.use_buffer,
+            "single_step": l.single_step,
+            "average_ticks": l.average_ticks,
+            "twin_immediate_after": l.twin_immediate_after,
+            "heads": l.heads.max(1),
+            "turn_episodes": l.turn_episodes,
+            "learner": if l.batch_delay > 0 { "offload" } else { "inline" },
+            "batch_delay": l.batch_delay,
+            "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
+            "alpha": f.alpha,
+            "tau": f.tau,
+            "p_err": f.p_err,
+            "dead_zone": &f.dead_zone[..p.opts.sim.action_dim()],
+        },
+        "episodes": episodes,
+        "corrections": p.stats.corrections,
+        "corrections_wrong": p.wrong,
+        "feedback_given": p.given,
+        "updates": {"single": p.stats.single_updates, "batch": p.stats.batch_updates},
+        "tick_work_us": stats_us(&r.work),
+        "wake_lateness_us": stats_us(&r.lateness),
+        "sense_us": stats_us(&r.sense),
+        "agent_work_us": stats_us(&r.agent_work),
+        "deadline_overruns": r.deadline_overruns,
+        "batch_overruns": r.batch_overruns,
+        "batch_wait_us": r.batch_wait_ns as f64 / 1e3,
+        "sense_failures": r.sense_failures,
+        "allocations_during_ticks": r.allocations_during_ticks,
+        "frees_during_ticks": r.frees_during_ticks,
+        "allocation_counting": r.allocation_counting,
+        "final_policy_returns": p.final_returns,
+        "final_policy_mean": mean(p.final_returns),
+        "weights_sha256": p.sha,
+        "session": p.session,
+    })
+}
+
+/// Writes the summary to `--summary` when asked.
+pub fn write_summary(opts: &DeskOptions, summary: &Value) -> Result<(), String> {
+    if let Some(path) = &opts.summary {
+        let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
+        write_atomic(path, text.as_bytes())
+            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,960 @@
+//! `robot.toml`: the robot's one configuration file, and
+//! Duckietown's kinematics calibration file.
+//!
+//! [`load`] reads and validates a file; [`parse`] does the same for a
+//! string. Validation collects every problem and names each by its key and
+//! the allowed values, e.g.
+//! `motors.driver: unknown value "i2c"; expected one of "pca9685", "serial"`.
+//! Relative paths in the file are taken relative to the file's folder.
+//! See `config/robot.db21.toml` and `config/robot.db19.toml`.
+
+use dcoach_hw::joystick::{AxisMap, ButtonAction, ButtonMap, GamepadMapping};
+use dcoach_hw::kinematics::Kinematics;
+use dcoach_hw::settings::{
+    CameraConfig, CaptureFormat, GamepadConfig, GpioDirection, HatVersion, Pca9685Config,
+    SerialMotorConfig,
+};
+use dcoach_hw::signals::ControlEvents;
+use serde::Deserialize;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The learning preset named in the file (the agent interprets it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Preset {
+    /// `"cartpole"`.
+    Cartpole,
+    /// `"car_racing"`.
+    CarRacing,
+    /// `"duckie"`.
+    Duckie,
+}
+
+impl Preset {
+    /// The name as written in `robot.toml`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Preset::Cartpole => "cartpole",
+            Preset::CarRacing => "car_racing",
+            Preset::Duckie => "duckie",
+        }
+    }
+}
+
+/// Which motor driver to use, with its settings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MotorsConfig {
+    /// Stock HAT: PCA9685 on I²C (`motors.driver = "pca9685"`).
+    Pca9685(Pca9685Config),
+    /// Serial microcontroller (`motors.driver = "serial"`).
+    Serial(SerialMotorConfig),
+}
+
+/// Where files live.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Paths {
+    /// Folder for checkpoints.
+    pub checkpoint_dir: PathBuf,
+    /// Folder for session logs.
+    pub log_dir: PathBuf,
+    /// Frozen image encoder file, if the preset uses one.
+    pub encoder: Option<PathBuf>,
+    /// Policy to start from (model file), if any.
+    pub policy: Option<PathBuf>,
+}
+
+/// A validated `robot.toml`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotConfig {
+    /// Robot name (free text, for logs).
+    pub name: String,
+    /// Control ticks per second, in Hz.
+    pub tick_rate_hz: f64,
+    /// Learning preset.
+    pub preset: Preset,
+    /// Camera, if the file has a `[camera]` section.
+    pub camera: Option<CameraConfig>,
+    /// Motor driver and its settings.
+    pub motors: MotorsConfig,
+    /// Gamepad and its mapping.
+    pub gamepad: GamepadConfig,
+    /// Kinematics: the calibration file's values (or Duckietown's defaults)
+    /// plus `v_max`/`omega_max`.
+    pub kinematics: Kinematics,
+    /// The calibration file read, if any.
+    pub calibration_path: Option<PathBuf>,
+    /// File locations.
+    pub paths: Paths,
+}
+
+/// Why a configuration was rejected: every problem, each naming its key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConfigError {
+    /// The file, if one was read.
+    pub file: Option<PathBuf>,
+    /// `(key, message)` pairs; key is dotted (`motors.serial.baud`), or
+    /// empty for a syntax error.
+    pub problems: Vec<(String, String)>,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let file = self.file.as_ref().map(|p| p.display().to_string());
+        let file = file.as_deref().unwrap_or("robot.toml");
+        for (i, (k, m)) in self.problems.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            if k.is_empty() {
+                write!(f, "{file}: {m}")?;
+            } else {
+                write!(f, "{file}: {k}: {m}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+// ---- the file as written -------------------------------------------------
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    name: Option<String>,
+    tick_rate_hz: Option<f64>,
+    preset: Option<String>,
+    camera: Option<RawCamera>,
+    motors: Option<RawMotors>,
+    gamepad: Option<RawGamepad>,
+    calibration: Option<RawCalibration>,
+    paths: Option<RawPaths>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    device: Option<String>,
+    width: Option<i64>,
+    height: Option<i64>,
+    fps: Option<i64>,
+    format: Option<String>,
+    timeout_ms: Option<i64>,
+    buffers: Option<i64>,
+    out_width: Option<i64>,
+    out_height: Option<i64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawMotors {
+    driver: Option<String>,
+    pca9685: Option<RawPca>,
+    serial: Option<RawSerial>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawPca {
+    i2c_device: Option<String>,
+    address: Option<i64>,
+    hat: Option<String>,
+    pwm_frequency_hz: Option<f64>,
+    deadzone: Option<f64>,
+    gpio: Option<RawGpio>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawGpio {
+    chip: Option<String>,
+    in1_line: Option<i64>,
+    in2_line: Option<i64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawSerial {
+    device: Option<String>,
+    baud: Option<i64>,
+    ttl_ms: Option<i64>,
+    link_timeout_ms: Option<i64>,
+    reconnect_min_ms: Option<i64>,
+    reconnect_max_ms: Option<i64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawGamepad {
+    device: Option<String>,
+    threshold: Option<f64>,
+    reconnect_interval_ms: Option<i64>,
+    axes: Option<Vec<RawAxis>>,
+    buttons: Option<toml::Table>,
+    signal_buttons: Option<Vec<RawSignalButton>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAxis {
+    axis: i64,
+    negative: Option<i64>,
+    positive: Option<i64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSignalButton {
+    button: i64,
+    signal: i64,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawCalibration {
+    kinematics: Option<String>,
+    v_max: Option<f64>,
+    omega_max: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawPaths {
+    checkpoint_dir: Option<String>,
+    log_dir: Option<String>,
+    encoder: Option<String>,
+    policy: Option<String>,
+}
+
+// ---- validation ------------------------------------------------------------
+
+struct V {
+    problems: Vec<(String, String)>,
+    base: Option<PathBuf>,
+}
+
+fn quoted(xs: &[&str]) -> String {
+    xs.iter()
+        .map(|x| format!("\"{x}\""))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl V {
+    fn bad(&mut self, key: &str, msg: impl Into<String>) {
+        self.problems.push((key.into(), msg.into()));
+    }
+    fn choice<T: Copy>(
+        &mut self,
+        key: &str,
+        v: Option<&str>,
+        default: T,
+        allowed: &[(&str, T)],
+    ) -> T {
+        let Some(v) = v else { return default };
+        if let Some((_, t)) = allowed.iter().find(|(n, _)| *n == v) {
+            return *t;
+        }
+        let names: Vec<&str> = allowed.iter().map(|(n, _)| *n).collect();
+        self.bad(
+            key,
+            format!("unknown value \"{v}\"; expected one of {}", quoted(&names)),
+        );
+        default
+    }
+    fn int(&mut self, key: &str, v: Option<i64>, default: i64, lo: i64, hi: i64) -> i64 {
+        let Some(x) = v else { return default };
+        if x < lo || x > hi {
+            self.bad(
+                key,
+                format!("{x} is out of range; expected an integer in {lo}..={hi}"),
+            );
+            return default;
+        }
+        x
+    }
+    fn float(
+        &mut self,
+        key: &str,
+        v: Option<f64>,
+        default: f64,
+        lo: f64,
+        hi: f64,
+        what: &str,
+    ) -> f64 {
+        let Some(x) = v else { return default };
+        if !(x.is_finite() && x >= lo && x <= hi) {
+            self.bad(
+                key,
+                format!("{x} is out of range; expected {what} in [{lo}, {hi}]"),
+            );
+            return default;
+        }
+        x
+    }
+    fn path(&self, p: &str) -> PathBuf {
+        let p = PathBuf::from(p);
+        match &self.base {
+            Some(b) if p.is_relative() => b.join(p),
+            _ => p,
+        }
+    }
+    fn device(&mut self, key: &str, v: Option<String>, default: &str) -> String {
+        match v {
+            Some(s) if s.is_empty() => {
+                self.bad(
+                    key,
+                    "must not be empty; expected a device path such as \"/dev/...\"",
+                );
+                default.into()
+            }
+            Some(s) => s,
+            None => default.into(),
+        }
+    }
+}
+
+const PRESETS: &[(&str, Preset)] = &[
+    ("cartpole", Preset::Cartpole),
+    ("car_racing", Preset::CarRacing),
+    ("duckie", Preset::Duckie),
+];
+
+const BUTTON_EVENTS: &[(&str, ControlEvents)] = &[
+    ("start", ControlEvents::START),
+    ("emergency_stop", ControlEvents::EMERGENCY_STOP),
+    ("toggle_pause", ControlEvents::TOGGLE_PAUSE),
+    ("save_checkpoint", ControlEvents::SAVE_CHECKPOINT),
+    ("end_episode", ControlEvents::END_EPISODE),
+    ("quit", ControlEvents::QUIT),
+];
+
+/// Parses and validates `robot.toml` text; relative paths are resolved
+/// against `base` (the file's folder) when given.
+pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError> {
+    let raw: RawFile = toml::from_str(text).map_err(|e| syntax_error(text, &e))?;
+    let mut v = V {
+        problems: Vec::new(),
+        base: base.map(Path::to_path_buf),
+    };
+
+    let name = raw.name.unwrap_or_else(|| "duckiebot".into());
+    let tick_rate_hz = v.float(
+        "tick_rate_hz",
+        raw.tick_rate_hz,
+        15.0,
+        0.1,
+        1000.0,
+        "a rate in Hz",
+    );
+    let n_before = v.problems.len();
+    let preset = match raw.preset.as_deref() {
+        None => {
+            v.bad(
+                "preset",
+                format!(
+                    "missing; expected one of {}",
+                    quoted(&["cartpole", "car_racing", "duckie"])
+                ),
+            );
+            Preset::Duckie
+        }
+        p => v.choice("preset", p, Preset::Duckie, PRESETS),
+    };
+    let preset_ok = v.problems.len() == n_before;
+
+    // [camera]
+    let camera = raw.camera.map(|c| {
+        let d = CameraConfig::default();
+        let format = v.choice(
+            "camera.format",
+            c.format.as_deref(),
+            d.format,
+            &[("mjpeg", CaptureFormat::Mjpeg), ("yuyv", CaptureFormat::Yuyv), ("grey", CaptureFormat::Grey)],
+        );
+        let width = v.int("camera.width", c.width, d.width as i64, 16, 8192) as u32;
+        let height = v.int("camera.height", c.height, d.height as i64, 16, 8192) as u32;
+        let out_width = v.int("camera.out_width", c.out_width, d.out_width as i64, 1, 4096) as u16;
+        let out_height = v.int("camera.out_height", c.out_height, d.out_height as i64, 1, 4096) as u16;
+        if out_width as u32 > width || out_height as u32 > height {
+            v.bad("camera.out_width", format!("the output {out_width}x{out_height} must not exceed the capture size {width}x{height}"));
+        }
+        CameraConfig {
+            device: v.device("camera.device", c.device, &d.device),
+            width,
+            height,
+            fps: v.int("camera.fps", c.fps, d.fps as i64, 1, 240) as u32,
+            format,
+            timeout: Duration::from_millis(v.int("camera.timeout_ms", c.timeout_ms, 500, 1, 60_000) as u64),
+            buffers: v.int("camera.buffers", c.buffers, d.buffers as i64, 2, 32) as u32,
+            out_width,
+            out_height,
+        }
+    });
+
+    // [motors]
+    let rm = raw.motors.unwrap_or_default();
+    #[derive(Clone, Copy)]
+    enum Drv {
+        Pca,
+        Ser,
+    }
+    let drv = match rm.driver.as_deref() {
+        None => {
+            v.bad(
+                "motors.driver",
+                "missing; expected one of \"pca9685\", \"serial\"",
+            );
+            Drv::Pca
+        }
+        d => v.choice(
+            "motors.driver",
+            d,
+            Drv::Pca,
+            &[("pca9685", Drv::Pca), ("serial", Drv::Ser)],
+        ),
+    };
+    let motors = match drv {
+        Drv::Pca => {
+            let p = rm.pca9685.unwrap_or_default();
+            let d = Pca9685Config::default();
+            let hat = v.choice(
+                "motors.pca9685.hat",
+                p.hat.as_deref(),
+                d.hat,
+                &[
+                    ("v1", HatVersion::V1),
+                    ("v2", HatVersion::V2),
+                    ("v3", HatVersion::V3),
+                ],
+            );
+            let g = p.gpio.unwrap_or_default();
+            let gd = GpioDirection::default();
+            MotorsConfig::Pca9685(Pca9685Config {
+                i2c_device: v.device("motors.pca9685.i2c_device", p.i2c_device, &d.i2c_device),
+                address: v.int(
+                    "motors.pca9685.address",
+                    p.address,
+                    d.address as i64,
+                    0x03,
+                    0x77,
+                ) as u8,
+                hat,
+                pwm_frequency_hz: v.float(
+                    "motors.pca9685.pwm_frequency_hz",
+                    p.pwm_frequency_hz,
+                    1600.0,
+                    24.0,
+                    1600.0,
+                    "a frequency in Hz",
+                ) as f32,
+                deadzone: v.float(
+                    "motors.pca9685.deadzone",
+                    p.deadzone,
+                    d.deadzone as f64,
+                    0.0,
+                    1.0,
+                    "a wheel-command fraction",
+                ) as f32,
+                gpio: GpioDirection {
+                    chip: v.device("motors.pca9685.gpio.chip", g.chip, &gd.chip),
+                    in1_line: v.int(
+                        "motors.pca9685.gpio.in1_line",
+                        g.in1_line,
+                        gd.in1_line as i64,
+                        0,
+                        1023,
+                    ) as u32,
+                    in2_line: v.int(
+                        "motors.pca9685.gpio.in2_line",
+                        g.in2_line,
+                        gd.in2_line as i64,
+                        0,
+                        1023,
+                    ) as u32,
+                },
+            })
+        }
+        Drv::Ser => {
+            let s = rm.serial.unwrap_or_default();
+            let d = SerialMotorConfig::default();
+            let ms = |x: Duration| x.as_millis() as i64;
+            let min = v.int(
+                "motors.serial.reconnect_min_ms",
+                s.reconnect_min_ms,
+                ms(d.reconnect_min),
+                1,
+                60_000,
+            );
+            let max = v.int(
+                "motors.serial.reconnect_max_ms",
+                s.reconnect_max_ms,
+                ms(d.reconnect_max),
+                1,
+                600_000,
+            );
+            if max < min {
+                v.bad(
+                    "motors.serial.reconnect_max_ms",
+                    format!("{max} is below motors.serial.reconnect_min_ms ({min})"),
+                );
+            }
+            MotorsConfig::Serial(SerialMotorConfig {
+                device: v.device("motors.serial.device", s.device, &d.device),
+                baud: v.int("motors.serial.baud", s.baud, d.baud as i64, 300, 4_000_000) as u32,
+                ttl_ms: v.int("motors.serial.ttl_ms", s.ttl_ms, d.ttl_ms as i64, 1, 5_000) as u16,
+                link_timeout: Duration::from_millis(v.int(
+                    "motors.serial.link_timeout_ms",
+                    s.link_timeout_ms,
+                    ms(d.link_timeout),
+                    1,
+                    60_000,
+                ) as u64),
+                reconnect_min: Duration::from_millis(min as u64),
+                reconnect_max: Duration::from_millis(max.max(min) as u64),
+            })
+        }
+    };
+    // Both sections may be kept in one file; only the chosen driver's is used.
+
+    // [gamepad]
+    let g = raw.gamepad.unwrap_or_default();
+    let gd = GamepadConfig::default();
+    let mut mapping = GamepadMapping {
+        threshold: v.float(
+            "gamepad.threshold",
+            g.threshold,
+            gd.mapping.threshold as f64,
+            0.01,
+            0.99,
+            "a fraction of full deflection",
+        ) as f32,
+        ..GamepadMapping::default()
+    };
+    if let Some(axes) = g.axes {
+        mapping.axes.clear();
+        for (i, a) in axes.iter().enumerate() {
+            let k = format!("gamepad.axes[{i}]");
+            let axis = v.int(&format!("{k}.axis"), Some(a.axis), 0, 0, 31) as u8;
+            let neg = a
+                .negative
+                .map(|s| v.int(&format!("{k}.negative"), Some(s), 0, 0, 31) as u8);
+            let pos = a
+                .positive
+                .map(|s| v.int(&format!("{k}.positive"), Some(s), 0, 0, 31) as u8);
+            if mapping
+                .axes
+                .push(AxisMap {
+                    axis,
+                    negative: neg,
+                    positive: pos,
+                })
+                .is_err()
+            {
+                v.bad(
+                    "gamepad.axes",
+                    format!(
+                        "at most {} axis mappings",
+                        dcoach_hw::joystick::MAX_AXIS_MAPS
+                    ),
+                );
+                break;
+            }
+        }
+    }
+    if let Some(buttons) = g.buttons {
+        mapping.buttons.clear();
+        for (name, val) in buttons.iter() {
+            let key = format!("gamepad.buttons.{name}");
+            let Some((_, ev)) = BUTTON_EVENTS.iter().find(|(n, _)| n == name) else {
+                let names: Vec<&str> = BUTTON_EVENTS.iter().map(|(n, _)| *n).collect();
+                v.bad(
+                    &key,
+                    format!("unknown action; expected one of {}", quoted(&names)),
+                );
+                continue;
+            };
+            let Some(b) = val.as_integer() else {
+                v.bad(&key, "expected a button number (integer 0..=63)");
+                continue;
+            };
+            let b = v.int(&key, Some(b), 0, 0, 63) as u8;
+            if mapping
+                .buttons
+                .push(ButtonMap {
+                    button: b,
+                    action: ButtonAction::Events(*ev),
+                })
+                .is_err()
+            {
+                v.bad("gamepad.buttons", "too many button mappings");
+            }
+        }
+    }
+    for (i, sb) in g.signal_buttons.unwrap_or_default().iter().enumerate() {
+        let k = format!("gamepad.signal_buttons[{i}]");
+        let button = v.int(&format!("{k}.button"), Some(sb.button), 0, 0, 63) as u8;
+        let signal = v.int(&format!("{k}.signal"), Some(sb.signal), 0, 0, 31) as u8;
+        if mapping
+            .buttons
+            .push(ButtonMap {
+                button,
+                action: ButtonAction::Signal(signal),
+            })
+            .is_err()
+        {
+            v.bad("gamepad.signal_buttons", "too many button mappings");
+        }
+    }
+    let gamepad = GamepadConfig {
+        device: v.device("gamepad.device", g.device, &gd.device),
+        mapping,
+        reconnect_interval: Duration::from_millis(v.int(
+            "gamepad.reconnect_interval_ms",
+            g.reconnect_interval_ms,
+            500,
+            10,
+            60_000,
+        ) as u64),
+    };
+
+    // [calibration]
+    let c = raw.calibration.unwrap_or_default();
+    let mut kinematics = Kinematics::DUCKIETOWN_DEFAULT;
+    let calibration_path = c.kinematics.as_deref().map(|p| v.path(p));
+    if let Some(p) = &calibration_path {
+        match std::fs::read_to_string(p) {
+            Ok(text) => match parse_kinematics_yaml(&text) {
+                Ok(k) => kinematics = k,
+                Err(e) => v.bad("calibration.kinematics", format!("{}: {e}", p.display())),
+            },
+            Err(e) => v.bad(
+                "calibration.kinematics",
+                format!("cannot read {}: {e}; point it at the robot's kinematics YAML (Duckietown: /data/config/calibrations/kinematics/<robot>.yaml) or remove the key to use the defaults", p.display()),
+            ),
+        }
+    }
+    if let Some(x) = c.v_max {
+        kinematics.v_max = v.float(
+            "calibration.v_max",
+            Some(x),
+            1.0,
+            0.0,
+            10.0,
+            "a speed in m/s",
+        ) as f32;
+    }
+    if let Some(x) = c.omega_max {
+        kinematics.omega_max = v.float(
+            "calibration.omega_max",
+            Some(x),
+            8.0,
+            0.0,
+            100.0,
+            "an angular rate in rad/s",
+        ) as f32;
+    }
+
+    // [paths]
+    let p = raw.paths.unwrap_or_default();
+    let paths = Paths {
+        checkpoint_dir: v.path(p.checkpoint_dir.as_deref().unwrap_or("checkpoints")),
+        log_dir: v.path(p.log_dir.as_deref().unwrap_or("logs")),
+        encoder: p.encoder.as_deref().map(|x| v.path(x)),
+        policy: p.policy.as_deref().map(|x| v.path(x)),
+    };
+    if preset_ok && preset == Preset::Duckie {
+        match &camera {
+            None => v.bad("camera", "the \"duckie\" preset needs a [camera] section"),
+            // The agent box-averages the frame to 64x64 (agent::duckie::check_frame).
+            Some(c) if c.out_width % 64 != 0 || c.out_height % 64 != 0 => v.bad(
+                "camera.out_width",
+                format!(
+                    "the \"duckie\" preset needs an output frame whose sides are multiples of 64; got {}x{} (use 64x64)",
+                    c.out_width, c.out_height
+                ),
+            ),
+            Some(_) => {}
+        }
+        if paths.encoder.is_none() {
+            v.bad(
+                "paths.encoder",
+                "the \"duckie\" preset needs the frozen image encoder file",
+            );
+        }
+    }
+
+    if !v.problems.is_empty() {
+        return Err(ConfigError {
+            file: None,
+            problems: v.problems,
+        });
+    }
+    Ok(RobotConfig {
+        name,
+        tick_rate_hz,
+        preset,
+        camera,
+        motors,
+        gamepad,
+        kinematics,
+        calibration_path,
+        paths,
+    })
+}
+
+/// Turns a TOML/serde error into a problem naming the dotted key (found
+/// from the error's position: the nearest `[table]` above plus the key on
+/// that line) and the line number.
+fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
+    let msg = e
+        .message()
+        .replace("expected i64", "expected an integer")
+        .replace("expected f64", "expected a number");
+    let Some(span) = e.span() else {
+        return ConfigError {
+            file: None,
+            problems: vec![(String::new(), msg)],
+        };
+    };
+    let start = span.start.min(text.len());
+    let line_no = text[..start].matches('\n').count() + 1;
+    let line_start = text[..start].rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line = text[line_start..].lines().next().unwrap_or("");
+    let table = text[..line_start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    let key = line
+        .split_once('=')
+        .map(|(k, _)| k.trim().to_string())
+        .filter(|k| !k.is_empty() && !k.starts_with('['));
+    let path = match (table, key) {
+        (Some(t), Some(k)) => format!("{t}.{k}"),
+        (None, Some(k)) => k,
+        (Some(t), None) => t,
+        (None, None) => String::new(),
+    };
+    ConfigError {
+        file: None,
+        problems: vec![(path, format!("{msg} (line {line_no})"))],
+    }
+}
+
+/// Reads and validates a `robot.toml` file.
+pub fn load(path: impl AsRef<Path>) -> Result<RobotConfig, ConfigError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: Some(path.to_path_buf()),
+        problems: vec![(String::new(), format!("cannot read the file: {e}"))],
+    })?;
+    parse(&text, path.parent()).map_err(|mut e| {
+        e.file = Some(path.to_path_buf());
+        e
+    })
+}
+
+/// Parses Duckietown's kinematics calibration YAML as it is written
+/// (`/data/config/calibrations/kinematics/<robot>.yaml`): a flat mapping with
+/// `gain`, `trim`, `baseline`, `radius`, `k`, `limit` (and optionally
+/// `v_max`, `omega_max`). Missing keys keep Duckietown's defaults; other keys
+/// (`calibration_time`, …) are ignored. Nested mappings and lists are not
+/// part of this file and are rejected when they sit under a known key.
+pub fn parse_kinematics_yaml(text: &str) -> Result<Kinematics, String> {
+    let mut k = Kinematics::DUCKIETOWN_DEFAULT;
+    let mut under_known = false;
+    for (n, line) in text.lines().enumerate() {
+        let n = n + 1;
+        let body = strip_comment(line);
+        if body.trim().is_empty() || body.trim() == "---" || body.trim() == "..." {
+            continue;
+        }
+        if body.starts_with(' ') || body.starts_with('\t') || body.trim_start().starts_with("- ") {
+            if under_known {
+                return Err(format!(
+                    "line {n}: a nested value under a kinematics key; expected `key: number`"
+                ));
+            }
+            continue;
+        }
+        let Some((key, value)) = body.split_once(':') else {
+            return Err(format!("line {n}: expected `key: value`"));
+        };
+        let key = key.trim().trim_matches(|c| c == '"' || c == '\'');
+        let value = value.trim().trim_matches(|c| c == '"' || c == '\'');
+        let slot = match key {
+            "gain" => &mut k.gain,
+            "trim" => &mut k.trim,
+            "baseline" => &mut k.baseline,
+            "radius" => &mut k.radius,
+            "k" => &mut k.k,
+            "limit" => &mut k.limit,
+            "v_max" => &mut k.v_max,
+            "omega_max" => &mut k.omega_max,
+            _ => {
+                under_known = false;
+                continue;
+            }
+        };
+        under_known = true;
+        if value.is_empty() {
+            return Err(format!("line {n}: `{key}` has no value; expected a number"));
+        }
+        *slot = value
+            .parse::<f32>()
+            .map_err(|_| format!("line {n}: `{key}: {value}` is not a number"))?;
+    }
+    k.check()
+        .map_err(|field| format!("`{field}` has an unusable value"))?;
+    Ok(k)
+}
+
+fn strip_comment(line: &str) -> &str {
+    let mut quote = None;
+    let b = line.as_bytes();
+    for (i, &c) in b.iter().enumerate() {
+        match (quote, c) {
+            (None, b'"' | b'\'') => quote = Some(c),
+            (Some(q), _) if c == q => quote = None,
+            (None, b'#') if i == 0 || b[i - 1] == b' ' || b[i - 1] == b'\t' => return &line[..i],
+            _ => {}
+        }
+    }
+    line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = r#"
+preset = "cartpole"
+[motors]
+driver = "serial"
+"#;
+
+    #[test]
+    fn minimal_file_gets_defaults() {
+        let c = parse(MIN, None).unwrap();
+        assert_eq!(c.preset, Preset::Cartpole);
+        assert_eq!(c.tick_rate_hz, 15.0);
+        assert!(
+            matches!(c.motors, MotorsConfig::Serial(ref s) if s.device == "/dev/ttyACM0" && s.ttl_ms == 250)
+        );
+        assert_eq!(c.gamepad, GamepadConfig::default());
+        assert_eq!(c.kinematics, Kinematics::DUCKIETOWN_DEFAULT);
+        assert!(c.camera.is_none());
+    }
+
+    #[test]
+    fn errors_name_key_and_allowed_values() {
+        let text = r#"
+preset = "duckie_town"
+tick_rate_hz = 0
+[camera]
+format = "h264"
+width = 64
+height = 48
+out_width = 128
+[motors]
+driver = "i2c"
+[gamepad.buttons]
+start = 0
+launch = 3
+"#;
+        let e = parse(text, None).unwrap_err();
+        let s = e.to_string();
+        for want in [
+            r#"robot.toml: preset: unknown value "duckie_town"; expected one of "cartpole", "car_racing", "duckie""#,
+            "tick_rate_hz: 0 is out of range",
+            r#"camera.format: unknown value "h264"; expected one of "mjpeg", "yuyv", "grey""#,
+            "camera.out_width: the output 128x64 must not exceed the capture size 64x48",
+            r#"motors.driver: unknown value "i2c"; expected one of "pca9685", "serial""#,
+            r#"gamepad.buttons.launch: unknown action; expected one of "start", "emergency_stop""#,
+        ] {
+            assert!(s.contains(want), "missing {want:?} in\n{s}");
+        }
+        assert_eq!(e.problems.len(), 6, "{s}");
+        let text = "preset = \"duckie\"\n[camera]\nout_width = 32\n[motors]\ndriver = \"serial\"\n[paths]\nencoder = \"e\"\n";
+        let e = parse(text, None).unwrap_err();
+        assert!(e.to_string().contains("multiples of 64; got 32x64"), "{e}");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_types_are_rejected() {
+        let e = parse(
+            "preset = \"cartpole\"\n[motors]\ndriver = \"serial\"\nspeed = 3\n",
+            None,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("robot.toml: motors.speed: unknown field `speed`, expected one of"),
+            "{e}"
+        );
+        assert!(e.to_string().contains("(line 4)"), "{e}");
+        let e = parse("preset = \"cartpole\"\n[motors]\ndriver = 3\n", None).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("motors.driver: invalid type: integer `3`, expected a string"),
+            "{e}"
+        );
+        let e = parse("preset = \"cartpole\"\n[motors]\ndriver = \"serial\"\n[motors.serial]\nbaud = \"fast\"\n", None).unwrap_err();
+        assert!(
+            e.to_string().contains(
+                "motors.serial.baud: invalid type: string \"fast\", expected an integer (line 5)"
+            ),
+            "{e}"
+        );
+        let e = parse("[motors]\ndriver = \"serial\"\n", None).unwrap_err();
+        assert!(e.to_string().contains("preset: missing"), "{e}");
+    }
+
+    #[test]
+    fn duckietown_kinematics_yaml_as_written() {
+        // The shape Duckietown's calibration writes.
+        let y = "baseline: 0.1\ncalibration_time: 2018-09-21-17:39:43\ngain: 0.85 # tuned\nk: 27.0\nlimit: 1.0\nradius: 0.0318\ntrim: -0.02\n";
+        let k = parse_kinematics_yaml(y).unwrap();
+        assert_eq!(
+            (k.gain, k.trim, k.baseline, k.radius, k.k, k.limit),
+            (0.85, -0.02, 0.1, 0.0318, 27.0, 1.0)
+        );
+        assert_eq!((k.v_max, k.omega_max), (1.0, 8.0));
+        assert!(parse_kinematics_yaml("gain: fast\n")
+            .unwrap_err()
+            .contains("line 1"));
+        assert!(parse_kinematics_yaml("radius: 0\n")
+            .unwrap_err()
+            .contains("radius"));
+        assert!(parse_kinematics_yaml("gain:\n  - 1\n").is_err());
+        // Unknown nested sections are skipped.
+        let k = parse_kinematics_yaml("meta:\n  by: me\ngain: 1.1\n").unwrap();
+        assert_eq!(k.gain, 1.1);
+    }
+
+    #[test]
+    fn calibration_file_is_read_relative_to_the_config() {
+        let dir = std::env::temp_dir().join(format!("dcoach-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("cal")).unwrap();
+        std::fs::write(dir.join("cal/bot.yaml"), "gain: 0.9\ntrim: 0.05\n").unwrap();
+        let text = format!("{MIN}[calibration]\nkinematics = \"cal/bot.yaml\"\nomega_max = 6.0\n");
+        std::fs::write(dir.join("robot.toml"), &text).unwrap();
+        let c = load(dir.join("robot.toml")).unwrap();
+        assert_eq!(
+            (c.kinematics.gain, c.kinematics.trim, c.kinematics.omega_max),
+            (0.9, 0.05, 6.0)
+        );
+        std::fs::remove_file(dir.join("cal/bot.yaml")).unwrap();
+        let e = load(dir.join("robot.toml")).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("calibration.kinematics: cannot read"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}

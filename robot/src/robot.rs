@@ -1,0 +1,302 @@
+//! On the robot: the episode monitor of a real Duckiebot and, with the
+//! driver features, the whole run from `robot.toml` (V4L2 camera, PCA9685 or
+//! serial motors through the kinematics, gamepad, real clock, `SCHED_FIFO`).
+//!
+//! Episodes on the robot: the teacher's end-episode button or the time
+//! limit ends one; the runtime then holds the motors stopped until the
+//! START button (see [`dcoach_hw::EpisodeMonitor::waits_for_start`]), also
+//! before the first episode. Learning pauses and resumes with the pad's
+//! pause button; the emergency stop holds the motors until START.
+
+use dcoach_hw::{EpisodeEnd, EpisodeMonitor, ErrorType, StepOutcome};
+
+/// Episode bookkeeping of a real robot: a time limit in ticks; the runtime
+/// adds the teacher's end-episode button and waits for START after each reset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RobotMonitor {
+    limit_ticks: u32,
+    ticks: u32,
+    /// Episodes started.
+    pub episodes: u32,
+}
+
+impl RobotMonitor {
+    /// A monitor ending episodes after `seconds` at `rate_hz` ticks per second.
+    pub fn new(rate_hz: f64, seconds: f64) -> Self {
+        RobotMonitor {
+            limit_ticks: (rate_hz * seconds).round().max(1.0) as u32,
+            ticks: 0,
+            episodes: 1,
+        }
+    }
+    /// Ticks driven in the current episode.
+    pub fn ticks(&self) -> u32 {
+        self.ticks
+    }
+}
+
+impl ErrorType for RobotMonitor {
+    type Error = core::convert::Infallible;
+}
+
+impl EpisodeMonitor for RobotMonitor {
+    fn outcome(&mut self) -> StepOutcome {
+        self.ticks += 1;
+        StepOutcome {
+            reward: 0.0,
+            end: (self.ticks >= self.limit_ticks).then_some(EpisodeEnd::TimeLimit),
+            progress: -1.0,
+        }
+    }
+    fn reset(&mut self) -> Result<(), Self::Error> {
+        self.ticks = 0;
+        self.episodes += 1;
+        Ok(())
+    }
+    fn waits_for_start(&self) -> bool {
+        true
+    }
+}
+
+#[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
+pub use drivers::{run_robot, RobotOptions};
+
+#[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
+mod drivers {
+    use super::*;
+    use crate::config::{self, MotorsConfig, Preset};
+    use dcoach_agent::duckie as preset;
+    use dcoach_agent::duckie_features::{Features, GrayObserver};
+    use dcoach_agent::mapping::FeedbackMapping;
+    use dcoach_agent::runtime::{Hal, RunConfig};
+    use dcoach_hw::{DuckieDrive, WheelMotors};
+    use std::path::{Path, PathBuf};
+
+    /// Options of a robot run beyond `robot.toml`.
+    #[derive(Debug, Clone)]
+    pub struct RobotOptions {
+        /// Seed of the initial weights and the mini-batch sampling.
+        pub seed: u64,
+        /// Stop after this many minutes (`None`: until QUIT or a signal).
+        pub minutes: Option<f64>,
+        /// Episode time limit, seconds.
+        pub episode_seconds: f64,
+        /// Write the learned policy here at the end (default: the
+        /// checkpoint folder's `policy-<unix time>.dcm`).
+        pub save: Option<PathBuf>,
+        /// `SCHED_FIFO` priority of the control thread.
+        pub priority: i32,
+        /// Set by the SIGINT/SIGTERM handler: the run stops the motors and returns.
+        pub stop: Option<&'static std::sync::atomic::AtomicBool>,
+        /// Checkpoints, session log and resume (`--checkpoint-dir`, `--log`,
+        /// ...); checkpoints default to robot.toml's `paths.checkpoint_dir`.
+        pub session: dcoach_agent::session::DeskSession,
+        /// Ticks between drawing a mini-batch step and adding its change,
+        /// taken by a worker thread (0: in the tick, `--learner inline`;
+        /// default [`dcoach_agent::learner::DEFAULT_BATCH_DELAY`], `--learner offload`).
+        pub batch_delay: u32,
+    }
+
+    impl Default for RobotOptions {
+        fn default() -> Self {
+            RobotOptions {
+                seed: 0,
+                minutes: None,
+                episode_seconds: 30.0,
+                save: None,
+                priority: 50,
+                stop: None,
+                session: Default::default(),
+                batch_delay: dcoach_agent::learner::DEFAULT_BATCH_DELAY,
+            }
+        }
+    }
+
+    /// Runs the Duckie preset on the robot described by `config_path`.
+    pub fn run_robot(config_path: &Path, opts: &RobotOptions) -> Result<(), String> {
+        let cfg = config::load(config_path).map_err(|e| e.to_string())?;
+        if cfg.preset != Preset::Duckie {
+            return Err(format!(
+                "{}: preset \"{}\" cannot drive a robot; use preset = \"duckie\"",
+                config_path.display(),
+                cfg.preset.name()
+            ));
+        }
+        let enc = cfg.paths.encoder.clone().ok_or_else(|| {
+            format!(
+                "{}: paths.encoder is required for the duckie preset",
+                config_path.display()
+            )
+        })?;
+        let features = Features::load(&enc)?;
+        let cam_cfg = cfg.camera.clone().ok_or_else(|| {
+            format!(
+                "{}: a [camera] section is required for the duckie preset",
+                config_path.display()
+            )
+        })?;
+        match cfg.motors.clone() {
+            #[cfg(feature = "motors-pca9685")]
+            MotorsConfig::Pca9685(m) => {
+                let motors =
+                    dcoach_hw::pca9685::LinuxPca9685Motors::open(&m).map_err(|e| e.to_string())?;
+                drive(&cfg, cam_cfg, features, motors, opts)
+            }
+            #[cfg(feature = "motors-serial")]
+            MotorsConfig::Serial(m) => {
+                let motors = dcoach_hw::serial::SerialMotors::open(m).map_err(|e| e.to_string())?;
+                drive(&cfg, cam_cfg, features, motors, opts)
+            }
+            #[allow(unreachable_patterns)]
+            _ => Err(
+                "this build lacks the motor driver robot.toml names; build with --features drivers"
+                    .into(),
+            ),
+        }
+    }
+
+    fn drive<W: WheelMotors + Send>(
+        cfg: &config::RobotConfig,
+        cam_cfg: dcoach_hw::settings::CameraConfig,
+        features: Features,
+        motors: W,
+        opts: &RobotOptions,
+    ) -> Result<(), String>
+    where
+        W::Error: Send,
+    {
+        let rate = cfg.tick_rate_hz;
+        let run_cfg = RunConfig {
+            rate_hz: rate,
+            max_ticks: opts.minutes.map(|m| (m * 60.0 * rate).round() as u64),
+            mapping: FeedbackMapping::decoupled(preset::A),
+            learning: true,
+            episode_capacity: 100_000,
+        };
+        let weights = features.weights().copied();
+        let kin = cfg.kinematics;
+        let gp_cfg = cfg.gamepad.clone();
+        let policy = cfg.paths.policy.clone();
+        let (learner, report) = std::thread::scope(|scope| {
+            std::thread::Builder::new()
+                .name("dcoach-tick".into())
+                .stack_size(64 << 20)
+                .spawn_scoped(scope, move || {
+                    let camera = dcoach_hw::camera::V4lCamera::open(&cam_cfg).map_err(|e| e.to_string())?;
+                    let observer = GrayObserver::new(camera, features)?;
+                    let input = match dcoach_hw::gamepad::Gamepad::open(gp_cfg.clone()) {
+                        Ok(g) => g,
+                        Err(e) => {
+                            eprintln!("dcoach-robot: {e}; waiting for the gamepad (motors stay stopped until START)");
+                            dcoach_hw::gamepad::Gamepad::new_disconnected(gp_cfg)
+                        }
+                    };
+                    let mut lc = preset::config();
+                    lc.batch_delay = opts.batch_delay;
+                    let mut learner = Box::new(preset::Learner::new(lc, opts.seed));
+                    if let Some(p) = &policy {
+                        let (_, deployment) =
+                            dcoach_agent::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
+                        if deployment != dcoach_agent::model::Deployment::Alone {
+                            return Err(format!(
+                                "policy {}: it is to be driven made symmetric (a Car Racing policy), which the Duckiebot does not do; pass a Duckie policy",
+                                p.display()
+                            ));
+                        }
+                        eprintln!("dcoach-robot: starting from the policy {}", p.display());
+                    }
+                    let rt = dcoach_agent::rt::setup(opts.priority);
+                    eprintln!("dcoach-robot: control thread at {rate} Hz: {}", rt.describe());
+                    eprintln!("dcoach-robot: press START (A) to drive; B emergency stop, X pause learning, RB end episode, Back quit");
+                    let mut hal = Hal {
+                        observer,
+                        actuator: DuckieDrive::new(motors, kin),
+                        input,
+                        monitor: RobotMonitor::new(rate, opts.episode_seconds),
+                        clock: dcoach_agent::clock::RealClock,
+                    };
+                    // Crash-safe session: resume from the newest valid checkpoint
+                    // (it takes precedence over paths.policy), checkpoints at the
+                    // interval, on the pad's save button and on SIGTERM; the log.
+                    let mut sess = opts.session.clone();
+                    if sess.opts.checkpoint_dir.is_none() {
+                        sess.opts.checkpoint_dir = Some(cfg.paths.checkpoint_dir.clone());
+                    }
+                    sess.stop = sess.stop.or(opts.stop);
+                    sess.opts.wait_when_full = false;
+                    let start = dcoach_agent::session::prepare(&sess, "duckie", &mut learner, opts.seed)?;
+                    let record = serde_json::json!({
+                        "preset": "duckie",
+                        "shape": [preset::S, preset::H1, preset::H2, preset::A, preset::K],
+                        "seed": opts.seed,
+                        "env": "robot",
+                        "rate_hz": rate,
+                        "realtime": true,
+                        "learner_config": serde_json::to_value(learner.config()).map_err(|e| e.to_string())?,
+                        "policy_file": policy.as_ref().map(|p| p.display().to_string()),
+                        "arch": std::env::consts::ARCH,
+                        "version": env!("CARGO_PKG_VERSION"),
+                    });
+                    let report = dcoach_agent::console::with_printer(true, |sink| {
+                        dcoach_agent::session::run_session(
+                            &mut *learner,
+                            &mut hal,
+                            &run_cfg,
+                            &sess,
+                            "duckie",
+                            record,
+                            &start,
+                            sink,
+                        )
+                        .map(|(r, _)| r)
+                    })?;
+                    Ok::<_, String>((learner, report))
+                })
+                .map_err(|e| format!("cannot start the control thread: {e}"))?
+                .join()
+                .map_err(|_| "the control thread panicked (the motors were stopped)".to_string())?
+        })?;
+        eprintln!(
+            "dcoach-robot: stopped ({:?}) after {} ticks; {} sense failures; wake-up lateness p99 {:.0} us; tick work p99 {:.0} us; {} allocations during ticks",
+            report.stop,
+            report.ticks,
+            report.sense_failures,
+            report.lateness.quantile_ns(0.99) as f64 / 1e3,
+            report.work.quantile_ns(0.99) as f64 / 1e3,
+            report.allocations_during_ticks
+        );
+        let path = opts.save.clone().unwrap_or_else(|| {
+            let t = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            cfg.paths.checkpoint_dir.join(format!("policy-{t}.dcm"))
+        });
+        if let Some(dir) = path.parent() {
+            let _ = std::fs::create_dir_all(dir);
+        }
+        let bytes = dcoach_agent::duckie_features::policy_bytes(weights.as_ref(), &learner)?;
+        dcoach_agent::files::write_atomic(&path, &bytes)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        eprintln!("dcoach-robot: policy saved to {}", path.display());
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn robot_episodes_end_at_the_time_limit_and_wait_for_start() {
+        let mut m = RobotMonitor::new(30.0, 1.0);
+        assert!(m.waits_for_start());
+        for _ in 0..29 {
+            assert_eq!(m.outcome().end, None);
+        }
+        assert_eq!(m.outcome().end, Some(EpisodeEnd::TimeLimit));
+        m.reset().unwrap();
+        assert_eq!(m.ticks(), 0);
+        assert_eq!(m.episodes, 2);
+    }
+}
