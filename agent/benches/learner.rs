@@ -155,7 +155,7 @@ fn car_racing() {
     );
     // A corrected tick at t = 11 with the correction's mirror twin.
     let twin_tick = |l: &mut cr::Learner| {
-        let sign = dcoach_agent::pixels::mirror_sign();
+        let sign = dcoach_agent::rgb96_observer::mirror_sign();
         median_us(
             || {
                 black_box(l.learn_with_twin(11, black_box(&z), &a, &h, Some((&zt, &sign))));
@@ -214,7 +214,7 @@ fn car_racing_motion() {
         20,
         9,
     );
-    let sign = dcoach_agent::pixels::mirror_sign();
+    let sign = dcoach_agent::rgb96_observer::mirror_sign();
     let h = [1.0, 0.0, -1.0];
     let corr2 = median_us(
         || {

@@ -12,8 +12,8 @@ use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
 use crate::gemm::{self, Kernel};
 use crate::learner::{BatchJob, JobScratch};
 use crate::offload::Offload;
-use crate::pixels::PixelPipeline;
 use crate::preset::{car_racing as cr, cartpole};
+use crate::rgb96_observer::PixelPipeline;
 use crate::{duckie, LearnerConfig};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -236,6 +236,35 @@ pub struct Plan {
     /// warm-up call (for counting instructions under an emulator: the
     /// difference of two counts over the difference of calls is one call's).
     pub calls: Option<u32>,
+    /// The control rates the tick fits are judged against (a preset
+    /// without one gets no fit).
+    pub rates: ControlRates,
+}
+
+/// Control ticks per second of each preset's world, for the tick fits:
+/// the simulators' ([`ControlRates::of_worlds`]), or on the robot its
+/// `robot.toml`'s `tick_rate_hz` for Duckie.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControlRates {
+    /// Cart-Pole, Hz.
+    pub cartpole_hz: Option<f64>,
+    /// Car Racing (both settings), Hz.
+    pub car_racing_hz: Option<f64>,
+    /// Duckie, Hz.
+    pub duckie_hz: Option<f64>,
+}
+
+impl ControlRates {
+    /// The simulated worlds' rates (`dcoach_sims::World::tick_rate_hz`).
+    #[cfg(feature = "desk")]
+    pub fn of_worlds() -> Self {
+        use dcoach_sims::World;
+        ControlRates {
+            cartpole_hz: Some(World::CartPole.tick_rate_hz()),
+            car_racing_hz: Some(World::CarRacing.tick_rate_hz()),
+            duckie_hz: Some(World::Duckie.tick_rate_hz()),
+        }
+    }
 }
 
 impl Plan {
@@ -387,45 +416,51 @@ pub fn run(plan: &Plan) -> Report {
     m.extend(on_big_stack(move || duckie(&p)));
 
     let find = |name: &str| m.iter().find(|x| x.name == name).map_or(f64::NAN, |x| x.us);
-    let ticks = vec![
-        TickFit {
-            preset: "cartpole",
-            period_us: 1e6 / cartpole::RATE_HZ,
-            work: "cartpole_act + cartpole_train_step x2 (a correction's steps)",
-            work_us: find("cartpole_act") + 2.0 * find("cartpole_train_step"),
-        },
-        TickFit {
-            preset: "car_racing_paper",
-            period_us: 1e6 / cr::RATE_HZ,
-            work: "car_racing_paper_tick",
-            work_us: find("car_racing_paper_tick"),
-        },
-        TickFit {
-            preset: "car_racing_refined",
-            period_us: 1e6 / cr::RATE_HZ,
-            work: "car_racing_refined_tick",
-            work_us: find("car_racing_refined_tick"),
-        },
-        TickFit {
-            preset: "duckie",
-            period_us: 1e6 / duckie::RATE_HZ,
-            work: "duckie_tick",
-            work_us: find("duckie_tick"),
-        },
-        TickFit {
-            preset: "duckie --learner offload",
-            period_us: 1e6 / duckie::RATE_HZ,
-            work: "duckie_tick_offload (control thread)",
-            work_us: find("duckie_tick_offload"),
-        },
-        TickFit {
-            preset: "duckie --learner offload",
-            period_us: 1e6 / duckie::RATE_HZ,
-            work: "duckie_batch_job x (1 + 1/b) (worker, a correction every tick)",
-            work_us: find("duckie_batch_job")
-                * (1.0 + 1.0 / duckie::config().buffer_update_interval as f64),
-        },
-    ];
+    let r = plan.rates;
+    let fit = |hz: Option<f64>, preset, work, work_us| {
+        hz.map(|hz| TickFit {
+            preset,
+            period_us: 1e6 / hz,
+            work,
+            work_us,
+        })
+    };
+    let ticks: Vec<TickFit> = [
+        fit(
+            r.cartpole_hz,
+            "cartpole",
+            "cartpole_act + cartpole_train_step x2 (a correction's steps)",
+            find("cartpole_act") + 2.0 * find("cartpole_train_step"),
+        ),
+        fit(
+            r.car_racing_hz,
+            "car_racing_paper",
+            "car_racing_paper_tick",
+            find("car_racing_paper_tick"),
+        ),
+        fit(
+            r.car_racing_hz,
+            "car_racing_refined",
+            "car_racing_refined_tick",
+            find("car_racing_refined_tick"),
+        ),
+        fit(r.duckie_hz, "duckie", "duckie_tick", find("duckie_tick")),
+        fit(
+            r.duckie_hz,
+            "duckie --learner offload",
+            "duckie_tick_offload (control thread)",
+            find("duckie_tick_offload"),
+        ),
+        fit(
+            r.duckie_hz,
+            "duckie --learner offload",
+            "duckie_batch_job x (1 + 1/b) (worker, a correction every tick)",
+            find("duckie_batch_job") * (1.0 + 1.0 / duckie::config().buffer_update_interval as f64),
+        ),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     Report {
         kernel,
         fma_peak_gflops,
@@ -516,7 +551,7 @@ fn car_racing(plan: &Plan) -> (Vec<Measure>, Vec<Measure>) {
     let mut l = Box::new(cr::MotionLearner::new(cr::refined(), 0));
     fill(&mut l, cr::K);
     let mut zt = [0.0f32; cr::MOTION_S];
-    let sign = crate::pixels::mirror_sign();
+    let sign = crate::rgb96_observer::mirror_sign();
     let tick = plan.time(
         "car_racing_refined_tick",
         || {
@@ -739,6 +774,9 @@ impl Report {
         if !fits.is_empty() {
             s += "tick fit (each thread's work on a corrected tick against the control period):\n";
         }
+        if self.ticks.is_empty() {
+            s += "tick fit: no control rate known (on the robot: `dcoach-robot bench --config robot.toml`)\n";
+        }
         for t in fits {
             s += &format!(
                 "{:<26} {:>9.0} us of {:>6.0} us: {} ({:.0} % margin)  [{}]\n",
@@ -778,10 +816,14 @@ pub fn report(json: Option<&std::path::Path>, plan: &Plan) -> Result<(), String>
     Ok(())
 }
 
-/// `dcoach-robot bench [--json FILE] [--quick]`: the arguments after `bench`.
-pub fn main_with(args: &[String]) -> Result<(), String> {
+/// `dcoach-robot bench [--json FILE] [--quick]`: the arguments after
+/// `bench`; the tick fits are judged against `rates`.
+pub fn main_with(args: &[String], rates: ControlRates) -> Result<(), String> {
     let mut json = None;
-    let mut plan = Plan::default();
+    let mut plan = Plan {
+        rates,
+        ..Plan::default()
+    };
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -832,6 +874,11 @@ mod tests {
     fn a_quick_run_names_every_measure_and_times_each() {
         let r = run(&Plan {
             quick: true,
+            rates: ControlRates {
+                cartpole_hz: Some(22.5),
+                car_racing_hz: Some(20.5),
+                duckie_hz: Some(30.0),
+            },
             ..Plan::default()
         });
         let names: Vec<&str> = r.measures.iter().map(|m| m.name).collect();
@@ -860,6 +907,7 @@ mod tests {
             .map(|m| m.name)
             .collect();
         assert_eq!(timed, ["cartpole_act"]);
+        assert!(r.ticks.is_empty(), "no rates given, no tick fits");
         let bad = Plan {
             only: Some("cartpole_ack".into()),
             ..Plan::default()

@@ -25,8 +25,6 @@ pub const H2: usize = 300;
 pub const A: usize = 2;
 /// Buffer capacity `K` (Car Racing's; the paper gives none for Duckie).
 pub const K: usize = 1000;
-/// Control rate: the Duckiebot camera's 30 frames per second.
-pub const RATE_HZ: f64 = 30.0;
 /// Lower action bounds.
 pub const ACTION_LOW: [f32; 2] = [-1.0, -1.0];
 /// Upper action bounds.

@@ -22,8 +22,8 @@ pub mod model;
 pub mod motion;
 pub mod nn;
 pub mod optim;
-pub mod preprocess;
 pub mod preset;
+pub mod rgb96;
 
 #[cfg(feature = "std")]
 pub mod alloc_count;
@@ -35,20 +35,20 @@ pub mod clock;
 pub mod console;
 #[cfg(feature = "desk")]
 pub mod desk;
-#[cfg(feature = "std")]
-pub mod duckie_features;
 #[cfg(feature = "desk")]
 pub mod experiment;
 #[cfg(feature = "std")]
 pub mod files;
 #[cfg(feature = "std")]
+pub mod gray_observer;
+#[cfg(feature = "std")]
 pub mod npy;
 #[cfg(feature = "std")]
 pub mod offload;
 #[cfg(feature = "std")]
-pub mod pixels;
-#[cfg(feature = "std")]
 pub mod replay;
+#[cfg(feature = "std")]
+pub mod rgb96_observer;
 #[cfg(feature = "std")]
 pub mod rt;
 #[cfg(feature = "std")]

@@ -21,8 +21,6 @@ pub mod cartpole {
     pub const A: usize = 1;
     /// Buffer capacity `K`.
     pub const K: usize = 200;
-    /// Control rate of the paper's simulated-teacher runs, ticks per second.
-    pub const RATE_HZ: f64 = 22.5;
 
     /// The learner type of this preset.
     pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
@@ -81,8 +79,6 @@ pub mod car_racing {
     pub const K: usize = REFINED_K as usize;
     /// The paper's buffer capacity.
     pub const PAPER_K: u32 = 1000;
-    /// Control rate of the paper's simulated-teacher runs, ticks per second.
-    pub const RATE_HZ: f64 = 20.5;
     /// Lower action bounds.
     pub const ACTION_LOW: [f32; 3] = [-1.0, 0.0, 0.0];
     /// Upper action bounds.
@@ -152,20 +148,16 @@ pub mod car_racing {
     pub const REFINED_E: f32 = 0.2;
     /// Buffer capacity of the refined settings, pairs.
     pub const REFINED_K: u32 = 8000;
-    /// The simulated teacher's dead zone of the refined settings per
-    /// dimension (steer, gas, brake), action units: none on the brake, so a
-    /// light brake held against the teacher is corrected too, and 0.1 on the
-    /// gas, which the teacher's gas gain makes follow the speed by 0.1 per m/s.
-    pub const REFINED_DEAD_ZONE: [f64; A] = [0.05, 0.1, 0.0];
     /// Adam learning rate of the refined settings.
     pub const REFINED_LR: f32 = 3e-5;
     /// Weight-average horizon of the refined settings, control steps.
     pub const REFINED_AVERAGE_TICKS: u32 = 2000;
-    /// Control steps (6 simulated minutes) before the refined settings'
+    /// Control steps (6 simulated minutes at Car Racing's 20.5 Hz,
+    /// `dcoach_sims::World::tick_rate_hz`; the desk run checks) before the refined settings'
     /// mirror twins join the immediate step: until then they join the buffer
     /// only, so the pair's step is not halved and cancelled on the steering
     /// while the car first learns to drive.
-    pub const REFINED_TWIN_IMMEDIATE_AFTER: u32 = (6.0 * 60.0 * RATE_HZ) as u32;
+    pub const REFINED_TWIN_IMMEDIATE_AFTER: u32 = 7380;
     /// Heads of the refined settings: two learn the same corrections and
     /// the mean of both is deployed (`LearnerConfig::heads`); a run's few
     /// lost tracks are fewer when two heads vote.
@@ -174,19 +166,6 @@ pub mod car_racing {
     /// while teaching (`LearnerConfig::turn_episodes`): each is then
     /// corrected on the states it drives into, not only on the first's.
     pub const REFINED_TURN_EPISODES: u32 = 1;
-    /// Lateral acceleration the refined settings' simulated teacher allows
-    /// in bends, m/s² (its speed target is `sqrt(a_lat / curvature)`; the
-    /// default teacher's is 230).
-    pub const REFINED_TEACHER_A_LAT: f64 = 140.0;
-    /// Gas per m/s below its speed target of the refined settings' simulated
-    /// teacher, 1/(m/s): full gas from 10 m/s below, easing off as it gets
-    /// there (the default teacher floors it until the target).
-    pub const REFINED_TEACHER_GAS_GAIN: f64 = 0.1;
-    /// Farthest bend the refined settings' simulated teacher slows down for,
-    /// metres (its curvature preview is `horizon_k·v`, at most this): at
-    /// speed it brakes for bends in the camera's view, not for ones beyond
-    /// it (the default teacher's preview has no limit).
-    pub const REFINED_TEACHER_HORIZON_MAX: f64 = 20.0;
 
     /// This project's refined settings (docs/results.md has the measurements):
     /// the paper's with e 0.2 instead of 1 (labels near the teacher's action,
@@ -197,13 +176,12 @@ pub mod car_racing {
     /// 0.003, and the policy deployed as the average of its weights over
     /// [`REFINED_AVERAGE_TICKS`] steps (about 100 s), [`REFINED_HEADS`] heads
     /// learning the same corrections and taking turns at driving
-    /// ([`REFINED_TURN_EPISODES`]), their mean deployed; used with a simulated
-    /// teacher that leaves differences of at most [`REFINED_DEAD_ZONE`] alone,
-    /// takes bends at [`REFINED_TEACHER_A_LAT`], slows for bends at most
-    /// [`REFINED_TEACHER_HORIZON_MAX`] ahead and eases off the gas near
-    /// its speed target ([`REFINED_TEACHER_GAS_GAIN`]); the runs with these
+    /// ([`REFINED_TURN_EPISODES`]), their mean deployed. The learner's data
+    /// only: the desk run pairs it with the simulators' refined teacher
+    /// (`dcoach_sims::car_racing::teacher::PursuitParams::refined`,
+    /// `FeedbackSettings::CAR_RACING_REFINED`); the runs with these
     /// settings also teach each correction's left–right mirror
-    /// (`pixels::PixelObserver::mirror`, `--mirror`), in the immediate step
+    /// (`rgb96_observer::PixelObserver::mirror`, `--mirror`), in the immediate step
     /// only after [`REFINED_TWIN_IMMEDIATE_AFTER`].
     pub const fn refined() -> LearnerConfig {
         let mut c = config();

@@ -23,13 +23,13 @@ const LAYERS: &[&[&str]] = &[
     &["gemm"],
     &["nn", "optim", "encoder"],
     // Algorithm 1, and what an observation is made of.
-    &["learner", "motion", "preprocess"],
+    &["learner", "motion", "rgb96"],
     // The presets (learner data), the checkpoint format, hashes and atomic writes.
     &["preset", "duckie", "checkpoint", "files"],
     &["offload"],
     &["runtime"],
     // Observers (RGB 96x96, gray camera), the session log, the console.
-    &["pixels", "duckie_features", "session_log", "console"],
+    &["rgb96_observer", "gray_observer", "session_log", "console"],
     &["session", "replay", "bench"],
     // The desk layer on top: options and summary, one module per world, the dispatch.
     &["desk::options"],

@@ -218,7 +218,7 @@ fn car_racing_run_from_pixels_replays_bit_for_bit() {
     let enc = d.join("enc.dcm");
     std::fs::write(&enc, &buf[..n]).unwrap();
     let mut o = opts(&d, 1.0, 3);
-    o.sim = desk::SimKind::CarRacing;
+    o.sim = desk::World::CarRacing;
     o.encoder = Some(enc);
     o.session.opts.checkpoint_every_s = 20.0;
     let res = desk::run(&o).unwrap();

@@ -1,20 +1,21 @@
 //! `dcoach eval`: scores a driver over many tracks.
 
-use crate::envs::{Driver, Env};
+use crate::envs::{car_racing_only, Driver};
 use dcoach_agent::model::Deployment;
 use dcoach_sims::car_racing::teacher::run_teacher_episode;
 use dcoach_sims::car_racing::{
     check_gas_gain, check_horizon_max, check_lateral_accel, CarRacing, CarRacingConfig,
     PathFollower, PursuitParams,
 };
+use dcoach_sims::World;
 use serde_json::json;
 
 /// Arguments of `dcoach eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The world.
-    #[arg(long, value_enum)]
-    pub env: Env,
+    /// The world: car-racing, the one this command drives.
+    #[arg(long, value_parser = World::parse)]
+    pub env: World,
     /// Who drives.
     #[arg(long, value_enum, default_value = "teacher")]
     pub driver: Driver,
@@ -65,9 +66,7 @@ pub struct Args {
 
 /// Runs `dcoach eval`.
 pub fn run(a: Args) -> Result<(), String> {
-    match a.env {
-        Env::CarRacing => {}
-    }
+    car_racing_only(a.env, "eval")?;
     if let Some(p) = &a.policy {
         return crate::policy_eval::run(
             p,

@@ -1,7 +1,7 @@
 //! `dcoach experiment`: the paper's simulated-teacher learning curves.
 
 use dcoach_agent::desk::DeskResult;
-use dcoach_agent::desk::{DeskOptions, LearnerMode, SimKind};
+use dcoach_agent::desk::{DeskOptions, LearnerMode, World};
 use dcoach_agent::experiment::{
     curve, first_minute_reaching, median, median_curve, minute_means, minute_track_fraction,
     run_seeds, settle_minute,
@@ -69,7 +69,7 @@ fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
 
 /// Runs the experiment and prints its curve.
 pub fn run(a: Args) -> Result<(), String> {
-    let sim = SimKind::parse(&a.env)?;
+    let sim = World::parse(&a.env).map_err(|e| format!("--env: {e}"))?;
     let seeds = parse_seeds(&a.seeds)?;
     let minutes = a.minutes.ceil() as usize;
     let base = DeskOptions {
@@ -108,7 +108,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let t0 = std::time::Instant::now();
     let results = run_seeds(&base, &seeds, threads)?;
     let wall = t0.elapsed().as_secs_f64();
-    if sim == SimKind::Duckie {
+    if sim == World::Duckie {
         return print_track_curve(&a, &results, &seeds, mode, wall);
     }
     let mean_curve = curve(&results, minutes);

@@ -7,23 +7,24 @@
 //! (steer in [-1, 1], gas in [0, 1], brake 0 or up to 0.5), after which the
 //! teacher takes over again. Every `--keep-every`-th frame is kept (the
 //! authors kept every second), preprocessed exactly as the agent sees it
-//! (`dcoach_agent::preprocess`: 64×64 gray in [0, 1]), and written as a
+//! (`dcoach_agent::rgb96`: 64×64 gray in [0, 1]), and written as a
 //! NumPy `.npy` of float32 with shape (frames, 64, 64).
 
-use crate::envs::Env;
+use crate::envs::car_racing_only;
 use dcoach_agent::encoder::INPUT;
 use dcoach_agent::npy::NpyWriter;
-use dcoach_agent::preprocess::{preprocess, FRAME_BYTES};
+use dcoach_agent::rgb96::{preprocess, FRAME_BYTES};
 use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
+use dcoach_sims::World;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 /// Arguments of `dcoach explore`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The world.
-    #[arg(long, value_enum)]
-    pub env: Env,
+    /// The world: car-racing, the one this command drives.
+    #[arg(long, value_parser = World::parse)]
+    pub env: World,
     /// Frames to record.
     #[arg(long, default_value_t = 12_000)]
     pub frames: usize,
@@ -50,9 +51,7 @@ pub struct Args {
 
 /// Runs `dcoach explore`.
 pub fn run(a: Args) -> Result<(), String> {
-    match a.env {
-        Env::CarRacing => {}
-    }
+    car_racing_only(a.env, "explore")?;
     if a.frames == 0 || a.keep_every == 0 {
         return Err("--frames and --keep-every must be positive".into());
     }

@@ -100,6 +100,7 @@ fn main() -> ExitCode {
                 quick: a.quick,
                 only: a.only,
                 calls: a.calls,
+                rates: dcoach_agent::bench::ControlRates::of_worlds(),
             },
         ),
     };

@@ -1,19 +1,20 @@
 //! `dcoach render`: writes a world's observations as PNG files, or compares
 //! them with Gymnasium's golden observations side by side.
 
-use crate::envs::{Driver, Env};
+use crate::envs::{car_racing_only, Driver};
 use crate::png_io::{read_rgb, upscale, write_rgb};
 use dcoach_sims::car_racing::render::{STATE_H, STATE_W};
 use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
+use dcoach_sims::World;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `dcoach render`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The world.
-    #[arg(long, value_enum)]
-    pub env: Env,
+    /// The world: car-racing, the one this command drives.
+    #[arg(long, value_parser = World::parse)]
+    pub env: World,
     /// Track seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -41,9 +42,7 @@ pub struct Args {
 
 /// Runs `dcoach render`.
 pub fn run(a: Args) -> Result<(), String> {
-    match a.env {
-        Env::CarRacing => {}
-    }
+    car_racing_only(a.env, "render")?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     if let Some(g) = &a.golden {
         return compare_golden(g, &a.out, a.scale.max(1));

@@ -1,15 +1,16 @@
 //! `dcoach track`: one seed's track (centreline, kerbs, tiles, start pose).
 
-use crate::envs::Env;
+use crate::envs::car_racing_only;
 use dcoach_sims::car_racing::{Pcg64, Track};
+use dcoach_sims::World;
 use serde_json::json;
 
 /// Arguments of `dcoach track`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The world.
-    #[arg(long, value_enum)]
-    pub env: Env,
+    /// The world: car-racing, the one this command drives.
+    #[arg(long, value_parser = World::parse)]
+    pub env: World,
     /// Track seed (Gymnasium's `reset(seed=S)`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -20,9 +21,7 @@ pub struct Args {
 
 /// Runs `dcoach track`.
 pub fn run(a: Args) -> Result<(), String> {
-    match a.env {
-        Env::CarRacing => {}
-    }
+    car_racing_only(a.env, "track")?;
     let mut t = Track::new();
     t.generate(&mut Pcg64::from_seed(a.seed));
     let p0 = t.points[0];

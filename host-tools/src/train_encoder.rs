@@ -461,7 +461,7 @@ pub fn run(a: Args) -> Result<(), String> {
 mod tests {
     use super::*;
     use dcoach_agent::encoder::Encoder;
-    use dcoach_agent::preprocess::preprocess;
+    use dcoach_agent::rgb96::preprocess;
     use dcoach_sims::car_racing::{CarRacing, CarRacingConfig, PathFollower, PursuitParams};
 
     /// Preprocessed Car Racing frames: the teacher drives two tracks, with a
@@ -471,7 +471,7 @@ mod tests {
         let mut f = PathFollower::new(PursuitParams::default());
         let mut out = Vec::with_capacity(n * INPUT);
         let mut g = [0.0f32; INPUT];
-        let mut frame = [0u8; dcoach_agent::preprocess::FRAME_BYTES];
+        let mut frame = [0u8; dcoach_agent::rgb96::FRAME_BYTES];
         let mut t = 0;
         while out.len() < n * INPUT {
             if t % 3 == 0 {
@@ -507,7 +507,7 @@ mod tests {
         let path = dir.join("enc.dcm");
         save_encoder(&ae, &path).unwrap();
         // The agent loads the exported file the way the robot does.
-        let weights = dcoach_agent::pixels::load_encoder(&path).unwrap();
+        let weights = dcoach_agent::rgb96_observer::load_encoder(&path).unwrap();
         let mut enc = Box::new(Encoder::new(weights));
         let idx: Vec<usize> = (0..n).collect();
         let z = ae

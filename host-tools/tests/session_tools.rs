@@ -366,7 +366,7 @@ fn eval_drives_a_pixel_policy_as_its_file_records() {
         env!("CARGO_MANIFEST_DIR"),
         "/../models/encoder-car-racing.dcm"
     );
-    let enc = dcoach_agent::pixels::load_encoder(Path::new(enc_path)).unwrap();
+    let enc = dcoach_agent::rgb96_observer::load_encoder(Path::new(enc_path)).unwrap();
     // An untrained head biased to steer right at full gas: alone it circles,
     // made symmetric its steering cancels and it drives ahead.
     let mut head = std::thread::Builder::new()

@@ -6,8 +6,8 @@
 use dcoach_agent::checkpoint;
 use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::model::{self, ModelKind, Shape};
-use dcoach_agent::pixels::load_pixel_policy;
 use dcoach_agent::preset::car_racing;
+use dcoach_agent::rgb96_observer::load_pixel_policy;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};

@@ -6,7 +6,7 @@
 //! `cargo run --release -p dcoach-research --example car_racing_probe -- [ENCODER [TRACKS]]`
 use dcoach_agent::desk::car_racing::world_config;
 use dcoach_agent::encoder::LATENT;
-use dcoach_agent::pixels::{load_encoder, PixelPipeline};
+use dcoach_agent::rgb96_observer::{load_encoder, PixelPipeline};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 use rand::{RngExt, SeedableRng};

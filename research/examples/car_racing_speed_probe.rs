@@ -8,7 +8,7 @@
 
 use dcoach_agent::desk::car_racing::{world_config, EVAL_SEED_BASE};
 use dcoach_agent::encoder::LATENT;
-use dcoach_agent::pixels::{load_encoder, PixelPipeline};
+use dcoach_agent::rgb96_observer::{load_encoder, PixelPipeline};
 use dcoach_sims::car_racing::teacher::{PathFollower, PursuitParams};
 use dcoach_sims::car_racing::CarRacing;
 

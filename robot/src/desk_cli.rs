@@ -1,20 +1,235 @@
 //! The desk flags of `dcoach-robot` (feature `desk`): the simulated world,
-//! its teacher and the learner's overrides, parsed into [`DeskOptions`];
+//! its teacher and the learner's overrides, turned into [`DeskOptions`];
 //! and the desk run's closing lines.
 
-use crate::{number, value, Common};
-use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use crate::cli::{number, RunArgs};
+use clap::Args;
+use dcoach_agent::desk::{self, DeskOptions, World};
 use dcoach_agent::optim::OptimizerKind;
+use dcoach_sims::duckie::DuckieTask;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// `on` or `off`, the value of `flag`.
-fn on_off(s: &str, flag: &str) -> Result<bool, String> {
-    match s {
+/// The desk flags.
+#[derive(Args)]
+pub struct DeskArgs {
+    /// Simulated world: duckie, cartpole, car-racing (pixels).
+    #[arg(long, value_name = "WORLD", default_value = "duckie", value_parser = World::parse, help_heading = "World")]
+    pub sim: World,
+    /// Duckie: right-lane, or free (anywhere on the road).
+    #[arg(long, value_name = "TASK", default_value = "right-lane", value_parser = DuckieTask::parse, help_heading = "World")]
+    pub task: DuckieTask,
+    /// Duckie: all (a layout drawn per episode), ring, rect, ell.
+    #[arg(long, value_name = "NAME", value_parser = layout, help_heading = "World")]
+    pub track: Option<Layout>,
+    /// Frozen encoder for worlds seen through a camera (car-racing; duckie:
+    /// default the shipped one, `pooled` for the fixed stand-in; `dcoach
+    /// train-encoder` writes one).
+    #[arg(long, value_name = "MODEL", help_heading = "World")]
+    pub encoder: Option<PathBuf>,
+    /// Pace ticks with the real clock (22.5 Hz for Cart-Pole).
+    #[arg(long, help_heading = "World")]
+    pub realtime: bool,
+    /// Episodes to score the final policy without teacher.
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = whole_u32("--eval-episodes"), help_heading = "World")]
+    pub eval_episodes: u32,
+    /// Car-racing: end an episode after N steps without a new tile (the
+    /// authors' experiment option; default off).
+    #[arg(long, value_name = "N", value_parser = whole_u32("--no-progress-steps"), help_heading = "World")]
+    pub no_progress_steps: Option<u32>,
+    /// Car-racing: each teaching episode drives the hardest of N candidate
+    /// tracks (most kerbed bends, roads closest side by side), so the hard
+    /// bends come up more often; the evaluation tracks stay random
+    /// [default: 1, a random track, also with --settings refined].
+    #[arg(long, value_name = "N", value_parser = teaching_tracks, help_heading = "World")]
+    pub teaching_tracks: Option<u32>,
+
+    /// simulated: the world's privileged controller wrapped in the paper's
+    /// feedback model.
+    #[arg(long, value_name = "KIND", default_value = "simulated", value_parser = teacher, help_heading = "Teacher")]
+    pub teacher: String,
+    /// Probability that a correction is wrong.
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = p_err, help_heading = "Teacher")]
+    pub p_err: f64,
+    /// Feedback probability at the start [default: 0.6].
+    #[arg(long, value_name = "A", value_parser = real("--alpha", "a probability"), help_heading = "Teacher")]
+    pub alpha: Option<f64>,
+    /// Feedback decay per step [default: the preset's].
+    #[arg(long, value_name = "T", value_parser = real("--tau", "a number"), help_heading = "Teacher")]
+    pub tau: Option<f64>,
+    /// No correction on a dimension while |a_teacher - a| <= D (default 0,
+    /// the paper's teacher); D1,D2,.. gives one per action dimension.
+    #[arg(long, value_name = "D", value_parser = dead_zone, help_heading = "Teacher")]
+    pub dead_zone: Option<Numbers<f64>>,
+    /// Car-racing: lateral acceleration the simulated teacher allows in
+    /// bends, m/s² (its speed target is sqrt(A / curvature); default 230,
+    /// refined 140).
+    #[arg(long, value_name = "A", value_parser = lateral_accel, help_heading = "Teacher")]
+    pub teacher_lateral_accel: Option<f64>,
+    /// Car-racing: the simulated teacher's gas per m/s below its speed
+    /// target, 1/(m/s) (default 0: full gas until the target; refined 0.1).
+    #[arg(long, value_name = "G", value_parser = gas_gain, help_heading = "Teacher")]
+    pub teacher_gas_gain: Option<f64>,
+    /// Car-racing: the farthest bend the simulated teacher slows down for,
+    /// metres (default 0: no limit; refined 20, about what the camera shows).
+    #[arg(long, value_name = "M", value_parser = horizon_max, help_heading = "Teacher")]
+    pub teacher_horizon_max: Option<f64>,
+
+    /// Car-racing: paper (the authors' e 1, K 1000, a teacher who corrects
+    /// every difference) or refined (e 0.2, K 8000, Adam lr 3e-5, two heads
+    /// that see the view's motion, learn the same corrections, each also
+    /// mirrored, take turns at driving a track each, each averaged over 2000
+    /// steps, their mean deployed; a teacher with dead zone 0.05 on steer
+    /// and 0.1 on gas who takes bends at 140 m/s², slows only for bends
+    /// within 20 m and eases off the gas near its speed target;
+    /// docs/results.md).
+    #[arg(long, value_name = "NAME", default_value = "paper", value_parser = settings, help_heading = "Learner")]
+    pub settings: Refined,
+    /// Learning rate [default: the preset's: 0.003 cartpole and car-racing,
+    /// 0.001 duckie, 3e-5 car-racing --settings refined].
+    #[arg(long, value_name = "LR", value_parser = real_f32("--lr", "a number"), help_heading = "Learner")]
+    pub lr: Option<f32>,
+    /// The paper's ablation: no correction buffer.
+    #[arg(long, help_heading = "Learner")]
+    pub no_buffer: bool,
+    /// Adam instead of the preset's optimiser (SGD; Adam in car-racing
+    /// --settings refined).
+    #[arg(long, help_heading = "Learner")]
+    pub adam: bool,
+    /// Plain SGD instead of the preset's optimiser.
+    #[arg(long, help_heading = "Learner")]
+    pub sgd: bool,
+    /// e in label = action + e*h [default: the preset's, 1].
+    #[arg(long, value_name = "E", value_parser = error_magnitude, help_heading = "Learner")]
+    pub error_magnitude: Option<f32>,
+    /// Correction buffer size, pairs [default: the preset's].
+    #[arg(long, value_name = "K", value_parser = whole_u32("--buffer-capacity"), help_heading = "Learner")]
+    pub buffer_capacity: Option<u32>,
+    /// Replay a mini-batch every B steps [default: the preset's].
+    #[arg(long, value_name = "B", value_parser = replay_interval, help_heading = "Learner")]
+    pub replay_interval: Option<u32>,
+    /// Weight of Algorithm 1's immediate step on each new correction, [0, 1]
+    /// (default 1; 0 learns it through replay only).
+    #[arg(long, value_name = "W", value_parser = single_step, help_heading = "Learner")]
+    pub single_step: Option<f32>,
+    /// Score, save and deploy a running average of the policy's weights over
+    /// about N control steps (the policy itself still acts while teaching;
+    /// default: the preset's, 0 = off).
+    #[arg(long, value_name = "N", value_parser = whole_u32("--average-ticks"), help_heading = "Learner")]
+    pub average_ticks: Option<u32>,
+    /// Labels may go up to S below an action's lower bound (the action
+    /// itself stays within it); S1,S2,.. gives one per action dimension
+    /// (default 0, the paper's; car-racing 0,0,0.1 lets brake labels go to -0.1).
+    #[arg(long, value_name = "S", value_parser = label_low_slack, help_heading = "Learner")]
+    pub label_low_slack: Option<Numbers<f32>>,
+    /// Car-racing: N policy heads (1 to 3) learn the same corrections, each
+    /// from its own initial weights and mini-batches; the mean of all is
+    /// scored, saved and deployed (default 1, the paper's; refined 2).
+    #[arg(long, value_name = "N", value_parser = heads, help_heading = "Learner")]
+    pub heads: Option<u8>,
+    /// Car-racing, with --heads 2 or more: the heads take turns driving while
+    /// teaching, N episodes (tracks) each (0: the first head always drives;
+    /// default 0; refined 1).
+    #[arg(long, value_name = "N", value_parser = whole_u32_what("--turn-episodes", "a whole number of episodes"), help_heading = "Learner")]
+    pub turn_episodes: Option<u32>,
+    /// Car-racing, with --mirror on: mirror twins join only the buffer, not
+    /// the immediate step, for the first N control steps (refined 7380 = 6
+    /// simulated minutes).
+    #[arg(long, value_name = "N", value_parser = whole_u32_what("--twin-immediate-after", "a whole number of control steps"), help_heading = "Learner")]
+    pub twin_immediate_after: Option<u32>,
+    /// Car-racing: each correction also teaches the left-right mirrored view
+    /// with the steering label negated (on|off; default on with --settings
+    /// refined, off with the paper's).
+    #[arg(long, value_name = "on|off", value_parser = on_off("--mirror"), help_heading = "Learner")]
+    pub mirror: Option<bool>,
+    /// Car-racing: the heads also see the view's motion, the latent's change
+    /// over the last 4 frames, beside the latent (on|off; 512 inputs; default
+    /// on with --settings refined, off with the paper's 256).
+    #[arg(long, value_name = "on|off", value_parser = on_off("--motion"), help_heading = "Learner")]
+    pub motion: Option<bool>,
+}
+
+/// A Duckie layout index (`None`: drawn per episode).
+#[derive(Clone, Copy)]
+pub struct Layout(Option<usize>);
+
+/// A comma-separated list of numbers.
+#[derive(Clone)]
+pub struct Numbers<T>(Vec<T>);
+
+/// `--settings`: the refined settings (true) or the paper's.
+#[derive(Clone, Copy)]
+pub struct Refined(bool);
+
+fn layout(v: &str) -> Result<Layout, String> {
+    let names: Vec<&str> = dcoach_sims::duckie::LAYOUTS.iter().map(|l| l.0).collect();
+    if v == "all" {
+        return Ok(Layout(None));
+    }
+    names
+        .iter()
+        .position(|n| *n == v)
+        .map(|i| Layout(Some(i)))
+        .ok_or_else(|| {
+            format!(
+                "--track: unknown layout \"{v}\"; expected all, {}",
+                names.join(", ")
+            )
+        })
+}
+
+fn teacher(v: &str) -> Result<String, String> {
+    if v != "simulated" {
+        return Err(format!(
+            "--teacher: \"{v}\" is not available on a desk run; expected: simulated"
+        ));
+    }
+    Ok(v.into())
+}
+
+fn settings(v: &str) -> Result<Refined, String> {
+    match v {
+        "paper" => Ok(Refined(false)),
+        "refined" => Ok(Refined(true)),
+        v => Err(format!(
+            "--settings: \"{v}\" is not a settings name; expected: paper (default) or refined"
+        )),
+    }
+}
+
+/// A parser of `on` or `off` for `flag`.
+fn on_off(flag: &'static str) -> impl Fn(&str) -> Result<bool, String> + Clone {
+    move |s| match s {
         "on" => Ok(true),
         "off" => Ok(false),
         v => Err(format!("{flag}: \"{v}\" is neither on nor off")),
     }
+}
+
+/// A parser of a number for `flag`.
+fn real(flag: &'static str, what: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
+    move |s| number(s, flag, what)
+}
+
+/// A parser of a number for `flag`.
+fn real_f32(
+    flag: &'static str,
+    what: &'static str,
+) -> impl Fn(&str) -> Result<f32, String> + Clone {
+    move |s| number(s, flag, what)
+}
+
+/// A parser of a whole number for `flag`.
+fn whole_u32(flag: &'static str) -> impl Fn(&str) -> Result<u32, String> + Clone {
+    whole_u32_what(flag, "a whole number")
+}
+
+/// A parser of a whole number for `flag`, `what` naming it in the message.
+fn whole_u32_what(
+    flag: &'static str,
+    what: &'static str,
+) -> impl Fn(&str) -> Result<u32, String> + Clone {
+    move |s| number(s, flag, what)
 }
 
 /// A number for `flag` that `check` accepts (its message, after the flag's
@@ -24,6 +239,30 @@ fn checked(s: &str, flag: &str, check: fn(f64) -> Result<f64, String>) -> Result
     check(v).map_err(|e| format!("{flag}: {e}"))
 }
 
+fn lateral_accel(s: &str) -> Result<f64, String> {
+    checked(
+        s,
+        "--teacher-lateral-accel",
+        dcoach_sims::car_racing::check_lateral_accel,
+    )
+}
+
+fn gas_gain(s: &str) -> Result<f64, String> {
+    checked(
+        s,
+        "--teacher-gas-gain",
+        dcoach_sims::car_racing::check_gas_gain,
+    )
+}
+
+fn horizon_max(s: &str) -> Result<f64, String> {
+    checked(
+        s,
+        "--teacher-horizon-max",
+        dcoach_sims::car_racing::check_horizon_max,
+    )
+}
+
 /// A comma-separated list of numbers for `flag`, each refused unless `ok`
 /// (`range` names the allowed values in the message).
 fn number_list<T: std::str::FromStr + Copy + std::fmt::Display>(
@@ -31,7 +270,7 @@ fn number_list<T: std::str::FromStr + Copy + std::fmt::Display>(
     flag: &str,
     range: &str,
     ok: impl Fn(T) -> bool,
-) -> Result<Vec<T>, String> {
+) -> Result<Numbers<T>, String> {
     s.split(',')
         .map(|v| {
             let d: T = number(v, flag, "a number or a comma-separated list of numbers")?;
@@ -41,224 +280,171 @@ fn number_list<T: std::str::FromStr + Copy + std::fmt::Display>(
                 Err(format!("{flag}: {d} is outside {range}"))
             }
         })
-        .collect()
+        .collect::<Result<Vec<T>, String>>()
+        .map(Numbers)
 }
 
-/// The desk flags in `args` (what [`crate::Common`] left), with `common` applied.
-pub fn parse(args: &[String], common: &Common) -> Result<DeskOptions, String> {
-    let mut o = DeskOptions {
-        sim: SimKind::Duckie,
-        ..DeskOptions::default()
-    };
-    let mut i = 0;
-    while i < args.len() {
-        let a = args[i].as_str();
-        match a {
-            "--sim" => o.sim = SimKind::parse(value(args, &mut i, a)?)?,
-            "--task" => o.task = dcoach_sims::duckie::DuckieTask::parse(value(args, &mut i, a)?)?,
-            "--track" => {
-                let v = value(args, &mut i, a)?;
-                let names: Vec<&str> = dcoach_sims::duckie::LAYOUTS.iter().map(|l| l.0).collect();
-                o.track = if v == "all" {
-                    None
-                } else {
-                    Some(names.iter().position(|n| *n == v).ok_or_else(|| {
-                        format!(
-                            "--track: unknown layout \"{v}\"; expected all, {}",
-                            names.join(", ")
-                        )
-                    })?)
-                };
-            }
-            "--teacher" => {
-                let v = value(args, &mut i, a)?;
-                if v != "simulated" {
-                    return Err(format!(
-                        "--teacher: \"{v}\" is not available on a desk run; expected: simulated"
-                    ));
-                }
-            }
-            "--p-err" => {
-                o.p_err = number(value(args, &mut i, a)?, a, "a probability")?;
-                if !(0.0..1.0).contains(&o.p_err) {
-                    return Err(format!("--p-err: {} is outside [0, 1)", o.p_err));
-                }
-            }
-            "--alpha" => o.alpha = Some(number(value(args, &mut i, a)?, a, "a probability")?),
-            "--tau" => o.tau = Some(number(value(args, &mut i, a)?, a, "a number")?),
-            "--lr" => o.lr = Some(number(value(args, &mut i, a)?, a, "a number")?),
-            "--no-buffer" => o.use_buffer = false,
-            "--encoder" => o.encoder = Some(PathBuf::from(value(args, &mut i, a)?)),
-            "--adam" | "--sgd" => {
-                let kind = if a == "--adam" {
-                    OptimizerKind::Adam
-                } else {
-                    OptimizerKind::Sgd
-                };
-                if o.optimizer.is_some_and(|k| k != kind) {
-                    return Err("--adam and --sgd: give one of them".into());
-                }
-                o.optimizer = Some(kind);
-            }
-            "--error-magnitude" => {
-                let e: f32 = number(value(args, &mut i, a)?, a, "a number")?;
-                if !(e > 0.0 && e <= 2.0) {
-                    return Err(format!("--error-magnitude: {e} is outside (0, 2]"));
-                }
-                o.error_magnitude = Some(e);
-            }
-            "--buffer-capacity" => {
-                o.buffer_capacity = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
-            }
-            "--replay-interval" => {
-                let b: u32 = number(value(args, &mut i, a)?, a, "a whole number")?;
-                if b == 0 {
-                    return Err("--replay-interval: 0 steps; give 1 or more".into());
-                }
-                o.replay_interval = Some(b);
-            }
-            "--single-step" => {
-                let w: f32 = number(value(args, &mut i, a)?, a, "a number")?;
-                if !(0.0..=1.0).contains(&w) {
-                    return Err(format!("--single-step: {w} is outside [0, 1]"));
-                }
-                o.single_step = Some(w);
-            }
-            "--average-ticks" => {
-                o.average_ticks = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
-            }
-            "--heads" => {
-                let max = dcoach_agent::preset::car_racing::Learner::MAX_HEADS;
-                let n: u8 = number(value(args, &mut i, a)?, a, "a whole number")?;
-                if !(1..=max).contains(&(n as usize)) {
-                    return Err(format!(
-                        "--heads: {n} heads; car-racing holds 1 to {max} (1: the paper's one policy)"
-                    ));
-                }
-                o.heads = Some(n);
-            }
-            "--turn-episodes" => {
-                o.turn_episodes = Some(number(value(args, &mut i, a)?, a, "a whole number of episodes")?)
-            }
-            "--twin-immediate-after" => {
-                o.twin_immediate_after =
-                    Some(number(value(args, &mut i, a)?, a, "a whole number of control steps")?)
-            }
-            "--label-low-slack" => {
-                o.label_low_slack = Some(number_list(value(args, &mut i, a)?, a, "[0, 1]", |d| {
-                    (0.0..=1.0).contains(&d)
-                })?)
-            }
-            "--dead-zone" => {
-                o.dead_zone = Some(number_list(value(args, &mut i, a)?, a, "[0, 2)", |d| {
-                    (0.0..2.0).contains(&d)
-                })?)
-            }
-            "--teacher-lateral-accel" => {
-                o.teacher_lateral_accel = Some(checked(
-                    value(args, &mut i, a)?,
-                    a,
-                    dcoach_sims::car_racing::check_lateral_accel,
-                )?)
-            }
-            "--teacher-gas-gain" => {
-                o.teacher_gas_gain = Some(checked(
-                    value(args, &mut i, a)?,
-                    a,
-                    dcoach_sims::car_racing::check_gas_gain,
-                )?)
-            }
-            "--teacher-horizon-max" => {
-                o.teacher_horizon_max = Some(checked(
-                    value(args, &mut i, a)?,
-                    a,
-                    dcoach_sims::car_racing::check_horizon_max,
-                )?)
-            }
-            "--settings" => match value(args, &mut i, a)? {
-                "paper" => o.refined = false,
-                "refined" => o.refined = true,
-                v => {
-                    return Err(format!(
-                        "--settings: \"{v}\" is not a settings name; expected: paper (default) or refined"
-                    ))
-                }
+fn dead_zone(s: &str) -> Result<Numbers<f64>, String> {
+    number_list(s, "--dead-zone", "[0, 2)", |d| (0.0..2.0).contains(&d))
+}
+
+fn label_low_slack(s: &str) -> Result<Numbers<f32>, String> {
+    number_list(s, "--label-low-slack", "[0, 1]", |d| {
+        (0.0..=1.0).contains(&d)
+    })
+}
+
+fn p_err(s: &str) -> Result<f64, String> {
+    let p: f64 = number(s, "--p-err", "a probability")?;
+    if !(0.0..1.0).contains(&p) {
+        return Err(format!("--p-err: {p} is outside [0, 1)"));
+    }
+    Ok(p)
+}
+
+fn error_magnitude(s: &str) -> Result<f32, String> {
+    let e: f32 = number(s, "--error-magnitude", "a number")?;
+    if !(e > 0.0 && e <= 2.0) {
+        return Err(format!("--error-magnitude: {e} is outside (0, 2]"));
+    }
+    Ok(e)
+}
+
+fn replay_interval(s: &str) -> Result<u32, String> {
+    match number(s, "--replay-interval", "a whole number")? {
+        0 => Err("--replay-interval: 0 steps; give 1 or more".into()),
+        b => Ok(b),
+    }
+}
+
+fn single_step(s: &str) -> Result<f32, String> {
+    let w: f32 = number(s, "--single-step", "a number")?;
+    if !(0.0..=1.0).contains(&w) {
+        return Err(format!("--single-step: {w} is outside [0, 1]"));
+    }
+    Ok(w)
+}
+
+fn heads(s: &str) -> Result<u8, String> {
+    let max = dcoach_agent::preset::car_racing::Learner::MAX_HEADS;
+    let n: u8 = number(s, "--heads", "a whole number")?;
+    if !(1..=max).contains(&(n as usize)) {
+        return Err(format!(
+            "--heads: {n} heads; car-racing holds 1 to {max} (1: the paper's one policy)"
+        ));
+    }
+    Ok(n)
+}
+
+fn teaching_tracks(s: &str) -> Result<u32, String> {
+    let n: u32 = number(s, "--teaching-tracks", "a whole number from 1 to 16")?;
+    if !(1..=16).contains(&n) {
+        return Err(format!(
+            "--teaching-tracks: {n} is not from 1 to 16 (1 = a random track per episode)"
+        ));
+    }
+    Ok(n)
+}
+
+impl DeskArgs {
+    /// The desk run these flags and `run` ask for, refusing flags that do
+    /// not apply to the world.
+    pub fn options(&self, run: &RunArgs) -> Result<DeskOptions, String> {
+        if self.adam && self.sgd {
+            return Err("--adam and --sgd: give one of them".into());
+        }
+        let o = DeskOptions {
+            sim: self.sim,
+            minutes: run.minutes.unwrap_or(10.0),
+            seed: run.seed,
+            p_err: self.p_err,
+            alpha: self.alpha,
+            tau: self.tau,
+            use_buffer: !self.no_buffer,
+            lr: self.lr,
+            realtime: self.realtime,
+            eval_episodes: self.eval_episodes,
+            print_episodes: !run.quiet,
+            summary: run.summary.clone(),
+            save: run.save.clone(),
+            encoder: self.encoder.clone(),
+            optimizer: match (self.adam, self.sgd) {
+                (true, _) => Some(OptimizerKind::Adam),
+                (_, true) => Some(OptimizerKind::Sgd),
+                _ => None,
             },
-            "--mirror" => o.mirror = Some(on_off(value(args, &mut i, a)?, a)?),
-            "--motion" => o.motion = Some(on_off(value(args, &mut i, a)?, a)?),
-            "--teaching-tracks" => {
-                let n: u32 = number(value(args, &mut i, a)?, a, "a whole number from 1 to 16")?;
-                if !(1..=16).contains(&n) {
-                    return Err(format!("--teaching-tracks: {n} is not from 1 to 16 (1 = a random track per episode)"));
-                }
-                o.teaching_tracks = Some(n)
+            error_magnitude: self.error_magnitude,
+            buffer_capacity: self.buffer_capacity,
+            replay_interval: self.replay_interval,
+            single_step: self.single_step,
+            average_ticks: self.average_ticks,
+            twin_immediate_after: self.twin_immediate_after,
+            heads: self.heads,
+            turn_episodes: self.turn_episodes,
+            learner: run.learner,
+            batch_delay: run.batch_delay,
+            label_low_slack: self.label_low_slack.as_ref().map(|n| n.0.clone()),
+            dead_zone: self.dead_zone.as_ref().map(|n| n.0.clone()),
+            teacher_lateral_accel: self.teacher_lateral_accel,
+            teacher_gas_gain: self.teacher_gas_gain,
+            teacher_horizon_max: self.teacher_horizon_max,
+            refined: self.settings.0,
+            mirror: self.mirror,
+            motion: self.motion,
+            no_progress_steps: self.no_progress_steps,
+            teaching_tracks: self.teaching_tracks,
+            eval_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            task: self.task,
+            track: self.track.and_then(|l| l.0),
+            session: run.session(),
+        };
+        let lens = [
+            (o.dead_zone.as_ref().map(Vec::len), "--dead-zone"),
+            (
+                o.label_low_slack.as_ref().map(Vec::len),
+                "--label-low-slack",
+            ),
+        ];
+        for (len, flag) in lens {
+            if let Some(n) = len.filter(|n| *n > 1 && *n != o.sim.action_dim()) {
+                return Err(format!(
+                    "{flag}: {n} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
+                    o.sim.name(),
+                    o.sim.action_dim()
+                ));
             }
-            "--no-progress-steps" => {
-                o.no_progress_steps = Some(number(value(args, &mut i, a)?, a, "a whole number")?)
-            }
-            "--realtime" => o.realtime = true,
-            "--eval-episodes" => {
-                o.eval_episodes = number(value(args, &mut i, a)?, a, "a whole number")?
-            }
-            other => return Err(format!("unknown argument \"{other}\" (see --help)")),
         }
-        i += 1;
-    }
-    o.eval_threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    o.seed = common.seed;
-    o.minutes = common.minutes;
-    o.save = common.save.clone();
-    o.summary = common.summary.clone();
-    o.print_episodes = common.print_episodes;
-    o.session = common.session.clone();
-    o.learner = common.learner;
-    o.batch_delay = common.batch_delay;
-    let lens = [
-        (o.dead_zone.as_ref().map(Vec::len), "--dead-zone"),
-        (
-            o.label_low_slack.as_ref().map(Vec::len),
-            "--label-low-slack",
-        ),
-    ];
-    for (len, flag) in lens {
-        if let Some(n) = len.filter(|n| *n > 1 && *n != o.sim.action_dim()) {
-            return Err(format!(
-                "{flag}: {n} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
-                o.sim.name(),
-                o.sim.action_dim()
-            ));
+        for (set, flag) in [
+            (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
+            (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
+            (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
+            (o.mirror.is_some(), "--mirror"),
+            (o.motion.is_some(), "--motion"),
+            (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
+            (o.heads.is_some(), "--heads"),
+            (o.turn_episodes.is_some(), "--turn-episodes"),
+            (o.teaching_tracks.is_some(), "--teaching-tracks"),
+        ] {
+            if set && o.sim != World::CarRacing {
+                return Err(format!(
+                    "{flag} is for --sim car-racing only (this run is --sim {}); drop the flag",
+                    o.sim.name()
+                ));
+            }
         }
-    }
-    for (set, flag) in [
-        (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
-        (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
-        (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
-        (o.mirror.is_some(), "--mirror"),
-        (o.motion.is_some(), "--motion"),
-        (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
-        (o.heads.is_some(), "--heads"),
-        (o.turn_episodes.is_some(), "--turn-episodes"),
-        (o.teaching_tracks.is_some(), "--teaching-tracks"),
-    ] {
-        if set && o.sim != SimKind::CarRacing {
+        if o.refined && o.sim != World::CarRacing {
             return Err(format!(
-                "{flag} is for --sim car-racing only (this run is --sim {}); drop the flag",
+                "--settings refined is defined for --sim car-racing only (this run is {}); drop the flag or set --error-magnitude/--buffer-capacity/--dead-zone yourself",
                 o.sim.name()
             ));
         }
+        Ok(o)
     }
-    if o.refined && o.sim != SimKind::CarRacing {
-        return Err(format!(
-            "--settings refined is defined for --sim car-racing only (this run is {}); drop the flag or set --error-magnitude/--buffer-capacity/--dead-zone yourself",
-            o.sim.name()
-        ));
-    }
-    Ok(o)
 }
 
 /// Runs the desk world `opts` names and prints its closing lines.
 pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) -> ExitCode {
-    if opts.sim == SimKind::Duckie {
+    if opts.sim == World::Duckie {
         // The main job keeps what it learned.
         if opts.save.is_none() {
             opts.save = Some(PathBuf::from("runs/duckie-policy.dcm"));

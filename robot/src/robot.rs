@@ -66,7 +66,7 @@ mod drivers {
     use super::*;
     use crate::config::{self, MotorsConfig, Preset};
     use dcoach_agent::duckie as preset;
-    use dcoach_agent::duckie_features::{Features, GrayObserver};
+    use dcoach_agent::gray_observer::{Features, GrayObserver};
     use dcoach_agent::mapping::FeedbackMapping;
     use dcoach_agent::runtime::{Hal, RunConfig};
     use dcoach_hw::{DuckieDrive, WheelMotors};
@@ -196,7 +196,7 @@ mod drivers {
                     let mut learner = Box::new(preset::Learner::new(lc, opts.seed));
                     if let Some(p) = &policy {
                         let (_, deployment) =
-                            dcoach_agent::pixels::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
+                            dcoach_agent::rgb96_observer::load_pixel_policy(p, &preset::shape(), learner.policy.params_mut())?;
                         if deployment != dcoach_agent::model::Deployment::Alone {
                             return Err(format!(
                                 "policy {}: it is to be driven made symmetric (a Car Racing policy), which the Duckiebot does not do; pass a Duckie policy",
@@ -275,7 +275,7 @@ mod drivers {
         if let Some(dir) = path.parent() {
             let _ = std::fs::create_dir_all(dir);
         }
-        let bytes = dcoach_agent::duckie_features::policy_bytes(weights.as_ref(), &learner)?;
+        let bytes = dcoach_agent::gray_observer::policy_bytes(weights.as_ref(), &learner)?;
         dcoach_agent::files::write_atomic(&path, &bytes)
             .map_err(|e| format!("{}: {e}", path.display()))?;
         eprintln!("dcoach-robot: policy saved to {}", path.display());

@@ -243,3 +243,31 @@ fn version_names_the_build_and_the_kernel() {
         "{s}"
     );
 }
+
+#[test]
+fn a_robot_run_refuses_desk_flags_and_a_typo_gets_a_suggestion() {
+    let out = robot()
+        .args([
+            "--config",
+            "robot.toml",
+            "--p-err",
+            "0.2",
+            "--sim",
+            "cartpole",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--sim, --p-err: not a flag of a robot run"),
+        "{err}"
+    );
+    let out = robot().args(["--minuts", "2"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--minutes"),
+        "a typo names the flag meant: {err}"
+    );
+}

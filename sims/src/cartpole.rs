@@ -11,6 +11,9 @@ use dcoach_hw::{
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
+/// The paper's control rate for Cart-Pole, ticks per second.
+pub const CART_POLE_HZ: f64 = 22.5;
+
 /// Physical constants and episode limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CartPoleParams {

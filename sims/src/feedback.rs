@@ -47,6 +47,21 @@ impl FeedbackSettings {
         dead_zone: [0.0; MAX_DIMS],
     };
 
+    /// The refined settings' Car Racing teacher (`--settings refined`): the
+    /// paper's schedule with a dead zone per dimension (steer, gas, brake),
+    /// action units: 0.05 on the steering, 0.1 on the gas, which the
+    /// teacher's gas gain makes follow the speed by 0.1 per m/s, none on the
+    /// brake, so a light brake held against the teacher is corrected too.
+    pub const CAR_RACING_REFINED: FeedbackSettings = FeedbackSettings {
+        dead_zone: {
+            let mut d = [0.0; MAX_DIMS];
+            d[0] = 0.05;
+            d[1] = 0.1;
+            d
+        },
+        ..FeedbackSettings::CAR_RACING
+    };
+
     /// Duckie Racing (the paper gives none; Car Racing's): alpha 0.6, tau 1.5e-5, no errors.
     pub const DUCKIE: FeedbackSettings = FeedbackSettings::CAR_RACING;
 

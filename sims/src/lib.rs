@@ -6,6 +6,8 @@ pub mod cartpole;
 pub mod clock;
 pub mod duckie;
 pub mod feedback;
+pub mod world;
 
 pub use clock::SimClock;
 pub use feedback::{FeedbackModel, FeedbackSettings, MAX_DIMS};
+pub use world::World;

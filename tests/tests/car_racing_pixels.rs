@@ -5,10 +5,12 @@
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::desk::car_racing::{mean_std, score_tracks_with, EVAL_SEED_BASE};
-use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use dcoach_agent::desk::{self, DeskOptions, World};
 use dcoach_agent::model::Deployment;
-use dcoach_agent::pixels::load_encoder;
 use dcoach_agent::preset::car_racing;
+use dcoach_agent::rgb96_observer::load_encoder;
+use dcoach_sims::car_racing::teacher::PursuitParams;
+use dcoach_sims::FeedbackSettings;
 use std::path::PathBuf;
 
 #[global_allocator]
@@ -32,7 +34,7 @@ const GOOD_TRACKS: usize = 8;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
-        sim: SimKind::CarRacing,
+        sim: World::CarRacing,
         minutes,
         seed,
         encoder: Some(encoder_path()),
@@ -84,19 +86,19 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
         );
         assert_eq!(
             r.summary["config"]["dead_zone"],
-            serde_json::json!(car_racing::REFINED_DEAD_ZONE)
+            serde_json::json!(FeedbackSettings::CAR_RACING_REFINED.dead_zone[..3])
         );
         assert_eq!(
             r.summary["config"]["teacher_lateral_accel"],
-            car_racing::REFINED_TEACHER_A_LAT
+            PursuitParams::refined().a_lat
         );
         assert_eq!(
             r.summary["config"]["teacher_gas_gain"],
-            car_racing::REFINED_TEACHER_GAS_GAIN
+            PursuitParams::refined().gas_gain
         );
         assert_eq!(
             r.summary["config"]["teacher_horizon_max"],
-            car_racing::REFINED_TEACHER_HORIZON_MAX
+            PursuitParams::refined().horizon_max
         );
         assert_eq!(r.summary["config"]["mirror"], true);
         assert_eq!(

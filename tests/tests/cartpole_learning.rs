@@ -1,14 +1,14 @@
 //! D-COACH learns Cart-Pole through the simulated HAL and the tick runtime
 //! (a smaller version of the paper's 30-seed experiment, with margins).
 
-use dcoach_agent::desk::{DeskOptions, SimKind};
+use dcoach_agent::desk::{DeskOptions, World};
 use dcoach_agent::experiment::{curve, run_seeds};
 
 const SEEDS: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
 
 fn base() -> DeskOptions {
     DeskOptions {
-        sim: SimKind::CartPole,
+        sim: World::CartPole,
         minutes: 10.0,
         print_episodes: false,
         ..DeskOptions::default()

@@ -3,14 +3,14 @@
 //! without feedback the same network does not. Same seed, same weights.
 
 use dcoach_agent::alloc_count::CountingAllocator;
-use dcoach_agent::desk::{self, DeskOptions, SimKind};
+use dcoach_agent::desk::{self, DeskOptions, World};
 
 #[global_allocator]
 static ALLOC: CountingAllocator = CountingAllocator;
 
 fn opts(seed: u64, alpha: f64) -> DeskOptions {
     DeskOptions {
-        sim: SimKind::Duckie,
+        sim: World::Duckie,
         minutes: 1.0,
         seed,
         alpha: Some(alpha),

@@ -4,7 +4,7 @@
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::duckie as preset;
-use dcoach_agent::duckie_features::{Features, GrayObserver};
+use dcoach_agent::gray_observer::{Features, GrayObserver};
 use dcoach_agent::mapping::FeedbackMapping;
 use dcoach_agent::runtime::{self, Hal, RunConfig, RunControl, TickEnd, TickRecord, TickSink};
 use dcoach_hw::{
@@ -120,7 +120,7 @@ fn light() -> dcoach_agent::LearnerConfig {
 
 fn cfg(ticks: u64) -> RunConfig {
     RunConfig {
-        rate_hz: preset::RATE_HZ,
+        rate_hz: dcoach_sims::World::Duckie.tick_rate_hz(),
         max_ticks: Some(ticks),
         mapping: FeedbackMapping::decoupled(2),
         learning: true,
@@ -375,7 +375,7 @@ fn on_the_robot_episodes_wait_for_start_and_end_at_the_button_or_the_limit_body(
             script,
             t: 0,
         },
-        RobotMonitor::new(preset::RATE_HZ, 1.0),
+        RobotMonitor::new(dcoach_sims::World::Duckie.tick_rate_hz(), 1.0),
     );
     let mut ticks = Ticks(Vec::with_capacity(400));
     let r = runtime::run(&mut learner, &mut hal, &cfg(130), &mut ticks);

@@ -64,7 +64,7 @@ fn cartpole_hal_run(sink: &mut dyn TickSink, ticks: u64) -> runtime::RunReport {
         clock: SimClock::new(),
     };
     let cfg = RunConfig {
-        rate_hz: cartpole::RATE_HZ,
+        rate_hz: dcoach_sims::World::CartPole.tick_rate_hz(),
         max_ticks: Some(ticks),
         mapping: FeedbackMapping::decoupled(1),
         learning: true,

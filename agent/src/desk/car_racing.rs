@@ -11,8 +11,8 @@ use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
 use crate::model::{self, Deployment};
 use crate::nn::{Activations, Mlp};
-use crate::pixels::{PixelObserver, PixelPipeline};
 use crate::preset::car_racing;
+use crate::rgb96_observer::{PixelObserver, PixelPipeline};
 use crate::runtime::{Hal, RunConfig};
 use bytemuck::Zeroable;
 use dcoach_sims::car_racing::{
@@ -43,10 +43,11 @@ pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
 /// The simulated teacher's feedback settings for these options (the refined
 /// settings' teacher has a dead zone).
 pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
-    let mut preset = FeedbackSettings::CAR_RACING;
-    if opts.refined {
-        preset.dead_zone[..car_racing::A].copy_from_slice(&car_racing::REFINED_DEAD_ZONE);
-    }
+    let preset = if opts.refined {
+        FeedbackSettings::CAR_RACING_REFINED
+    } else {
+        FeedbackSettings::CAR_RACING
+    };
     options::feedback_settings(opts, preset)
 }
 
@@ -56,12 +57,11 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
 /// `--teacher-lateral-accel`, `--teacher-gas-gain` and
 /// `--teacher-horizon-max` override either.
 pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
-    let mut p = PursuitParams::default();
-    if opts.refined {
-        p.a_lat = car_racing::REFINED_TEACHER_A_LAT;
-        p.gas_gain = car_racing::REFINED_TEACHER_GAS_GAIN;
-        p.horizon_max = car_racing::REFINED_TEACHER_HORIZON_MAX;
-    }
+    let p = if opts.refined {
+        PursuitParams::refined()
+    } else {
+        PursuitParams::default()
+    };
     PursuitParams {
         a_lat: opts.teacher_lateral_accel.unwrap_or(p.a_lat),
         gas_gain: opts.teacher_gas_gain.unwrap_or(p.gas_gain),
@@ -170,7 +170,7 @@ impl<const S: usize> PixelDriver<S> {
     ) -> [f32; 3] {
         self.pipe
             .frame
-            .copy_from_slice(&frame[..crate::preprocess::FRAME_BYTES]);
+            .copy_from_slice(&frame[..crate::rgb96::FRAME_BYTES]);
         self.pipe.features(&mut self.z, self.symmetric);
         if self.symmetric {
             self.pipe.mirrored_features(&mut self.zm);
@@ -182,7 +182,7 @@ impl<const S: usize> PixelDriver<S> {
             let mut y = self.acts.y;
             if self.symmetric {
                 policy.forward(&self.zm, &mut self.acts);
-                y = crate::pixels::symmetric_mean(&y, &self.acts.y);
+                y = crate::rgb96_observer::symmetric_mean(&y, &self.acts.y);
             }
             for (s, v) in sum.iter_mut().zip(y) {
                 *s += v;
@@ -209,7 +209,7 @@ pub type LoadedPolicy<const S: usize> = (EncoderWeights, Vec<Box<Mlp<S, 300, 300
 /// [`car_racing::MOTION_S`] for heads that see the view's motion); a file of
 /// other heads is refused, naming both shapes ([`policy_input`] tells which).
 pub fn load_policy_as<const S: usize>(path: &std::path::Path) -> Result<LoadedPolicy<S>, String> {
-    use crate::pixels::{decode_pixel_policy, pixel_policy_error, read_pixel_policy};
+    use crate::rgb96_observer::{decode_pixel_policy, pixel_policy_error, read_pixel_policy};
     let bytes = read_pixel_policy(path)?;
     let n = model::bundle_heads(&bytes)
         .map_err(|e| pixel_policy_error(path, e))?
@@ -226,7 +226,7 @@ pub fn load_policy_as<const S: usize>(path: &std::path::Path) -> Result<LoadedPo
 /// ([`LATENT`], or [`car_racing::MOTION_S`] for a head that sees the view's
 /// motion), read from its header.
 pub fn policy_input(path: &std::path::Path) -> Result<usize, String> {
-    use crate::pixels::{pixel_policy_error, read_pixel_policy};
+    use crate::rgb96_observer::{pixel_policy_error, read_pixel_policy};
     let bytes = read_pixel_policy(path)?;
     let enc = model::declared_len(&bytes)
         .map_err(|e| pixel_policy_error(path, e))?
@@ -346,8 +346,8 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     let enc_path = opts.encoder.as_ref().ok_or(
         "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
     )?;
-    let weights = crate::pixels::load_encoder(enc_path)?;
-    let rate = car_racing::RATE_HZ;
+    let weights = crate::rgb96_observer::load_encoder(enc_path)?;
+    let rate = dcoach_sims::World::CarRacing.tick_rate_hz();
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
     options::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
     let settings = car_racing_feedback(opts);
@@ -517,18 +517,18 @@ mod tests {
     #[test]
     fn the_refined_teacher_takes_bends_slower_and_eases_off_and_the_flags_override_both() {
         let mut o = DeskOptions {
-            sim: options::SimKind::CarRacing,
+            sim: options::World::CarRacing,
             ..Default::default()
         };
         let default = PursuitParams::default();
         assert_eq!(car_racing_teacher_params(&o), default);
         o.refined = true;
         let r = car_racing_teacher_params(&o);
-        assert_eq!(r.a_lat, car_racing::REFINED_TEACHER_A_LAT);
+        assert_eq!(r, PursuitParams::refined());
         assert!(r.a_lat < default.a_lat);
-        assert_eq!(r.gas_gain, car_racing::REFINED_TEACHER_GAS_GAIN);
+        assert!(r.gas_gain > 0.0);
         assert_eq!(default.gas_gain, 0.0, "the default teacher floors it");
-        assert_eq!(r.horizon_max, car_racing::REFINED_TEACHER_HORIZON_MAX);
+        assert!(r.horizon_max > 0.0);
         assert_eq!(default.horizon_max, 0.0, "no preview limit by default");
         assert_eq!(
             PursuitParams {
@@ -555,7 +555,7 @@ mod tests {
     #[test]
     fn the_refined_settings_teach_two_heads_the_paper_one_and_the_flag_overrides_both() {
         let mut o = DeskOptions {
-            sim: options::SimKind::CarRacing,
+            sim: options::World::CarRacing,
             ..Default::default()
         };
         assert_eq!(car_racing_learner_config(&o).heads, 1);
@@ -580,7 +580,7 @@ mod tests {
     #[test]
     fn the_refined_heads_see_the_views_motion_the_papers_do_not_and_the_flag_overrides_both() {
         let mut o = DeskOptions {
-            sim: options::SimKind::CarRacing,
+            sim: options::World::CarRacing,
             ..Default::default()
         };
         assert!(!car_racing_motion(&o), "the paper's head sees the latent");

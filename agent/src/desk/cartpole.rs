@@ -26,7 +26,7 @@ pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
 /// Teaches Cart-Pole for `opts`, scores the policy alone, writes the files asked for.
 pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     check_buffer_capacity(opts, cartpole::K, "cartpole")?;
-    let rate = cartpole::RATE_HZ;
+    let rate = dcoach_sims::World::CartPole.tick_rate_hz();
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
     let params = CartPoleParams::default();
     let settings = feedback_settings(opts, FeedbackSettings::CART_POLE);

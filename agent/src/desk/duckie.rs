@@ -7,8 +7,8 @@
 use super::options::{self, DeskOptions};
 use super::summary::{self, DeskResult};
 use crate::duckie as preset;
-pub use crate::duckie_features::{policy_bytes, Features, GrayObserver};
 use crate::encoder::{EncoderWeights, LATENT};
+pub use crate::gray_observer::{policy_bytes, Features, GrayObserver};
 use crate::mapping::FeedbackMapping;
 use crate::runtime::{Hal, Observer, RunConfig};
 use dcoach_hw::Kinematics;
@@ -114,7 +114,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     options::check_buffer_capacity(opts, preset::K, "duckie")?;
     let (features, enc_name) = features_for(opts)?;
     let enc_name = &enc_name;
-    let rate = preset::RATE_HZ;
+    let rate = dcoach_sims::World::Duckie.tick_rate_hz();
     let ticks = (opts.minutes * 60.0 * rate).round() as u64;
     let settings = options::feedback_settings(opts, FeedbackSettings::DUCKIE);
     let lcfg = learner_config(opts);

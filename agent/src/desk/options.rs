@@ -5,56 +5,16 @@
 use crate::learner::LearnerConfig;
 pub use crate::offload::LearnerMode;
 use dcoach_hw::Clock;
+pub use dcoach_sims::World;
 use dcoach_sims::{FeedbackSettings, SimClock};
 use serde_json::{json, Value};
 use std::path::PathBuf;
-
-/// Which simulated world.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SimKind {
-    /// Continuous Cart-Pole.
-    CartPole,
-    /// Car Racing from pixels (needs an encoder).
-    CarRacing,
-    /// Duckie Racing: the lane simulator's camera (encoder shipped).
-    Duckie,
-}
-
-impl SimKind {
-    /// Parses a `--sim` value.
-    pub fn parse(s: &str) -> Result<Self, String> {
-        match s {
-            "cartpole" | "cart-pole" => Ok(SimKind::CartPole),
-            "car-racing" | "car_racing" | "carracing" => Ok(SimKind::CarRacing),
-            "duckie" => Ok(SimKind::Duckie),
-            other => Err(format!(
-                "--sim: unknown world \"{other}\"; expected one of: cartpole, car-racing, duckie"
-            )),
-        }
-    }
-    /// Action dimensions of this world's policy.
-    pub fn action_dim(self) -> usize {
-        match self {
-            SimKind::CartPole => crate::preset::cartpole::A,
-            SimKind::CarRacing => crate::preset::car_racing::A,
-            SimKind::Duckie => crate::duckie::A,
-        }
-    }
-    /// The name used in summaries.
-    pub fn name(self) -> &'static str {
-        match self {
-            SimKind::CartPole => "cartpole",
-            SimKind::CarRacing => "car-racing",
-            SimKind::Duckie => "duckie",
-        }
-    }
-}
 
 /// Options of one desk run (the `dcoach-robot --sim ...` flags).
 #[derive(Debug, Clone)]
 pub struct DeskOptions {
     /// The world.
-    pub sim: SimKind,
+    pub sim: World,
     /// Simulated (or, with `realtime`, real) minutes to teach.
     pub minutes: f64,
     /// Seed of every random stream of the run.
@@ -153,7 +113,7 @@ pub struct DeskOptions {
 impl Default for DeskOptions {
     fn default() -> Self {
         DeskOptions {
-            sim: SimKind::CartPole,
+            sim: World::CartPole,
             minutes: 10.0,
             seed: 0,
             p_err: 0.0,
@@ -288,7 +248,7 @@ impl DeskOptions {
     /// [`crate::learner::DEFAULT_BATCH_DELAY`]) with `--learner offload`;
     /// `--batch-delay` alone means offload; neither, the world's default
     /// ([`LearnerMode::default_for`]).
-    pub fn batch_delay_for(&self, sim: SimKind) -> u32 {
+    pub fn batch_delay_for(&self, sim: World) -> u32 {
         LearnerMode::batch_delay(
             self.learner,
             self.batch_delay,
@@ -302,9 +262,9 @@ impl LearnerMode {
     /// whose ticks are real time on a small CPU; inline for Cart-Pole and
     /// Car Racing, the paper's simulated-teacher experiments, run as the
     /// paper ran them.
-    pub fn default_for(sim: SimKind) -> Self {
+    pub fn default_for(sim: World) -> Self {
         match sim {
-            SimKind::Duckie => LearnerMode::Offload,
+            World::Duckie => LearnerMode::Offload,
             _ => LearnerMode::Inline,
         }
     }

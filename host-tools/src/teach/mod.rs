@@ -17,15 +17,15 @@ mod view;
 
 use dcoach_agent::clock::RealClock;
 use dcoach_agent::duckie;
-use dcoach_agent::duckie_features::{Features, GrayObserver};
 use dcoach_agent::encoder::Encoder;
 use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::files::write_atomic;
+use dcoach_agent::gray_observer::{Features, GrayObserver};
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
 use dcoach_agent::model::{self, Shape};
-use dcoach_agent::pixels::{load_encoder, PixelObserver};
 use dcoach_agent::preset::{car_racing, cartpole};
+use dcoach_agent::rgb96_observer::{load_encoder, PixelObserver};
 use dcoach_agent::runtime::{
     EpisodeRecord, Hal, Observer, RunConfig, RunReport, StateObserver, StopReason, WorkStats,
 };
@@ -37,7 +37,7 @@ use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
 use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
 use dcoach_hw::{Camera, ControlEvents, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp};
 use dcoach_sims::car_racing::{
-    CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor, CAR_RACING_HZ,
+    CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
 };
 use dcoach_sims::cartpole::{
     CartPole, CartPoleActuator, CartPoleMonitor, CartPoleParams, CartPoleSensor,
@@ -46,6 +46,7 @@ use dcoach_sims::duckie::{
     actuator as duckie_actuator, CameraModel, DuckieCamera, DuckieConfig, DuckieMonitor,
     DuckieWorld,
 };
+use dcoach_sims::World;
 use keys::{ArrowMap, KeyState, KeyboardInput};
 use serde_json::json;
 use sink::{Capture, PolicySnap, TeachSink};
@@ -97,34 +98,6 @@ pub struct Args {
     /// gray stand-in observation.
     #[arg(long, value_name = "MODEL")]
     encoder: Option<PathBuf>,
-}
-
-/// The worlds `dcoach teach` knows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Env {
-    CartPole,
-    CarRacing,
-    Duckie,
-}
-
-impl Env {
-    fn parse(s: &str) -> Result<Env, String> {
-        match s {
-            "cartpole" | "cart-pole" => Ok(Env::CartPole),
-            "car-racing" | "carracing" | "car_racing" => Ok(Env::CarRacing),
-            "duckie" => Ok(Env::Duckie),
-            other => Err(format!(
-                "--env: unknown world \"{other}\"; expected cartpole, car-racing or duckie"
-            )),
-        }
-    }
-    fn name(self) -> &'static str {
-        match self {
-            Env::CartPole => "cartpole",
-            Env::CarRacing => "car-racing",
-            Env::Duckie => "duckie",
-        }
-    }
 }
 
 /// Car Racing for a human teacher when no encoder is given or shipped: the
@@ -234,11 +207,11 @@ impl Capture for CarRacingCapture<'_> {
     }
 }
 
-fn layout(env: Env) -> Layout {
+fn layout(env: World) -> Layout {
     let mut low = [0.0f32; MAX_DIMS];
     let mut high = [0.0f32; MAX_DIMS];
     match env {
-        Env::CartPole => {
+        World::CartPole => {
             low[0] = -1.0;
             high[0] = 1.0;
             Layout {
@@ -247,11 +220,11 @@ fn layout(env: Env) -> Layout {
                 low,
                 high,
                 arrows: ArrowMap::CART_POLE,
-                rate_hz: cartpole::RATE_HZ,
+                rate_hz: World::CartPole.tick_rate_hz(),
                 scene: Scene::CartPole,
             }
         }
-        Env::CarRacing => {
+        World::CarRacing => {
             low[..3].copy_from_slice(&[-1.0, 0.0, 0.0]);
             high[..3].copy_from_slice(&[1.0, 1.0, 1.0]);
             Layout {
@@ -260,11 +233,11 @@ fn layout(env: Env) -> Layout {
                 low,
                 high,
                 arrows: ArrowMap::CAR_RACING,
-                rate_hz: CAR_RACING_HZ,
+                rate_hz: World::CarRacing.tick_rate_hz(),
                 scene: Scene::Frame { w: 96, h: 96 },
             }
         }
-        Env::Duckie => {
+        World::Duckie => {
             low[..2].copy_from_slice(&duckie::ACTION_LOW);
             high[..2].copy_from_slice(&duckie::ACTION_HIGH);
             let cam = CameraModel::default();
@@ -274,7 +247,7 @@ fn layout(env: Env) -> Layout {
                 low,
                 high,
                 arrows: ArrowMap::DUCKIE,
-                rate_hz: duckie::RATE_HZ,
+                rate_hz: World::Duckie.tick_rate_hz(),
                 scene: Scene::Frame {
                     w: cam.width as usize,
                     h: cam.height_px as usize,
@@ -287,9 +260,9 @@ fn layout(env: Env) -> Layout {
 /// The robot's gamepad mapping for `env`: Car Racing and Duckie use the
 /// robot default (left stick vertical → signals 0/1, right stick horizontal
 /// → 2/3); Cart-Pole maps the right stick right → 0 (+1), left → 1 (−1).
-fn gamepad_mapping(env: Env) -> GamepadMapping {
+fn gamepad_mapping(env: World) -> GamepadMapping {
     let mut m = GamepadMapping::default();
-    if env == Env::CartPole {
+    if env == World::CartPole {
         m.axes.clear();
         let _ = m.axes.push(AxisMap {
             axis: defaults::STEER_AXIS,
@@ -352,7 +325,7 @@ fn teach_session<
     dsess: &DeskSession,
     preset: &'static str,
     seed: u64,
-    env: Env,
+    env: World,
     capture: W,
     ends: SinkEnds<'_>,
 ) -> Result<ControlResult, String> {
@@ -384,7 +357,7 @@ fn teach_session<
 }
 
 /// The session log's start record.
-fn start_record(preset: &str, seed: u64, env: Env, start: &StartPoint) -> serde_json::Value {
+fn start_record(preset: &str, seed: u64, env: World, start: &StartPoint) -> serde_json::Value {
     json!({
         "preset": preset,
         "seed": seed,
@@ -453,7 +426,7 @@ fn stats_ms(w: &WorkStats) -> serde_json::Value {
 
 /// Runs one teaching session.
 pub fn run(a: Args) -> Result<(), String> {
-    let env = Env::parse(&a.env)?;
+    let env = World::parse(&a.env).map_err(|e| format!("--env: {e}"))?;
     let layout = layout(env);
     let base = PathBuf::from(format!("teach-{}", env.name()));
     let checkpoint = a.save.clone().unwrap_or_else(|| base.join("policy.model"));
@@ -536,22 +509,22 @@ pub fn run(a: Args) -> Result<(), String> {
     };
     let (frames_w, mut frames_r) = triple::triple(Snapshot::new(pixels));
     let (n_params, shape) = match env {
-        Env::CartPole => (cartpole::Policy::PARAMS, cartpole::shape()),
+        World::CartPole => (cartpole::Policy::PARAMS, cartpole::shape()),
         // The stand-in has the pixel preset's head shape (256-300-300-3).
-        Env::CarRacing => (car_racing::Policy::PARAMS, car_racing::shape()),
-        Env::Duckie => (duckie::Policy::PARAMS, duckie::shape()),
+        World::CarRacing => (car_racing::Policy::PARAMS, car_racing::shape()),
+        World::Duckie => (duckie::Policy::PARAMS, duckie::shape()),
     };
     // The frozen encoder: --encoder, else the resume bundle's, else the stand-in.
     let encoder = match (&a.encoder, env) {
-        (Some(_), Env::CartPole) => {
+        (Some(_), World::CartPole) => {
             return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
         }
         (Some(e), _) => Some(load_encoder(e)?),
-        (None, Env::CartPole) => None,
+        (None, World::CartPole) => None,
         // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
-        (None, Env::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
+        (None, World::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
         // A trained Car Racing encoder in the repository (run from its root).
-        (None, Env::CarRacing) => {
+        (None, World::CarRacing) => {
             let shipped = PathBuf::from("models/encoder-car-racing.dcm");
             if shipped.exists() {
                 eprintln!("teach: using the encoder {}", shipped.display());
@@ -565,7 +538,7 @@ pub fn run(a: Args) -> Result<(), String> {
         Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
         None => PolicyFile::Plain(shape),
     };
-    if env != Env::CartPole && encoder.is_none() {
+    if env != World::CartPole && encoder.is_none() {
         eprintln!(
             "teach: no --encoder: the policy sees a 16x16 gray stand-in of the frame, \
              not the robot's pixel preset (train an encoder with `dcoach train-encoder`)"
@@ -591,9 +564,9 @@ pub fn run(a: Args) -> Result<(), String> {
         rate_hz: layout.rate_hz,
         max_ticks,
         mapping: match env {
-            Env::CartPole => FeedbackMapping::decoupled(1),
-            Env::CarRacing => FeedbackMapping::car_racing_coupled(),
-            Env::Duckie => FeedbackMapping::decoupled(2),
+            World::CartPole => FeedbackMapping::decoupled(1),
+            World::CarRacing => FeedbackMapping::car_racing_coupled(),
+            World::Duckie => FeedbackMapping::decoupled(2),
         },
         learning: !a.paused,
         episode_capacity: 100_000,
@@ -653,7 +626,7 @@ pub fn run(a: Args) -> Result<(), String> {
                 let rt = dcoach_agent::rt::setup(50);
                 eprintln!("teach: control thread: {}", rt.describe());
                 let r = match env {
-                    Env::CartPole => {
+                    World::CartPole => {
                         let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
                         let mut learner =
                             Box::new(cartpole::Learner::new(cartpole::config(), seed));
@@ -677,7 +650,7 @@ pub fn run(a: Args) -> Result<(), String> {
                             ends,
                         )?
                     }
-                    Env::Duckie => {
+                    World::Duckie => {
                         let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
                         let last = RefCell::new(vec![0u8; gray_len]);
                         let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
@@ -711,7 +684,7 @@ pub fn run(a: Args) -> Result<(), String> {
                             ends,
                         )?
                     }
-                    Env::CarRacing if encoder.is_some() => {
+                    World::CarRacing if encoder.is_some() => {
                         let world = RefCell::new(CarRacing::with_run_seed(
                             CarRacingConfig::default(),
                             seed,
@@ -743,7 +716,7 @@ pub fn run(a: Args) -> Result<(), String> {
                             ends,
                         )?
                     }
-                    Env::CarRacing => {
+                    World::CarRacing => {
                         let world = RefCell::new(CarRacing::with_run_seed(
                             CarRacingConfig::default(),
                             seed,
@@ -945,11 +918,11 @@ pub fn run(a: Args) -> Result<(), String> {
             "frees_during_ticks": rep.frees_during_ticks,
             "allocation_counting": rep.allocation_counting,
             "observer": match env {
-                Env::CartPole => "state (x, x', theta, theta')",
-                Env::CarRacing if encoder.is_some() => "pixels: 64x64 gray, frozen encoder, 256 latent",
-                Env::CarRacing => "stand-in: 16x16 gray blocks of the 96x96 frame (256 values)",
-                Env::Duckie if encoder.is_some() => "camera: 64x64 gray, frozen encoder, 256 latent",
-                Env::Duckie => "camera: 64x64 gray, 16x16 pooled stand-in (256 values)",
+                World::CartPole => "state (x, x', theta, theta')",
+                World::CarRacing if encoder.is_some() => "pixels: 64x64 gray, frozen encoder, 256 latent",
+                World::CarRacing => "stand-in: 16x16 gray blocks of the 96x96 frame (256 values)",
+                World::Duckie if encoder.is_some() => "camera: 64x64 gray, frozen encoder, 256 latent",
+                World::Duckie => "camera: 64x64 gray, 16x16 pooled stand-in (256 values)",
             },
             "checkpoint_format": match file {
                 PolicyFile::Plain(_) => "model",
@@ -979,22 +952,22 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         for (env, events, want) in [
             (
-                Env::CartPole,
+                World::CartPole,
                 [JsEvent::axis(defaults::STEER_AXIS, 30000)],
                 1u32 << 0,
             ),
             (
-                Env::CartPole,
+                World::CartPole,
                 [JsEvent::axis(defaults::STEER_AXIS, -30000)],
                 1 << 1,
             ),
             (
-                Env::CarRacing,
+                World::CarRacing,
                 [JsEvent::axis(defaults::SPEED_AXIS, -30000)],
                 1 << 0,
             ),
             (
-                Env::CarRacing,
+                World::CarRacing,
                 [JsEvent::axis(defaults::STEER_AXIS, 30000)],
                 1 << 3,
             ),

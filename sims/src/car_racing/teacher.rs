@@ -58,6 +58,24 @@ impl Default for PursuitParams {
     }
 }
 
+impl PursuitParams {
+    /// The refined settings' teacher (`dcoach-robot --settings refined`):
+    /// it takes bends at 140 m/s² instead of 230 (its speed target is
+    /// `sqrt(a_lat / curvature)`), eases off the gas near its speed target,
+    /// 0.1 per m/s below it (full gas from 10 m/s below; the default floors
+    /// it until the target), and slows only for bends at most 20 m ahead,
+    /// about what the camera shows (its curvature preview is
+    /// `horizon_k·v`, at most this; the default's has no limit).
+    pub fn refined() -> Self {
+        PursuitParams {
+            a_lat: 140.0,
+            gas_gain: 0.1,
+            horizon_max: 20.0,
+            ..Self::default()
+        }
+    }
+}
+
 /// Checks a lateral acceleration for [`PursuitParams::a_lat`], m/s²: it must
 /// be positive and finite (the speed target is `sqrt(a_lat / curvature)`).
 pub fn check_lateral_accel(a_lat: f64) -> Result<f64, String> {

@@ -1,5 +1,6 @@
-//! Frame preprocessing for the encoder, as the authors did it: a 96×96×3
-//! RGB frame is resized to 64×64 with bilinear interpolation (OpenCV's
+//! A 96×96 RGB frame (Car Racing's) preprocessed for the encoder, as the
+//! authors did it: the frame
+//! is resized to 64×64 with bilinear interpolation (OpenCV's
 //! `INTER_LINEAR` geometry: pixel centres at `+0.5`, source coordinate
 //! `(d + 0.5)·1.5 − 0.5`, clamped at the border), turned gray as the mean of
 //! the three channels and scaled to [0, 1]. No crop: the indicator bar stays.

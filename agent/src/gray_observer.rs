@@ -1,4 +1,5 @@
-//! The Duckie preset's observation path (feature `std`): a Gray8 camera →
+//! The observer of a gray camera, the Duckie preset's observation path
+//! (feature `std`): a Gray8 camera →
 //! box average to 64x64 → the frozen encoder (or the documented fixed
 //! stand-in) → the 256 values the head reads; and the policy file it saves.
 
@@ -24,7 +25,7 @@ impl Features {
         if spec.as_os_str() == "pooled" {
             return Ok(Features::Pooled);
         }
-        let w = crate::pixels::load_encoder(spec)?;
+        let w = crate::rgb96_observer::load_encoder(spec)?;
         Ok(Features::Encoder(Box::new(Encoder::new(w))))
     }
     /// The encoder weights, if any.

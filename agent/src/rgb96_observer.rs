@@ -1,11 +1,12 @@
-//! The pixel observer: camera frame → preprocessing → frozen encoder → latent,
+//! The observer of a 96×96 RGB camera (Car Racing's): frame → preprocessing
+//! ([`crate::rgb96`]) → frozen encoder → latent,
 //! all in buffers allocated once before the first tick (feature `std`).
 
 use crate::encoder::{Encoder, EncoderWeights, INPUT, LATENT};
 use crate::mapping::MAX_DIMS;
 use crate::model::{self, ModelError};
 use crate::motion::{LatentMotion, MOTION_INPUT};
-use crate::preprocess::{mirror_gray, preprocess, FRAME_BYTES, FRAME_H, FRAME_W};
+use crate::rgb96::{mirror_gray, preprocess, FRAME_BYTES, FRAME_H, FRAME_W};
 use crate::runtime::Observer;
 use dcoach_hw::{Camera, Error, ErrorKind, FrameFormat, PixelFormat, Stamp};
 
