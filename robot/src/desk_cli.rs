@@ -75,16 +75,22 @@ pub struct DeskArgs {
     #[arg(long, value_name = "M", value_parser = horizon_max, help_heading = "Teacher")]
     pub teacher_horizon_max: Option<f64>,
 
-    /// Car-racing: paper (the authors' e 1, K 1000, a teacher who corrects
-    /// every difference) or refined (e 0.2, K 8000, Adam lr 3e-5, two heads
+    /// paper, refined (car-racing), or a settings file FILE.toml that
+    /// --print-settings wrote, whose values the other flags override.
+    /// Car-racing paper: the authors' e 1, K 1000, a teacher who corrects
+    /// every difference; refined: e 0.2, K 8000, Adam lr 3e-5, two heads
     /// that see the view's motion, learn the same corrections, each also
     /// mirrored, take turns at driving a track each, each averaged over 2000
     /// steps, their mean deployed; a teacher with dead zone 0.05 on steer
     /// and 0.1 on gas who takes bends at 140 m/s², slows only for bends
-    /// within 20 m and eases off the gas near its speed target;
-    /// docs/results.md).
-    #[arg(long, value_name = "NAME", default_value = "paper", value_parser = settings, help_heading = "Learner")]
+    /// within 20 m and eases off the gas near its speed target
+    /// (docs/results.md).
+    #[arg(long, value_name = "NAME|FILE", default_value = "paper", value_parser = settings, help_heading = "Learner")]
     pub settings: Refined,
+    /// Print every setting of this run, each preset default filled in, as
+    /// TOML (a file for --settings FILE.toml), and exit without running.
+    #[arg(long, help_heading = "World")]
+    pub print_settings: bool,
     /// Learning rate [default: the preset's: 0.003 cartpole and car-racing,
     /// 0.001 duckie, 3e-5 car-racing --settings refined].
     #[arg(long, value_name = "LR", value_parser = real_f32("--lr", "a number"), help_heading = "Learner")]
@@ -192,7 +198,7 @@ fn settings(v: &str) -> Result<Refined, String> {
         "paper" => Ok(Refined(false)),
         "refined" => Ok(Refined(true)),
         v => Err(format!(
-            "--settings: \"{v}\" is not a settings name; expected: paper (default) or refined"
+            "--settings: \"{v}\" is not a settings name; expected: paper (default), refined or a settings file FILE.toml"
         )),
     }
 }

@@ -9,6 +9,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 mod cli;
 #[cfg(feature = "desk")]
 mod desk_cli;
+#[cfg(feature = "desk")]
+mod recipe;
 
 use cli::{Cli, Command, RunArgs};
 
@@ -148,6 +150,10 @@ fn desk_flags_given(_m: &clap::ArgMatches) -> Vec<String> {
 #[cfg(feature = "desk")]
 fn desk_main(cli: &Cli) -> ExitCode {
     match cli.desk.options(&cli.run) {
+        Ok(opts) if cli.desk.print_settings => {
+            print!("{}", recipe::to_toml(&dcoach_agent::desk::resolved(&opts)));
+            ExitCode::SUCCESS
+        }
         Ok(opts) => desk_cli::run(opts, install_signals()),
         Err(e) => {
             eprintln!("dcoach-robot: {e}");
@@ -186,8 +192,26 @@ fn bench_rates(
     Ok((rates, rest))
 }
 
+/// The command line, a `--settings FILE.toml` replaced by the file's flags.
+#[cfg(feature = "desk")]
+fn command_line() -> Result<Vec<String>, String> {
+    recipe::expand(std::env::args().collect())
+}
+
+#[cfg(not(feature = "desk"))]
+fn command_line() -> Result<Vec<String>, String> {
+    Ok(std::env::args().collect())
+}
+
 fn main() -> ExitCode {
-    let matches = match Cli::command().try_get_matches() {
+    let args = match command_line() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let matches = match Cli::command().try_get_matches_from(args) {
         Ok(m) => m,
         Err(e) => {
             if !cfg!(feature = "desk") && e.kind() == clap::error::ErrorKind::UnknownArgument {

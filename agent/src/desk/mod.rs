@@ -24,9 +24,73 @@ pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
     }
 }
 
+/// Every setting of the run `opts` asks for, each one left to the preset
+/// filled in with the preset's value: what `dcoach-robot --print-settings`
+/// writes. Running the result gives the same run as `opts`.
+pub fn resolved(opts: &DeskOptions) -> DeskOptions {
+    use dcoach_sims::FeedbackSettings;
+    let (cfg, fb) = match opts.sim {
+        World::CartPole => (
+            cartpole::cartpole_learner_config(opts),
+            options::feedback_settings(opts, FeedbackSettings::CART_POLE),
+        ),
+        World::CarRacing => (
+            car_racing::car_racing_learner_config(opts),
+            car_racing::car_racing_feedback(opts),
+        ),
+        World::Duckie => (
+            duckie::learner_config(opts),
+            options::feedback_settings(opts, FeedbackSettings::DUCKIE),
+        ),
+    };
+    let a = opts.sim.action_dim();
+    let mut o = opts.clone();
+    o.lr = Some(cfg.optimizer.lr);
+    o.optimizer = Some(cfg.optimizer.kind);
+    o.use_buffer = cfg.use_buffer;
+    o.error_magnitude = Some(cfg.error_magnitude);
+    // 0 stands for the buffer type's whole capacity: name it.
+    let type_k = match opts.sim {
+        World::CartPole => crate::preset::cartpole::K,
+        World::CarRacing => crate::preset::car_racing::K,
+        World::Duckie => crate::duckie::K,
+    } as u32;
+    o.buffer_capacity = Some(match cfg.buffer_capacity {
+        0 => type_k,
+        k => k.min(type_k),
+    });
+    o.replay_interval = Some(cfg.buffer_update_interval);
+    o.single_step = Some(cfg.single_step);
+    o.average_ticks = Some(cfg.average_ticks);
+    o.label_low_slack = Some(cfg.label_low_slack[..a].to_vec());
+    o.learner = Some(if cfg.batch_delay == 0 {
+        LearnerMode::Inline
+    } else {
+        LearnerMode::Offload
+    });
+    o.batch_delay = (cfg.batch_delay > 0).then_some(cfg.batch_delay);
+    o.alpha = Some(fb.alpha);
+    o.tau = Some(fb.tau);
+    o.p_err = fb.p_err;
+    o.dead_zone = Some(fb.dead_zone[..a].to_vec());
+    if opts.sim == World::CarRacing {
+        let t = car_racing::car_racing_teacher_params(opts);
+        o.teacher_lateral_accel = Some(t.a_lat);
+        o.teacher_gas_gain = Some(t.gas_gain);
+        o.teacher_horizon_max = Some(t.horizon_max);
+        o.twin_immediate_after = Some(cfg.twin_immediate_after);
+        o.heads = Some(cfg.heads);
+        o.turn_episodes = Some(cfg.turn_episodes);
+        o.mirror = Some(car_racing::car_racing_mirror(opts));
+        o.motion = Some(car_racing::car_racing_motion(opts));
+        o.teaching_tracks = Some(car_racing::car_racing_teaching_tracks(opts));
+    }
+    o
+}
+
 #[cfg(test)]
 mod tests {
-    use super::World;
+    use super::*;
     use crate::preset::{car_racing, cartpole};
 
     #[test]
@@ -40,5 +104,32 @@ mod tests {
             car_racing::REFINED_TWIN_IMMEDIATE_AFTER,
             (6.0 * 60.0 * World::CarRacing.tick_rate_hz()) as u32
         );
+    }
+
+    #[test]
+    fn resolving_twice_changes_nothing_and_keeps_what_was_given() {
+        for sim in World::ALL {
+            for refined in [false, true] {
+                if refined && sim != World::CarRacing {
+                    continue;
+                }
+                let o = DeskOptions {
+                    sim,
+                    refined,
+                    lr: Some(0.0007),
+                    ..DeskOptions::default()
+                };
+                let r = resolved(&o);
+                assert_eq!(r.lr, Some(0.0007));
+                let again = resolved(&r);
+                assert_eq!(
+                    format!("{again:?}"),
+                    format!("{r:?}"),
+                    "{sim} refined {refined}"
+                );
+                assert!(r.buffer_capacity.is_some() && r.alpha.is_some());
+                assert_eq!(r.heads.is_some(), sim == World::CarRacing);
+            }
+        }
     }
 }
