@@ -290,8 +290,8 @@ pub fn flags(path: &Path, given: &[String]) -> Result<Vec<String>, String> {
     Ok(out)
 }
 
-/// The command line with a `--settings FILE` (a recipe, not `paper` or
-/// `refined`) replaced by the flags the file stands for, put first so the
+/// The command line with a `--settings FILE` (a recipe: a `.toml` name, a
+/// path, or an existing file; not `paper` or `refined`) replaced by the flags the file stands for, put first so the
 /// command line's own flags keep their place.
 pub fn expand(args: Vec<String>) -> Result<Vec<String>, String> {
     let mut i = 1;
@@ -304,7 +304,9 @@ pub fn expand(args: Vec<String>) -> Result<Vec<String>, String> {
                 continue;
             }
         };
-        if file == "paper" || file == "refined" {
+        // A name (paper, refined, or a mistyped one) is the flag parser's.
+        let is_file = file.ends_with(".toml") || file.contains('/') || Path::new(&file).is_file();
+        if !is_file {
             i += width;
             continue;
         }

@@ -159,7 +159,7 @@ fn bad_learner_and_teacher_flags_name_the_flag_and_the_range() {
         ),
         (
             &["--sim", "car-racing", "--settings", "fast"][..],
-            "paper (default) or refined",
+            "paper (default), refined or a settings file FILE.toml",
         ),
         (
             &["--sim", "car-racing", "--teacher-lateral-accel", "0"][..],
