@@ -57,10 +57,10 @@ pub fn run_seeds(
                     break;
                 }
                 let mut o = base.clone();
-                o.seed = seeds[i];
-                o.print_episodes = false;
-                o.summary = None;
-                o.save = None;
+                o.run.seed = seeds[i];
+                o.run.print_episodes = false;
+                o.run.summary = None;
+                o.run.save = None;
                 let r = desk::run(&o);
                 out.lock().unwrap()[i] = Some(r);
             });

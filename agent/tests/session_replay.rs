@@ -18,10 +18,16 @@ fn tmp(name: &str) -> PathBuf {
 
 fn opts(dir: &Path, minutes: f64, seed: u64) -> DeskOptions {
     let mut o = DeskOptions {
-        minutes,
-        seed,
-        print_episodes: false,
-        eval_episodes: 0,
+        world: dcoach_agent::desk::WorldOptions {
+            eval_episodes: 0,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes,
+            seed,
+            print_episodes: false,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     };
     o.session.opts.checkpoint_dir = Some(dir.join("ck"));
@@ -123,8 +129,11 @@ fn an_offloaded_session_checkpoints_its_jobs_in_flight_resumes_and_replays_exact
     let d = tmp("offload");
     // D 10: the periodic step of tick 2690 is still in flight at the end.
     let offload = |minutes| DeskOptions {
-        learner: Some(desk::LearnerMode::Offload),
-        batch_delay: Some(10),
+        learner: dcoach_agent::desk::LearnerOverrides {
+            mode: Some(desk::LearnerMode::Offload),
+            batch_delay: Some(10),
+            ..Default::default()
+        },
         ..opts(&d, minutes, 9)
     };
     let first = desk::run(&offload(2.0)).unwrap();
@@ -165,7 +174,10 @@ fn an_offloaded_session_checkpoints_its_jobs_in_flight_resumes_and_replays_exact
     assert_eq!(out.weights_sha256, second.weights_sha256);
     // The same run inline learns other weights (the schedule differs).
     let inline = DeskOptions {
-        learner: Some(desk::LearnerMode::Inline),
+        learner: dcoach_agent::desk::LearnerOverrides {
+            mode: Some(desk::LearnerMode::Inline),
+            ..Default::default()
+        },
         ..opts(&d.join("inline"), 2.0, 9)
     };
     assert_ne!(
@@ -218,8 +230,8 @@ fn car_racing_run_from_pixels_replays_bit_for_bit() {
     let enc = d.join("enc.dcm");
     std::fs::write(&enc, &buf[..n]).unwrap();
     let mut o = opts(&d, 1.0, 3);
-    o.sim = desk::World::CarRacing;
-    o.encoder = Some(enc);
+    o.world.sim = desk::World::CarRacing;
+    o.world.encoder = Some(enc);
     o.session.opts.checkpoint_every_s = 20.0;
     let res = desk::run(&o).unwrap();
     assert!(res.summary["corrections"].as_u64().unwrap() > 100);

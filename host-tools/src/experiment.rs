@@ -73,16 +73,28 @@ pub fn run(a: Args) -> Result<(), String> {
     let seeds = parse_seeds(&a.seeds)?;
     let minutes = a.minutes.ceil() as usize;
     let base = DeskOptions {
-        sim,
-        minutes: a.minutes,
-        p_err: a.p_err,
-        use_buffer: !a.no_buffer,
-        lr: a.lr,
-        eval_episodes: a.eval_episodes,
-        learner: a.learner.as_deref().map(LearnerMode::parse).transpose()?,
-        batch_delay: a.batch_delay,
-        encoder: a.encoder.clone(),
-        print_episodes: false,
+        world: dcoach_agent::desk::WorldOptions {
+            sim,
+            eval_episodes: a.eval_episodes,
+            encoder: a.encoder.clone(),
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes: a.minutes,
+            print_episodes: false,
+            ..Default::default()
+        },
+        learner: dcoach_agent::desk::LearnerOverrides {
+            use_buffer: !a.no_buffer,
+            lr: a.lr,
+            mode: a.learner.as_deref().map(LearnerMode::parse).transpose()?,
+            batch_delay: a.batch_delay,
+            ..Default::default()
+        },
+        teacher: dcoach_agent::desk::TeacherOverrides {
+            p_err: a.p_err,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     };
     let mode = base.batch_delay_for(sim);

@@ -24,10 +24,16 @@ fn run(args: &[&str]) -> (bool, String, String) {
 
 fn desk_run(dir: &Path, minutes: f64) -> desk::DeskResult {
     let mut o = DeskOptions {
-        minutes,
-        seed: 4,
-        print_episodes: false,
-        eval_episodes: 0,
+        world: dcoach_agent::desk::WorldOptions {
+            eval_episodes: 0,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes,
+            seed: 4,
+            print_episodes: false,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     };
     o.session.opts.checkpoint_dir = Some(dir.join("ck"));

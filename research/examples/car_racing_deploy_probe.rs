@@ -47,7 +47,10 @@ fn main() {
         .collect();
     // The refined settings' teacher, as `dcoach-robot --settings refined` has it.
     let params = car_racing_teacher_params(&DeskOptions {
-        refined: true,
+        world: dcoach_agent::desk::WorldOptions {
+            refined: true,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     });
     let seeds: Vec<u64> = (first..first + tracks).collect();

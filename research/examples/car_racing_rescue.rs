@@ -24,7 +24,10 @@ fn main() {
     let off_road = arg(5).is_some_and(|s| s == "off");
     // The refined settings' teacher, as `dcoach-robot --settings refined` has it.
     let params = car_racing_teacher_params(&DeskOptions {
-        refined: true,
+        world: dcoach_agent::desk::WorldOptions {
+            refined: true,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     });
     let (enc, policy, deployment) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));

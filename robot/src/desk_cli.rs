@@ -360,88 +360,99 @@ impl DeskArgs {
             return Err("--adam and --sgd: give one of them".into());
         }
         let o = DeskOptions {
-            sim: self.sim,
-            minutes: run.minutes.unwrap_or(10.0),
-            seed: run.seed,
-            p_err: self.p_err,
-            alpha: self.alpha,
-            tau: self.tau,
-            use_buffer: !self.no_buffer,
-            lr: self.lr,
-            realtime: self.realtime,
-            eval_episodes: self.eval_episodes,
-            print_episodes: !run.quiet,
-            summary: run.summary.clone(),
-            save: run.save.clone(),
-            encoder: self.encoder.clone(),
-            optimizer: match (self.adam, self.sgd) {
-                (true, _) => Some(OptimizerKind::Adam),
-                (_, true) => Some(OptimizerKind::Sgd),
-                _ => None,
+            learner: dcoach_agent::desk::LearnerOverrides {
+                use_buffer: !self.no_buffer,
+                lr: self.lr,
+                optimizer: match (self.adam, self.sgd) {
+                    (true, _) => Some(OptimizerKind::Adam),
+                    (_, true) => Some(OptimizerKind::Sgd),
+                    _ => None,
+                },
+                error_magnitude: self.error_magnitude,
+                buffer_capacity: self.buffer_capacity,
+                replay_interval: self.replay_interval,
+                single_step: self.single_step,
+                average_ticks: self.average_ticks,
+                twin_immediate_after: self.twin_immediate_after,
+                heads: self.heads,
+                turn_episodes: self.turn_episodes,
+                mode: run.learner,
+                batch_delay: run.batch_delay,
+                label_low_slack: self.label_low_slack.as_ref().map(|n| n.0.clone()),
+                mirror: self.mirror,
+                motion: self.motion,
             },
-            error_magnitude: self.error_magnitude,
-            buffer_capacity: self.buffer_capacity,
-            replay_interval: self.replay_interval,
-            single_step: self.single_step,
-            average_ticks: self.average_ticks,
-            twin_immediate_after: self.twin_immediate_after,
-            heads: self.heads,
-            turn_episodes: self.turn_episodes,
-            learner: run.learner,
-            batch_delay: run.batch_delay,
-            label_low_slack: self.label_low_slack.as_ref().map(|n| n.0.clone()),
-            dead_zone: self.dead_zone.as_ref().map(|n| n.0.clone()),
-            teacher_lateral_accel: self.teacher_lateral_accel,
-            teacher_gas_gain: self.teacher_gas_gain,
-            teacher_horizon_max: self.teacher_horizon_max,
-            refined: self.settings.0,
-            mirror: self.mirror,
-            motion: self.motion,
-            no_progress_steps: self.no_progress_steps,
-            teaching_tracks: self.teaching_tracks,
-            eval_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
-            task: self.task,
-            track: self.track.and_then(|l| l.0),
+            world: dcoach_agent::desk::WorldOptions {
+                sim: self.sim,
+                realtime: self.realtime,
+                eval_episodes: self.eval_episodes,
+                encoder: self.encoder.clone(),
+                refined: self.settings.0,
+                no_progress_steps: self.no_progress_steps,
+                teaching_tracks: self.teaching_tracks,
+                eval_threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                task: self.task,
+                track: self.track.and_then(|l| l.0),
+            },
+            run: dcoach_agent::desk::RunOptions {
+                minutes: run.minutes.unwrap_or(10.0),
+                seed: run.seed,
+                print_episodes: !run.quiet,
+                summary: run.summary.clone(),
+                save: run.save.clone(),
+            },
+            teacher: dcoach_agent::desk::TeacherOverrides {
+                p_err: self.p_err,
+                alpha: self.alpha,
+                tau: self.tau,
+                dead_zone: self.dead_zone.as_ref().map(|n| n.0.clone()),
+                lateral_accel: self.teacher_lateral_accel,
+                gas_gain: self.teacher_gas_gain,
+                horizon_max: self.teacher_horizon_max,
+            },
             session: run.session(),
         };
         let lens = [
-            (o.dead_zone.as_ref().map(Vec::len), "--dead-zone"),
+            (o.teacher.dead_zone.as_ref().map(Vec::len), "--dead-zone"),
             (
-                o.label_low_slack.as_ref().map(Vec::len),
+                o.learner.label_low_slack.as_ref().map(Vec::len),
                 "--label-low-slack",
             ),
         ];
         for (len, flag) in lens {
-            if let Some(n) = len.filter(|n| *n > 1 && *n != o.sim.action_dim()) {
+            if let Some(n) = len.filter(|n| *n > 1 && *n != o.world.sim.action_dim()) {
                 return Err(format!(
                     "{flag}: {n} values, but --sim {} has {} action dimensions; give one value for all or one per dimension",
-                    o.sim.name(),
-                    o.sim.action_dim()
+                    o.world.sim.name(),
+                    o.world.sim.action_dim()
                 ));
             }
         }
         for (set, flag) in [
-            (o.teacher_lateral_accel.is_some(), "--teacher-lateral-accel"),
-            (o.teacher_gas_gain.is_some(), "--teacher-gas-gain"),
-            (o.teacher_horizon_max.is_some(), "--teacher-horizon-max"),
-            (o.mirror.is_some(), "--mirror"),
-            (o.motion.is_some(), "--motion"),
-            (o.twin_immediate_after.is_some(), "--twin-immediate-after"),
-            (o.heads.is_some(), "--heads"),
-            (o.turn_episodes.is_some(), "--turn-episodes"),
-            (o.teaching_tracks.is_some(), "--teaching-tracks"),
+            (o.teacher.lateral_accel.is_some(), "--teacher-lateral-accel"),
+            (o.teacher.gas_gain.is_some(), "--teacher-gas-gain"),
+            (o.teacher.horizon_max.is_some(), "--teacher-horizon-max"),
+            (o.learner.mirror.is_some(), "--mirror"),
+            (o.learner.motion.is_some(), "--motion"),
+            (
+                o.learner.twin_immediate_after.is_some(),
+                "--twin-immediate-after",
+            ),
+            (o.learner.heads.is_some(), "--heads"),
+            (o.learner.turn_episodes.is_some(), "--turn-episodes"),
+            (o.world.teaching_tracks.is_some(), "--teaching-tracks"),
         ] {
-            if set && o.sim != World::CarRacing {
+            if set && o.world.sim != World::CarRacing {
                 return Err(format!(
                     "{flag} is for --sim car-racing only (this run is --sim {}); drop the flag",
-                    o.sim.name()
+                    o.world.sim.name()
                 ));
             }
         }
-        if o.refined && o.sim != World::CarRacing {
+        if o.world.refined && o.world.sim != World::CarRacing {
             return Err(format!(
                 "--settings refined is defined for --sim car-racing only (this run is {}); drop the flag or set --error-magnitude/--buffer-capacity/--dead-zone yourself",
-                o.sim.name()
+                o.world.sim.name()
             ));
         }
         Ok(o)
@@ -450,15 +461,15 @@ impl DeskArgs {
 
 /// Runs the desk world `opts` names and prints its closing lines.
 pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) -> ExitCode {
-    if opts.sim == World::Duckie {
+    if opts.world.sim == World::Duckie {
         // The main job keeps what it learned.
-        if opts.save.is_none() {
-            opts.save = Some(PathBuf::from("runs/duckie-policy.dcm"));
+        if opts.run.save.is_none() {
+            opts.run.save = Some(PathBuf::from("runs/duckie-policy.dcm"));
         }
-        if opts.summary.is_none() {
-            opts.summary = Some(PathBuf::from("runs/duckie-summary.json"));
+        if opts.run.summary.is_none() {
+            opts.run.summary = Some(PathBuf::from("runs/duckie-summary.json"));
         }
-        for p in [&opts.save, &opts.summary].into_iter().flatten() {
+        for p in [&opts.run.save, &opts.run.summary].into_iter().flatten() {
             if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
                 let _ = std::fs::create_dir_all(d);
             }
@@ -466,12 +477,12 @@ pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) 
     }
     eprintln!(
         "dcoach-robot: {} with the simulated teacher, {} minutes, seed {}, p_err {}, buffer {}, {} clock",
-        opts.sim.name(),
-        opts.minutes,
-        opts.seed,
-        opts.p_err,
-        if opts.use_buffer { "on" } else { "off" },
-        if opts.realtime { "real" } else { "simulated" }
+        opts.world.sim.name(),
+        opts.run.minutes,
+        opts.run.seed,
+        opts.teacher.p_err,
+        if opts.learner.use_buffer { "on" } else { "off" },
+        if opts.world.realtime { "real" } else { "simulated" }
     );
     opts.session.stop = Some(stop);
     match desk::run(&opts) {
@@ -511,10 +522,10 @@ pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) 
                 }
             );
             println!("weights sha256 {}", r.weights_sha256);
-            if let Some(p) = &opts.save {
+            if let Some(p) = &opts.run.save {
                 println!("policy saved to {}", p.display());
             }
-            if let Some(p) = &opts.summary {
+            if let Some(p) = &opts.run.summary {
                 println!("summary written to {}", p.display());
             }
             let ss = &s["session"];

@@ -82,95 +82,98 @@ pub fn to_toml(o: &DeskOptions) -> String {
     };
     put("# dcoach-robot settings: `dcoach-robot --settings THIS.toml` runs them".into());
     put("# again; a flag given with it overrides that value.".into());
-    put(format!("sim = {}", quoted(o.sim.name())));
+    put(format!("sim = {}", quoted(o.world.sim.name())));
     put(format!(
         "settings = {}",
-        quoted(if o.refined { "refined" } else { "paper" })
+        quoted(if o.world.refined { "refined" } else { "paper" })
     ));
     put(String::new());
     put("[world]".into());
-    if let Some(e) = &o.encoder {
+    if let Some(e) = &o.world.encoder {
         put(format!("encoder = {}", quoted(&e.display().to_string())));
     }
-    if o.sim == World::Duckie {
-        put(format!("task = {}", quoted(o.task.name())));
-        let track = o.track.map_or("all", |i| dcoach_sims::duckie::LAYOUTS[i].0);
+    if o.world.sim == World::Duckie {
+        put(format!("task = {}", quoted(o.world.task.name())));
+        let track = o
+            .world
+            .track
+            .map_or("all", |i| dcoach_sims::duckie::LAYOUTS[i].0);
         put(format!("track = {}", quoted(track)));
     }
-    put(format!("realtime = {}", o.realtime));
-    put(format!("eval_episodes = {}", o.eval_episodes));
-    if let Some(n) = o.no_progress_steps {
+    put(format!("realtime = {}", o.world.realtime));
+    put(format!("eval_episodes = {}", o.world.eval_episodes));
+    if let Some(n) = o.world.no_progress_steps {
         put(format!("no_progress_steps = {n}"));
     }
-    if let Some(n) = o.teaching_tracks {
+    if let Some(n) = o.world.teaching_tracks {
         put(format!("teaching_tracks = {n}"));
     }
     put(String::new());
     put("[run]".into());
-    put(format!("minutes = {:?}", o.minutes));
-    put(format!("seed = {}", o.seed));
+    put(format!("minutes = {:?}", o.run.minutes));
+    put(format!("seed = {}", o.run.seed));
     put(String::new());
     put("[learner]".into());
-    if let Some(m) = o.learner {
+    if let Some(m) = o.learner.mode {
         put(format!("learner = {}", quoted(m.name())));
     }
-    if let Some(d) = o.batch_delay {
+    if let Some(d) = o.learner.batch_delay {
         put(format!("batch_delay = {d}"));
     }
-    if let Some(k) = o.optimizer {
+    if let Some(k) = o.learner.optimizer {
         let name = match k {
             OptimizerKind::Adam => "adam",
             OptimizerKind::Sgd => "sgd",
         };
         put(format!("optimizer = {}", quoted(name)));
     }
-    if let Some(lr) = o.lr {
+    if let Some(lr) = o.learner.lr {
         put(format!("lr = {lr:?}"));
     }
-    put(format!("buffer = {}", o.use_buffer));
+    put(format!("buffer = {}", o.learner.use_buffer));
     for (key, v) in [
-        ("buffer_capacity", o.buffer_capacity),
-        ("replay_interval", o.replay_interval),
-        ("average_ticks", o.average_ticks),
-        ("turn_episodes", o.turn_episodes),
-        ("twin_immediate_after", o.twin_immediate_after),
+        ("buffer_capacity", o.learner.buffer_capacity),
+        ("replay_interval", o.learner.replay_interval),
+        ("average_ticks", o.learner.average_ticks),
+        ("turn_episodes", o.learner.turn_episodes),
+        ("twin_immediate_after", o.learner.twin_immediate_after),
     ] {
         if let Some(v) = v {
             put(format!("{key} = {v}"));
         }
     }
-    if let Some(e) = o.error_magnitude {
+    if let Some(e) = o.learner.error_magnitude {
         put(format!("error_magnitude = {e:?}"));
     }
-    if let Some(w) = o.single_step {
+    if let Some(w) = o.learner.single_step {
         put(format!("single_step = {w:?}"));
     }
-    if let Some(v) = &o.label_low_slack {
+    if let Some(v) = &o.learner.label_low_slack {
         put(format!("label_low_slack = {}", list(v)));
     }
-    if let Some(n) = o.heads {
+    if let Some(n) = o.learner.heads {
         put(format!("heads = {n}"));
     }
-    for (key, v) in [("mirror", o.mirror), ("motion", o.motion)] {
+    for (key, v) in [("mirror", o.learner.mirror), ("motion", o.learner.motion)] {
         if let Some(v) = v {
             put(format!("{key} = {v}"));
         }
     }
     put(String::new());
     put("[teacher]".into());
-    put(format!("p_err = {:?}", o.p_err));
+    put(format!("p_err = {:?}", o.teacher.p_err));
     for (key, v) in [
-        ("alpha", o.alpha),
-        ("tau", o.tau),
-        ("lateral_accel", o.teacher_lateral_accel),
-        ("gas_gain", o.teacher_gas_gain),
-        ("horizon_max", o.teacher_horizon_max),
+        ("alpha", o.teacher.alpha),
+        ("tau", o.teacher.tau),
+        ("lateral_accel", o.teacher.lateral_accel),
+        ("gas_gain", o.teacher.gas_gain),
+        ("horizon_max", o.teacher.horizon_max),
     ] {
         if let Some(v) = v {
             put(format!("{key} = {v:?}"));
         }
     }
-    if let Some(v) = &o.dead_zone {
+    if let Some(v) = &o.teacher.dead_zone {
         put(format!("dead_zone = {}", list(v)));
     }
     s

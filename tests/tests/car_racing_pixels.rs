@@ -34,13 +34,19 @@ const GOOD_TRACKS: usize = 8;
 
 fn opts(seed: u64, minutes: f64, eval: u32) -> DeskOptions {
     DeskOptions {
-        sim: World::CarRacing,
-        minutes,
-        seed,
-        encoder: Some(encoder_path()),
-        print_episodes: false,
-        eval_episodes: eval,
-        eval_threads: 2,
+        world: dcoach_agent::desk::WorldOptions {
+            sim: World::CarRacing,
+            encoder: Some(encoder_path()),
+            eval_episodes: eval,
+            eval_threads: 2,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes,
+            seed,
+            print_episodes: false,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     }
 }
@@ -74,7 +80,7 @@ fn a_few_minutes_of_teaching_from_pixels_beat_an_untrained_policy() {
             .unwrap();
         untrained.extend(fresh.iter().map(|s| s.score));
         let mut o = opts(seed, MINUTES, EVAL);
-        o.refined = true;
+        o.world.refined = true;
         let r = desk::run(&o).unwrap();
         assert!(
             r.summary["corrections"].as_u64().unwrap() > 1000,
@@ -150,8 +156,8 @@ fn seeds_of(n: u32) -> Vec<u64> {
 fn a_pixel_learning_run_allocates_nothing_during_ticks() {
     for (refined, tracks) in [(false, None), (true, None), (true, Some(3u32))] {
         let mut o = opts(7, 1.0, 0);
-        o.refined = refined;
-        o.teaching_tracks = tracks;
+        o.world.refined = refined;
+        o.world.teaching_tracks = tracks;
         let r = desk::run(&o).unwrap();
         assert!(
             r.report.allocation_counting,
@@ -214,12 +220,12 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     // A minute: the first track ends within it (1000 steps, 49 s), so the
     // second head drives the rest.
     let mut o = opts(5, 1.0, 0);
-    o.refined = true;
+    o.world.refined = true;
     o.session.opts.log_dir = Some(dir.join("log"));
-    o.save = Some(dir.join("policy.dcm"));
+    o.run.save = Some(dir.join("policy.dcm"));
     // The twins join the immediate step half-way through, so the replay
     // goes through the switch too.
-    o.twin_immediate_after = Some(150);
+    o.learner.twin_immediate_after = Some(150);
     let r = desk::run(&o).unwrap();
     assert_eq!(
         r.summary["config"]["turn_episodes"],
@@ -287,9 +293,9 @@ fn a_mirrored_run_logs_its_twins_and_replays_exactly() {
     .unwrap();
     assert!(out.exact(), "{out:?}");
     assert_eq!(out.weights_sha256, r.weights_sha256);
-    o.mirror = Some(false);
+    o.learner.mirror = Some(false);
     o.session.opts.log_dir = None;
-    o.save = Some(dir.join("plain.dcm"));
+    o.run.save = Some(dir.join("plain.dcm"));
     let plain = desk::run(&o).unwrap();
     assert_eq!(plain.summary["config"]["mirror"], false);
     assert_eq!(saved_as(&dir.join("plain.dcm")), (Deployment::Alone, heads));
@@ -308,7 +314,7 @@ fn same_seed_same_weights_from_pixels() {
 #[test]
 fn a_missing_or_damaged_encoder_is_refused_with_a_clear_error() {
     let mut o = opts(1, 0.1, 0);
-    o.encoder = None;
+    o.world.encoder = None;
     let e = desk::run(&o).unwrap_err();
     assert!(e.contains("--encoder"), "{e}");
     let dir = std::env::temp_dir().join(format!("dcoach-enc-{}", std::process::id()));
@@ -318,7 +324,7 @@ fn a_missing_or_damaged_encoder_is_refused_with_a_clear_error() {
     let mid = bytes.len() / 2;
     bytes[mid] ^= 0x40;
     std::fs::write(&p, &bytes).unwrap();
-    o.encoder = Some(p);
+    o.world.encoder = Some(p);
     let e = desk::run(&o).unwrap_err();
     assert!(e.contains("damaged"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -8,9 +8,15 @@ const SEEDS: [u64; 8] = [0, 1, 2, 3, 4, 5, 6, 7];
 
 fn base() -> DeskOptions {
     DeskOptions {
-        sim: World::CartPole,
-        minutes: 10.0,
-        print_episodes: false,
+        world: dcoach_agent::desk::WorldOptions {
+            sim: World::CartPole,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes: 10.0,
+            print_episodes: false,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     }
 }
@@ -37,13 +43,25 @@ fn learns_cartpole_with_the_papers_settings() {
 #[test]
 fn buffer_with_wrong_feedback_beats_no_buffer_with_perfect_feedback() {
     let noisy = DeskOptions {
-        p_err: 0.2,
-        eval_episodes: 0,
+        world: dcoach_agent::desk::WorldOptions {
+            eval_episodes: 0,
+            ..Default::default()
+        },
+        teacher: dcoach_agent::desk::TeacherOverrides {
+            p_err: 0.2,
+            ..Default::default()
+        },
         ..base()
     };
     let plain = DeskOptions {
-        use_buffer: false,
-        eval_episodes: 0,
+        world: dcoach_agent::desk::WorldOptions {
+            eval_episodes: 0,
+            ..Default::default()
+        },
+        learner: dcoach_agent::desk::LearnerOverrides {
+            use_buffer: false,
+            ..Default::default()
+        },
         ..base()
     };
     let a: f64 = curve(&run_seeds(&noisy, &SEEDS, 2).unwrap(), 10)

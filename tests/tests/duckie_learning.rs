@@ -10,12 +10,21 @@ static ALLOC: CountingAllocator = CountingAllocator;
 
 fn opts(seed: u64, alpha: f64) -> DeskOptions {
     DeskOptions {
-        sim: World::Duckie,
-        minutes: 1.0,
-        seed,
-        alpha: Some(alpha),
-        eval_episodes: 0,
-        print_episodes: false,
+        world: dcoach_agent::desk::WorldOptions {
+            sim: World::Duckie,
+            eval_episodes: 0,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes: 1.0,
+            seed,
+            print_episodes: false,
+            ..Default::default()
+        },
+        teacher: dcoach_agent::desk::TeacherOverrides {
+            alpha: Some(alpha),
+            ..Default::default()
+        },
         ..DeskOptions::default()
     }
 }

@@ -18,10 +18,16 @@ static ALLOC: CountingAllocator = CountingAllocator;
 
 fn short(seed: u64) -> DeskOptions {
     DeskOptions {
-        minutes: 3.0,
-        seed,
-        print_episodes: false,
-        eval_episodes: 2,
+        world: dcoach_agent::desk::WorldOptions {
+            eval_episodes: 2,
+            ..Default::default()
+        },
+        run: dcoach_agent::desk::RunOptions {
+            minutes: 3.0,
+            seed,
+            print_episodes: false,
+            ..Default::default()
+        },
         ..DeskOptions::default()
     }
 }

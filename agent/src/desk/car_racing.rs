@@ -31,7 +31,7 @@ pub const EVAL_SEED_BASE: u64 = 1_000_000;
 /// The Car Racing learner settings for these options: the paper's, or with
 /// `--settings refined` this project's ([`car_racing::refined`]).
 pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
-    let mut cfg = if opts.refined {
+    let mut cfg = if opts.world.refined {
         car_racing::refined()
     } else {
         car_racing::config()
@@ -43,7 +43,7 @@ pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
 /// The simulated teacher's feedback settings for these options (the refined
 /// settings' teacher has a dead zone).
 pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
-    let preset = if opts.refined {
+    let preset = if opts.world.refined {
         FeedbackSettings::CAR_RACING_REFINED
     } else {
         FeedbackSettings::CAR_RACING
@@ -57,15 +57,15 @@ pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
 /// `--teacher-lateral-accel`, `--teacher-gas-gain` and
 /// `--teacher-horizon-max` override either.
 pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
-    let p = if opts.refined {
+    let p = if opts.world.refined {
         PursuitParams::refined()
     } else {
         PursuitParams::default()
     };
     PursuitParams {
-        a_lat: opts.teacher_lateral_accel.unwrap_or(p.a_lat),
-        gas_gain: opts.teacher_gas_gain.unwrap_or(p.gas_gain),
-        horizon_max: opts.teacher_horizon_max.unwrap_or(p.horizon_max),
+        a_lat: opts.teacher.lateral_accel.unwrap_or(p.a_lat),
+        gas_gain: opts.teacher.gas_gain.unwrap_or(p.gas_gain),
+        horizon_max: opts.teacher.horizon_max.unwrap_or(p.horizon_max),
         ..p
     }
 }
@@ -81,14 +81,14 @@ fn put_teacher_params(v: &mut serde_json::Value, p: &PursuitParams) {
 /// Whether each correction also teaches its left–right mirror: `--mirror`,
 /// else on with the refined settings.
 pub fn car_racing_mirror(opts: &DeskOptions) -> bool {
-    opts.mirror.unwrap_or(opts.refined)
+    opts.learner.mirror.unwrap_or(opts.world.refined)
 }
 
 /// Candidate tracks per teaching episode (`--teaching-tracks`; 1, a random
 /// track, unless asked: the hardest of three measured no better on average,
 /// docs/results.md).
 pub fn car_racing_teaching_tracks(opts: &DeskOptions) -> u32 {
-    opts.teaching_tracks.unwrap_or(1)
+    opts.world.teaching_tracks.unwrap_or(1)
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -324,7 +324,7 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
     )
 }
 
-/// Runs one Car Racing desk session from pixels (`opts.encoder` required).
+/// Runs one Car Racing desk session from pixels (`opts.world.encoder` required).
 pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
     if car_racing_motion(opts) {
         run_car_racing_as::<{ car_racing::MOTION_S }>(opts)
@@ -336,26 +336,27 @@ pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
 /// Whether the heads also see the view's motion (`--motion`, on with
 /// `--settings refined`; [`car_racing::REFINED_MOTION`]).
 pub fn car_racing_motion(opts: &DeskOptions) -> bool {
-    opts.motion
-        .unwrap_or(opts.refined && car_racing::REFINED_MOTION)
+    opts.learner
+        .motion
+        .unwrap_or(opts.world.refined && car_racing::REFINED_MOTION)
 }
 
 /// [`run_car_racing`] with heads of `S` inputs (the latent, or the latent
 /// and its motion).
 fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, String> {
-    let enc_path = opts.encoder.as_ref().ok_or(
+    let enc_path = opts.world.encoder.as_ref().ok_or(
         "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
     )?;
     let weights = crate::rgb96_observer::load_encoder(enc_path)?;
     let rate = dcoach_sims::World::CarRacing.tick_rate_hz();
-    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    let ticks = (opts.run.minutes * 60.0 * rate).round() as u64;
     options::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
     let settings = car_racing_feedback(opts);
     let lcfg = car_racing_learner_config(opts);
     let teaching_tracks = car_racing_teaching_tracks(opts);
     let wcfg = CarRacingConfig {
         track_choice: teaching_tracks,
-        ..world_config(opts.no_progress_steps)
+        ..world_config(opts.world.no_progress_steps)
     };
     let teacher_params = car_racing_teacher_params(opts);
     let mirror = car_racing_mirror(opts);
@@ -373,12 +374,13 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
             .name("dcoach-tick".into())
             .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, move || {
-                let mut learner = Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.seed));
+                let mut learner = Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.run.seed));
                 // Checkpoints and the session log; simulated time waits for the I/O thread.
                 let mut dsess = opts.session.clone();
-                dsess.opts.wait_when_full = !opts.realtime;
-                let start = crate::session::prepare(&dsess, "car-racing", &mut learner, opts.seed)?;
-                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                dsess.opts.wait_when_full = !opts.world.realtime;
+                let start =
+                    crate::session::prepare(&dsess, "car-racing", &mut learner, opts.run.seed)?;
+                let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
                 let mut run_cfg = run_cfg;
                 run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
                 let mut record = options::start_record(
@@ -414,9 +416,9 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
                     actuator: CarRacingActuator::new(&world),
                     input: teacher,
                     monitor: CarRacingMonitor::new(&world),
-                    clock: options::DeskClock::new(opts.realtime),
+                    clock: options::DeskClock::new(opts.world.realtime),
                 };
-                let (report, st) = crate::console::with_printer(opts.print_episodes, |sink| {
+                let (report, st) = crate::console::with_printer(opts.run.print_episodes, |sink| {
                     crate::session::run_session(
                         &mut learner,
                         &mut hal,
@@ -438,7 +440,7 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     })?;
 
     // The final policy, without teacher, on tracks no run trains on.
-    let seeds: Vec<u64> = (0..opts.eval_episodes as u64)
+    let seeds: Vec<u64> = (0..opts.world.eval_episodes as u64)
         .map(|k| EVAL_SEED_BASE + k)
         .collect();
     // A policy taught with mirror twins is deployed made symmetric: scored
@@ -453,12 +455,12 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         &weights,
         &heads,
         &seeds,
-        opts.eval_threads.max(1),
+        opts.world.eval_threads.max(1),
         deployment,
     );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
     let sha = crate::files::learner_sha256(&learner);
-    if let Some(path) = &opts.save {
+    if let Some(path) = &opts.run.save {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape_of::<S>();
         let mut buf = vec![
@@ -494,9 +496,13 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         track_fraction: false,
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
-    summary["config"]["no_progress_steps"] = json!(opts.no_progress_steps);
+    summary["config"]["no_progress_steps"] = json!(opts.world.no_progress_steps);
     put_teacher_params(&mut summary["config"], &teacher_params);
-    summary["config"]["settings"] = json!(if opts.refined { "refined" } else { "paper" });
+    summary["config"]["settings"] = json!(if opts.world.refined {
+        "refined"
+    } else {
+        "paper"
+    });
     summary["config"]["mirror"] = json!(mirror);
     summary["config"]["motion_frames"] = json!(motion_frames::<S>());
     summary["config"]["teaching_tracks"] = json!(teaching_tracks);
@@ -517,12 +523,15 @@ mod tests {
     #[test]
     fn the_refined_teacher_takes_bends_slower_and_eases_off_and_the_flags_override_both() {
         let mut o = DeskOptions {
-            sim: options::World::CarRacing,
+            world: options::WorldOptions {
+                sim: options::World::CarRacing,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let default = PursuitParams::default();
         assert_eq!(car_racing_teacher_params(&o), default);
-        o.refined = true;
+        o.world.refined = true;
         let r = car_racing_teacher_params(&o);
         assert_eq!(r, PursuitParams::refined());
         assert!(r.a_lat < default.a_lat);
@@ -539,15 +548,15 @@ mod tests {
             },
             default
         );
-        o.teacher_horizon_max = Some(0.0);
+        o.teacher.horizon_max = Some(0.0);
         assert_eq!(car_racing_teacher_params(&o).horizon_max, 0.0);
-        o.teacher_horizon_max = None;
-        o.teacher_lateral_accel = Some(150.0);
-        o.teacher_gas_gain = Some(0.0);
+        o.teacher.horizon_max = None;
+        o.teacher.lateral_accel = Some(150.0);
+        o.teacher.gas_gain = Some(0.0);
         assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
         assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.0);
-        o.refined = false;
-        o.teacher_gas_gain = Some(0.2);
+        o.world.refined = false;
+        o.teacher.gas_gain = Some(0.2);
         assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
         assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.2);
     }
@@ -555,11 +564,14 @@ mod tests {
     #[test]
     fn the_refined_settings_teach_two_heads_the_paper_one_and_the_flag_overrides_both() {
         let mut o = DeskOptions {
-            sim: options::World::CarRacing,
+            world: options::WorldOptions {
+                sim: options::World::CarRacing,
+                ..Default::default()
+            },
             ..Default::default()
         };
         assert_eq!(car_racing_learner_config(&o).heads, 1);
-        o.refined = true;
+        o.world.refined = true;
         assert_eq!(
             car_racing_learner_config(&o).heads,
             car_racing::REFINED_HEADS
@@ -567,12 +579,12 @@ mod tests {
         assert_eq!(car_racing::REFINED_HEADS, 2);
         // Taking turns at driving, a track each; the flag overrides it.
         assert_eq!(car_racing_learner_config(&o).turn_episodes, 1);
-        o.turn_episodes = Some(0);
+        o.learner.turn_episodes = Some(0);
         assert_eq!(car_racing_learner_config(&o).turn_episodes, 0);
-        o.heads = Some(1);
+        o.learner.heads = Some(1);
         assert_eq!(car_racing_learner_config(&o).heads, 1);
-        o.refined = false;
-        o.heads = Some(3);
+        o.world.refined = false;
+        o.learner.heads = Some(3);
         assert_eq!(car_racing_learner_config(&o).heads, 3);
         assert_eq!(car_racing::Learner::MAX_HEADS, 3);
     }
@@ -580,16 +592,19 @@ mod tests {
     #[test]
     fn the_refined_heads_see_the_views_motion_the_papers_do_not_and_the_flag_overrides_both() {
         let mut o = DeskOptions {
-            sim: options::World::CarRacing,
+            world: options::WorldOptions {
+                sim: options::World::CarRacing,
+                ..Default::default()
+            },
             ..Default::default()
         };
         assert!(!car_racing_motion(&o), "the paper's head sees the latent");
-        o.refined = true;
+        o.world.refined = true;
         assert!(car_racing_motion(&o));
-        o.motion = Some(false);
+        o.learner.motion = Some(false);
         assert!(!car_racing_motion(&o));
-        o.refined = false;
-        o.motion = Some(true);
+        o.world.refined = false;
+        o.learner.motion = Some(true);
         assert!(car_racing_motion(&o));
         assert_eq!(motion_frames::<{ car_racing::MOTION_S }>(), 4);
         assert_eq!(motion_frames::<{ car_racing::S }>(), 0);

@@ -27,17 +27,17 @@ pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
 pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     check_buffer_capacity(opts, cartpole::K, "cartpole")?;
     let rate = dcoach_sims::World::CartPole.tick_rate_hz();
-    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    let ticks = (opts.run.minutes * 60.0 * rate).round() as u64;
     let params = CartPoleParams::default();
     let settings = feedback_settings(opts, FeedbackSettings::CART_POLE);
     let lcfg = cartpole_learner_config(opts);
-    let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.seed));
+    let mut learner = Box::new(cartpole::Learner::new(lcfg, opts.run.seed));
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
-    dsess.opts.wait_when_full = !opts.realtime;
-    let start = crate::session::prepare(&dsess, "cartpole", &mut learner, opts.seed)?;
+    dsess.opts.wait_when_full = !opts.world.realtime;
+    let start = crate::session::prepare(&dsess, "cartpole", &mut learner, opts.run.seed)?;
     let lcfg = *learner.config();
-    let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+    let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
     let record = start_record(
         "cartpole",
         [
@@ -77,9 +77,9 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                     actuator: CartPoleActuator(&world),
                     input: teacher,
                     monitor: CartPoleMonitor(&world),
-                    clock: DeskClock::new(opts.realtime),
+                    clock: DeskClock::new(opts.world.realtime),
                 };
-                let (r, st) = with_printer(opts.print_episodes, |sink| {
+                let (r, st) = with_printer(opts.run.print_episodes, |sink| {
                     crate::session::run_session(
                         learner, &mut hal, &run_cfg, &dsess, "cartpole", record, start_ref, sink,
                     )
@@ -93,9 +93,9 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     })?;
 
     // The final policy, without teacher, from fresh random starts.
-    let mut eval_world = CartPole::new(params, opts.seed ^ 0xE7A1_0000_0000_0000);
-    let mut final_returns = Vec::with_capacity(opts.eval_episodes as usize);
-    for _ in 0..opts.eval_episodes {
+    let mut eval_world = CartPole::new(params, opts.run.seed ^ 0xE7A1_0000_0000_0000);
+    let mut final_returns = Vec::with_capacity(opts.world.eval_episodes as usize);
+    for _ in 0..opts.world.eval_episodes {
         eval_world.reset();
         let mut ret = 0.0;
         loop {
@@ -110,7 +110,7 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         final_returns.push(ret);
     }
     let sha = params_sha256(learner.policy.params());
-    if let Some(path) = &opts.save {
+    if let Some(path) = &opts.run.save {
         let shape = cartpole::shape();
         let mut buf = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
         let n = model::write_model(&shape, learner.deployed().params(), &mut buf)

@@ -34,8 +34,8 @@ pub fn learner_config(opts: &DeskOptions) -> crate::learner::LearnerConfig {
 /// The world settings of a desk run.
 pub fn world_config(opts: &DeskOptions) -> DuckieConfig {
     DuckieConfig {
-        task: opts.task,
-        track: opts.track,
+        task: opts.world.task,
+        track: opts.world.track,
         ..DuckieConfig::default()
     }
 }
@@ -63,7 +63,7 @@ pub fn shipped_encoder() -> Result<EncoderWeights, String> {
 /// The features a run uses and their name for the summary: `--encoder FILE`
 /// (or `pooled`, the fixed stand-in), else the shipped encoder.
 pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
-    if let Some(p) = &opts.encoder {
+    if let Some(p) = &opts.world.encoder {
         return Ok((Features::load(p)?, p.display().to_string()));
     }
     let w = shipped_encoder()?;
@@ -115,7 +115,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     let (features, enc_name) = features_for(opts)?;
     let enc_name = &enc_name;
     let rate = dcoach_sims::World::Duckie.tick_rate_hz();
-    let ticks = (opts.minutes * 60.0 * rate).round() as u64;
+    let ticks = (opts.run.minutes * 60.0 * rate).round() as u64;
     let settings = options::feedback_settings(opts, FeedbackSettings::DUCKIE);
     let lcfg = learner_config(opts);
     let wcfg = world_config(opts);
@@ -129,7 +129,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     };
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
-    dsess.opts.wait_when_full = !opts.realtime;
+    dsess.opts.wait_when_full = !opts.world.realtime;
     let (learner, start, report, session_stats, given, wrong, rt) = std::thread::scope(|scope| {
         let features = features.clone();
         let dsess = &dsess;
@@ -137,9 +137,9 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
             .spawn_scoped(scope, move || {
-                let mut learner = Box::new(preset::Learner::new(lcfg, opts.seed));
-                let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.seed)?;
-                let world_seed = crate::session::resumed_seed(opts.seed, start.tick);
+                let mut learner = Box::new(preset::Learner::new(lcfg, opts.run.seed));
+                let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.run.seed)?;
+                let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
                 let mut record = options::start_record(
                     "duckie",
                     [preset::S, preset::H1, preset::H2, preset::A, preset::K],
@@ -150,7 +150,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     &settings,
                     ticks,
                 )?;
-                record["task"] = json!(opts.task.name());
+                record["task"] = json!(opts.world.task.name());
                 record["encoder"] = json!(enc_name);
                 let run_cfg = RunConfig {
                     max_ticks: Some(ticks.saturating_sub(start.tick)),
@@ -160,7 +160,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                 let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
                 teacher.t = start.tick;
                 // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
-                let rt = opts.realtime.then(|| crate::rt::setup(50));
+                let rt = opts.world.realtime.then(|| crate::rt::setup(50));
                 if let Some(rt) = &rt {
                     eprintln!("dcoach-robot: control thread: {}", rt.describe());
                 }
@@ -169,9 +169,9 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     actuator: duckie::actuator(&world, kin),
                     input: teacher,
                     monitor: DuckieMonitor::new(&world),
-                    clock: options::DeskClock::new(opts.realtime),
+                    clock: options::DeskClock::new(opts.world.realtime),
                 };
-                let (report, st) = crate::console::with_printer(opts.print_episodes, |sink| {
+                let (report, st) = crate::console::with_printer(opts.run.print_episodes, |sink| {
                     crate::session::run_session(
                         &mut learner,
                         &mut hal,
@@ -193,7 +193,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     })?;
     let mut learner = learner;
     let eval_cfg = DuckieConfig {
-        track: opts.track,
+        track: opts.world.track,
         ..wcfg
     };
     let final_fracs = std::thread::scope(|scope| {
@@ -204,8 +204,8 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                     &mut learner,
                     &features,
                     eval_cfg,
-                    opts.seed,
-                    opts.eval_episodes,
+                    opts.run.seed,
+                    opts.world.eval_episodes,
                 )
             })
             .map_err(|e| e.to_string())?
@@ -214,7 +214,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     })?;
     let final_returns: Vec<f64> = final_fracs.iter().map(|f| 100.0 * f).collect();
     let sha = crate::files::params_sha256(learner.policy.params());
-    if let Some(path) = &opts.save {
+    if let Some(path) = &opts.run.save {
         let bytes = policy_bytes(features.weights(), &learner)?;
         crate::files::write_atomic(path, &bytes)
             .map_err(|e| format!("--save {}: {e}", path.display()))?;
@@ -234,8 +234,9 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
         track_fraction: true,
     });
-    summary["task"] = json!(opts.task.name());
+    summary["task"] = json!(opts.world.task.name());
     summary["track"] = json!(opts
+        .world
         .track
         .map(|t| LAYOUTS[t % LAYOUTS.len()].0)
         .unwrap_or("all"));

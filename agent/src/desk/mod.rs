@@ -12,12 +12,15 @@ pub mod duckie;
 pub mod options;
 pub mod summary;
 
-pub use options::{DeskClock, DeskOptions, LearnerMode, World};
+pub use options::{
+    DeskClock, DeskOptions, LearnerMode, LearnerOverrides, RunOptions, TeacherOverrides, World,
+    WorldOptions,
+};
 pub use summary::DeskResult;
 
 /// Runs one desk session and writes the summary and policy files asked for.
 pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
-    match opts.sim {
+    match opts.world.sim {
         World::CartPole => cartpole::run_cartpole(opts),
         World::CarRacing => car_racing::run_car_racing(opts),
         World::Duckie => duckie::run_duckie(opts),
@@ -29,7 +32,7 @@ pub fn run(opts: &DeskOptions) -> Result<DeskResult, String> {
 /// writes. Running the result gives the same run as `opts`.
 pub fn resolved(opts: &DeskOptions) -> DeskOptions {
     use dcoach_sims::FeedbackSettings;
-    let (cfg, fb) = match opts.sim {
+    let (cfg, fb) = match opts.world.sim {
         World::CartPole => (
             cartpole::cartpole_learner_config(opts),
             options::feedback_settings(opts, FeedbackSettings::CART_POLE),
@@ -43,47 +46,47 @@ pub fn resolved(opts: &DeskOptions) -> DeskOptions {
             options::feedback_settings(opts, FeedbackSettings::DUCKIE),
         ),
     };
-    let a = opts.sim.action_dim();
+    let a = opts.world.sim.action_dim();
     let mut o = opts.clone();
-    o.lr = Some(cfg.optimizer.lr);
-    o.optimizer = Some(cfg.optimizer.kind);
-    o.use_buffer = cfg.use_buffer;
-    o.error_magnitude = Some(cfg.error_magnitude);
+    o.learner.lr = Some(cfg.optimizer.lr);
+    o.learner.optimizer = Some(cfg.optimizer.kind);
+    o.learner.use_buffer = cfg.use_buffer;
+    o.learner.error_magnitude = Some(cfg.error_magnitude);
     // 0 stands for the buffer type's whole capacity: name it.
-    let type_k = match opts.sim {
+    let type_k = match opts.world.sim {
         World::CartPole => crate::preset::cartpole::K,
         World::CarRacing => crate::preset::car_racing::K,
         World::Duckie => crate::duckie::K,
     } as u32;
-    o.buffer_capacity = Some(match cfg.buffer_capacity {
+    o.learner.buffer_capacity = Some(match cfg.buffer_capacity {
         0 => type_k,
         k => k.min(type_k),
     });
-    o.replay_interval = Some(cfg.buffer_update_interval);
-    o.single_step = Some(cfg.single_step);
-    o.average_ticks = Some(cfg.average_ticks);
-    o.label_low_slack = Some(cfg.label_low_slack[..a].to_vec());
-    o.learner = Some(if cfg.batch_delay == 0 {
+    o.learner.replay_interval = Some(cfg.buffer_update_interval);
+    o.learner.single_step = Some(cfg.single_step);
+    o.learner.average_ticks = Some(cfg.average_ticks);
+    o.learner.label_low_slack = Some(cfg.label_low_slack[..a].to_vec());
+    o.learner.mode = Some(if cfg.batch_delay == 0 {
         LearnerMode::Inline
     } else {
         LearnerMode::Offload
     });
-    o.batch_delay = (cfg.batch_delay > 0).then_some(cfg.batch_delay);
-    o.alpha = Some(fb.alpha);
-    o.tau = Some(fb.tau);
-    o.p_err = fb.p_err;
-    o.dead_zone = Some(fb.dead_zone[..a].to_vec());
-    if opts.sim == World::CarRacing {
+    o.learner.batch_delay = (cfg.batch_delay > 0).then_some(cfg.batch_delay);
+    o.teacher.alpha = Some(fb.alpha);
+    o.teacher.tau = Some(fb.tau);
+    o.teacher.p_err = fb.p_err;
+    o.teacher.dead_zone = Some(fb.dead_zone[..a].to_vec());
+    if opts.world.sim == World::CarRacing {
         let t = car_racing::car_racing_teacher_params(opts);
-        o.teacher_lateral_accel = Some(t.a_lat);
-        o.teacher_gas_gain = Some(t.gas_gain);
-        o.teacher_horizon_max = Some(t.horizon_max);
-        o.twin_immediate_after = Some(cfg.twin_immediate_after);
-        o.heads = Some(cfg.heads);
-        o.turn_episodes = Some(cfg.turn_episodes);
-        o.mirror = Some(car_racing::car_racing_mirror(opts));
-        o.motion = Some(car_racing::car_racing_motion(opts));
-        o.teaching_tracks = Some(car_racing::car_racing_teaching_tracks(opts));
+        o.teacher.lateral_accel = Some(t.a_lat);
+        o.teacher.gas_gain = Some(t.gas_gain);
+        o.teacher.horizon_max = Some(t.horizon_max);
+        o.learner.twin_immediate_after = Some(cfg.twin_immediate_after);
+        o.learner.heads = Some(cfg.heads);
+        o.learner.turn_episodes = Some(cfg.turn_episodes);
+        o.learner.mirror = Some(car_racing::car_racing_mirror(opts));
+        o.learner.motion = Some(car_racing::car_racing_motion(opts));
+        o.world.teaching_tracks = Some(car_racing::car_racing_teaching_tracks(opts));
     }
     o
 }
@@ -114,21 +117,27 @@ mod tests {
                     continue;
                 }
                 let o = DeskOptions {
-                    sim,
-                    refined,
-                    lr: Some(0.0007),
+                    world: WorldOptions {
+                        sim,
+                        refined,
+                        ..Default::default()
+                    },
+                    learner: LearnerOverrides {
+                        lr: Some(0.0007),
+                        ..Default::default()
+                    },
                     ..DeskOptions::default()
                 };
                 let r = resolved(&o);
-                assert_eq!(r.lr, Some(0.0007));
+                assert_eq!(r.learner.lr, Some(0.0007));
                 let again = resolved(&r);
                 assert_eq!(
                     format!("{again:?}"),
                     format!("{r:?}"),
                     "{sim} refined {refined}"
                 );
-                assert!(r.buffer_capacity.is_some() && r.alpha.is_some());
-                assert_eq!(r.heads.is_some(), sim == World::CarRacing);
+                assert!(r.learner.buffer_capacity.is_some() && r.teacher.alpha.is_some());
+                assert_eq!(r.learner.heads.is_some(), sim == World::CarRacing);
             }
         }
     }

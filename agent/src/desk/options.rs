@@ -10,37 +10,102 @@ use dcoach_sims::{FeedbackSettings, SimClock};
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
-/// Options of one desk run (the `dcoach-robot --sim ...` flags).
-#[derive(Debug, Clone)]
+/// Options of one desk run (the `dcoach-robot --sim ...` flags), grouped:
+/// the world, the run, the learner's and the teacher's overrides, the
+/// session.
+#[derive(Debug, Clone, Default)]
 pub struct DeskOptions {
+    /// The world and how it is run and scored.
+    pub world: WorldOptions,
+    /// Teaching time, seed, the files written.
+    pub run: RunOptions,
+    /// Overrides of the preset's learner settings.
+    pub learner: LearnerOverrides,
+    /// Overrides of the simulated teacher's settings.
+    pub teacher: TeacherOverrides,
+    /// Checkpoints, session log, resume and the stop flag.
+    pub session: crate::session::DeskSession,
+}
+
+/// The world and how it is run and scored (`--sim`, `--encoder`, `--realtime`, ...).
+#[derive(Debug, Clone)]
+pub struct WorldOptions {
     /// The world.
     pub sim: World,
-    /// Simulated (or, with `realtime`, real) minutes to teach.
-    pub minutes: f64,
-    /// Seed of every random stream of the run.
-    pub seed: u64,
-    /// Probability that a correction is wrong.
-    pub p_err: f64,
-    /// Feedback schedule `alpha` (None: the preset's).
-    pub alpha: Option<f64>,
-    /// Feedback schedule `tau` per step (None: the preset's).
-    pub tau: Option<f64>,
-    /// Use the correction buffer (false: the paper's ablation).
-    pub use_buffer: bool,
-    /// Learning rate (None: the preset's).
-    pub lr: Option<f32>,
+    /// The frozen encoder model (worlds seen through a camera).
+    pub encoder: Option<PathBuf>,
     /// Pace ticks with the real clock instead of the simulated one.
     pub realtime: bool,
     /// Episodes to evaluate the final policy without teacher.
     pub eval_episodes: u32,
+    /// Threads for the final teacher-free evaluation.
+    pub eval_threads: usize,
+    /// Car Racing: end an episode after this many steps without a new tile
+    /// (the authors' experiment option; `None`: Gymnasium's rules).
+    pub no_progress_steps: Option<u32>,
+    /// Car Racing: each teaching episode drives the hardest of this many
+    /// candidate tracks (None: the settings' own; 1 = a random track, as Gymnasium).
+    pub teaching_tracks: Option<u32>,
+    /// Duckie: which task (free driving or the right lane).
+    pub task: dcoach_sims::duckie::DuckieTask,
+    /// Duckie: one layout index for every episode (`None`: drawn per episode).
+    pub track: Option<usize>,
+    /// Car Racing: this project's refined settings instead of the paper's
+    /// (see `preset::car_racing::refined`).
+    pub refined: bool,
+}
+
+impl Default for WorldOptions {
+    fn default() -> Self {
+        WorldOptions {
+            sim: World::CartPole,
+            encoder: None,
+            realtime: false,
+            eval_episodes: 10,
+            eval_threads: 1,
+            no_progress_steps: None,
+            teaching_tracks: None,
+            task: dcoach_sims::duckie::DuckieTask::RightLane,
+            track: None,
+            refined: false,
+        }
+    }
+}
+
+/// Teaching time, seed and the files and lines a run writes.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Simulated (or, with `realtime`, real) minutes to teach.
+    pub minutes: f64,
+    /// Seed of every random stream of the run.
+    pub seed: u64,
     /// Print one line per episode.
     pub print_episodes: bool,
     /// Write the summary JSON here.
     pub summary: Option<PathBuf>,
     /// Write the learned policy here.
     pub save: Option<PathBuf>,
-    /// The frozen encoder model (worlds seen through a camera).
-    pub encoder: Option<PathBuf>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            minutes: 10.0,
+            seed: 0,
+            print_episodes: true,
+            summary: None,
+            save: None,
+        }
+    }
+}
+
+/// Overrides of the preset's learner settings (`None`: the preset's).
+#[derive(Debug, Clone)]
+pub struct LearnerOverrides {
+    /// Learning rate (None: the preset's).
+    pub lr: Option<f32>,
+    /// Use the correction buffer (false: the paper's ablation).
+    pub use_buffer: bool,
     /// The optimiser instead of the preset's (`--adam`, `--sgd`; None: the preset's).
     pub optimizer: Option<crate::optim::OptimizerKind>,
     /// Error magnitude `e` (None: the preset's).
@@ -63,7 +128,7 @@ pub struct DeskOptions {
     pub turn_episodes: Option<u32>,
     /// Where the mini-batch steps are taken (None: the world's default,
     /// [`LearnerMode::default_for`]).
-    pub learner: Option<LearnerMode>,
+    pub mode: Option<LearnerMode>,
     /// With [`LearnerMode::Offload`], ticks between drawing a mini-batch
     /// step and adding its change (None: [`crate::learner::DEFAULT_BATCH_DELAY`]).
     pub batch_delay: Option<u32>,
@@ -71,22 +136,6 @@ pub struct DeskOptions {
     /// one value for every dimension or one per dimension (None: the
     /// preset's; the paper's is 0).
     pub label_low_slack: Option<Vec<f32>>,
-    /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
-    /// most this, action units; one value for every dimension or one per
-    /// dimension (None: the preset's; the paper's is 0).
-    pub dead_zone: Option<Vec<f64>>,
-    /// Car Racing: the simulated teacher's allowed lateral acceleration in
-    /// bends, m/s² (None: the settings' own).
-    pub teacher_lateral_accel: Option<f64>,
-    /// Car Racing: the simulated teacher's gas per m/s below its speed
-    /// target, 1/(m/s), 0 = full gas (None: the settings' own).
-    pub teacher_gas_gain: Option<f64>,
-    /// Car Racing: the farthest bend the simulated teacher slows down for,
-    /// metres, 0 = no limit (None: the settings' own).
-    pub teacher_horizon_max: Option<f64>,
-    /// Car Racing: this project's refined settings instead of the paper's
-    /// (see `preset::car_racing::refined`).
-    pub refined: bool,
     /// Car Racing: each correction also teaches its left–right mirror
     /// (None: on with the refined settings, off with the paper's).
     pub mirror: Option<bool>,
@@ -94,39 +143,13 @@ pub struct DeskOptions {
     /// over the last frames (`--motion on|off`; None: on with `--settings
     /// refined`).
     pub motion: Option<bool>,
-    /// Car Racing: end an episode after this many steps without a new tile
-    /// (the authors' experiment option; `None`: Gymnasium's rules).
-    pub no_progress_steps: Option<u32>,
-    /// Car Racing: each teaching episode drives the hardest of this many
-    /// candidate tracks (None: the settings' own; 1 = a random track, as Gymnasium).
-    pub teaching_tracks: Option<u32>,
-    /// Threads for the final teacher-free evaluation.
-    pub eval_threads: usize,
-    /// Duckie: which task (free driving or the right lane).
-    pub task: dcoach_sims::duckie::DuckieTask,
-    /// Duckie: one layout index for every episode (`None`: drawn per episode).
-    pub track: Option<usize>,
-    /// Checkpoints, session log, resume and the stop flag.
-    pub session: crate::session::DeskSession,
 }
 
-impl Default for DeskOptions {
+impl Default for LearnerOverrides {
     fn default() -> Self {
-        DeskOptions {
-            sim: World::CartPole,
-            minutes: 10.0,
-            seed: 0,
-            p_err: 0.0,
-            alpha: None,
-            tau: None,
-            use_buffer: true,
+        LearnerOverrides {
             lr: None,
-            realtime: false,
-            eval_episodes: 10,
-            print_episodes: true,
-            summary: None,
-            save: None,
-            encoder: None,
+            use_buffer: true,
             optimizer: None,
             error_magnitude: None,
             buffer_capacity: None,
@@ -136,22 +159,49 @@ impl Default for DeskOptions {
             twin_immediate_after: None,
             heads: None,
             turn_episodes: None,
-            learner: None,
+            mode: None,
             batch_delay: None,
             label_low_slack: None,
-            dead_zone: None,
-            teacher_lateral_accel: None,
-            teacher_gas_gain: None,
-            teacher_horizon_max: None,
-            refined: false,
             mirror: None,
             motion: None,
-            no_progress_steps: None,
-            teaching_tracks: None,
-            eval_threads: 1,
-            task: dcoach_sims::duckie::DuckieTask::RightLane,
-            track: None,
-            session: Default::default(),
+        }
+    }
+}
+
+/// Overrides of the simulated teacher's settings (`None`: the preset's).
+#[derive(Debug, Clone)]
+pub struct TeacherOverrides {
+    /// Probability that a correction is wrong.
+    pub p_err: f64,
+    /// Feedback schedule `alpha` (None: the preset's).
+    pub alpha: Option<f64>,
+    /// Feedback schedule `tau` per step (None: the preset's).
+    pub tau: Option<f64>,
+    /// Simulated teacher: silent on a dimension while `|a_teacher - a|` is at
+    /// most this, action units; one value for every dimension or one per
+    /// dimension (None: the preset's; the paper's is 0).
+    pub dead_zone: Option<Vec<f64>>,
+    /// Car Racing: the simulated teacher's allowed lateral acceleration in
+    /// bends, m/s² (None: the settings' own).
+    pub lateral_accel: Option<f64>,
+    /// Car Racing: the simulated teacher's gas per m/s below its speed
+    /// target, 1/(m/s), 0 = full gas (None: the settings' own).
+    pub gas_gain: Option<f64>,
+    /// Car Racing: the farthest bend the simulated teacher slows down for,
+    /// metres, 0 = no limit (None: the settings' own).
+    pub horizon_max: Option<f64>,
+}
+
+impl Default for TeacherOverrides {
+    fn default() -> Self {
+        TeacherOverrides {
+            p_err: 0.0,
+            alpha: None,
+            tau: None,
+            dead_zone: None,
+            lateral_accel: None,
+            gas_gain: None,
+            horizon_max: None,
         }
     }
 }
@@ -205,39 +255,39 @@ impl Clock for DeskClock {
 /// `--single-step`, `--average-ticks`, `--twin-immediate-after`,
 /// `--label-low-slack`) to a preset's settings.
 pub fn apply_learner_flags(cfg: &mut LearnerConfig, opts: &DeskOptions) {
-    cfg.use_buffer = opts.use_buffer;
-    if let Some(kind) = opts.optimizer {
+    cfg.use_buffer = opts.learner.use_buffer;
+    if let Some(kind) = opts.learner.optimizer {
         cfg.optimizer.kind = kind;
     }
-    if let Some(lr) = opts.lr {
+    if let Some(lr) = opts.learner.lr {
         cfg.optimizer.lr = lr;
     }
-    if let Some(e) = opts.error_magnitude {
+    if let Some(e) = opts.learner.error_magnitude {
         cfg.error_magnitude = e;
     }
-    if let Some(k) = opts.buffer_capacity {
+    if let Some(k) = opts.learner.buffer_capacity {
         cfg.buffer_capacity = k;
     }
-    if let Some(b) = opts.replay_interval {
+    if let Some(b) = opts.learner.replay_interval {
         cfg.buffer_update_interval = b;
     }
-    if let Some(w) = opts.single_step {
+    if let Some(w) = opts.learner.single_step {
         cfg.single_step = w;
     }
-    if let Some(n) = opts.average_ticks {
+    if let Some(n) = opts.learner.average_ticks {
         cfg.average_ticks = n;
     }
-    if let Some(n) = opts.twin_immediate_after {
+    if let Some(n) = opts.learner.twin_immediate_after {
         cfg.twin_immediate_after = n;
     }
-    if let Some(n) = opts.heads {
+    if let Some(n) = opts.learner.heads {
         cfg.heads = n;
     }
-    if let Some(n) = opts.turn_episodes {
+    if let Some(n) = opts.learner.turn_episodes {
         cfg.turn_episodes = n;
     }
-    cfg.batch_delay = opts.batch_delay_for(opts.sim);
-    if let Some(slack) = opts.label_low_slack.as_deref() {
+    cfg.batch_delay = opts.batch_delay_for(opts.world.sim);
+    if let Some(slack) = opts.learner.label_low_slack.as_deref() {
         cfg.label_low_slack = per_dimension(slack);
     }
 }
@@ -250,8 +300,8 @@ impl DeskOptions {
     /// ([`LearnerMode::default_for`]).
     pub fn batch_delay_for(&self, sim: World) -> u32 {
         LearnerMode::batch_delay(
-            self.learner,
-            self.batch_delay,
+            self.learner.mode,
+            self.learner.batch_delay,
             LearnerMode::default_for(sim),
         )
     }
@@ -281,7 +331,7 @@ fn per_dimension<T: Copy + Default, const N: usize>(values: &[T]) -> [T; N] {
 
 /// Refuses a `--buffer-capacity` larger than the preset's buffer type holds.
 pub fn check_buffer_capacity(opts: &DeskOptions, max: usize, world: &str) -> Result<(), String> {
-    match opts.buffer_capacity {
+    match opts.learner.buffer_capacity {
         Some(k) if k as usize > max || k == 0 => Err(format!(
             "--buffer-capacity {k}: the {world} preset holds 1 to {max} pairs; pick a value in that range"
         )),
@@ -293,10 +343,11 @@ pub fn check_buffer_capacity(opts: &DeskOptions, max: usize, world: &str) -> Res
 /// `--alpha`, `--tau`, `--p-err` and `--dead-zone`.
 pub fn feedback_settings(opts: &DeskOptions, preset: FeedbackSettings) -> FeedbackSettings {
     FeedbackSettings {
-        alpha: opts.alpha.unwrap_or(preset.alpha),
-        tau: opts.tau.unwrap_or(preset.tau),
-        p_err: opts.p_err,
+        alpha: opts.teacher.alpha.unwrap_or(preset.alpha),
+        tau: opts.teacher.tau.unwrap_or(preset.tau),
+        p_err: opts.teacher.p_err,
         dead_zone: opts
+            .teacher
             .dead_zone
             .as_deref()
             .map_or(preset.dead_zone, per_dimension),
@@ -319,13 +370,13 @@ pub fn start_record(
     Ok(json!({
         "preset": preset,
         "shape": shape,
-        "seed": opts.seed,
+        "seed": opts.run.seed,
         "world_seed": world_seed,
-        "env": opts.sim.name(),
+        "env": opts.world.sim.name(),
         "rate_hz": rate_hz,
-        "realtime": opts.realtime,
+        "realtime": opts.world.realtime,
         "learner_config": serde_json::to_value(learner).map_err(|e| e.to_string())?,
-        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": &feedback.dead_zone[..opts.sim.action_dim()]},
+        "feedback": {"alpha": feedback.alpha, "tau": feedback.tau, "p_err": feedback.p_err, "dead_zone": &feedback.dead_zone[..opts.world.sim.action_dim()]},
         "target_ticks": target_ticks,
         "arch": std::env::consts::ARCH,
         "version": env!("CARGO_PKG_VERSION"),

@@ -92,11 +92,11 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
         })
         .collect();
     json!({
-        "env": p.opts.sim.name(),
-        "seed": p.opts.seed,
+        "env": p.opts.world.sim.name(),
+        "seed": p.opts.run.seed,
         "steps": r.ticks,
         "sim_minutes": r.run_seconds / 60.0,
-        "realtime": p.opts.realtime,
+        "realtime": p.opts.world.realtime,
         "rate_hz": p.rate_hz,
         "config": {
             "optimizer": format!("{:?}", l.optimizer.kind),
@@ -114,11 +114,11 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
             "turn_episodes": l.turn_episodes,
             "learner": if l.batch_delay > 0 { "offload" } else { "inline" },
             "batch_delay": l.batch_delay,
-            "label_low_slack": &l.label_low_slack[..p.opts.sim.action_dim()],
+            "label_low_slack": &l.label_low_slack[..p.opts.world.sim.action_dim()],
             "alpha": f.alpha,
             "tau": f.tau,
             "p_err": f.p_err,
-            "dead_zone": &f.dead_zone[..p.opts.sim.action_dim()],
+            "dead_zone": &f.dead_zone[..p.opts.world.sim.action_dim()],
         },
         "episodes": episodes,
         "corrections": p.stats.corrections,
@@ -145,7 +145,7 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
 
 /// Writes the summary to `--summary` when asked.
 pub fn write_summary(opts: &DeskOptions, summary: &Value) -> Result<(), String> {
-    if let Some(path) = &opts.summary {
+    if let Some(path) = &opts.run.summary {
         let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
         write_atomic(path, text.as_bytes())
             .map_err(|e| format!("--summary {}: {e}", path.display()))?;
