@@ -17,10 +17,7 @@
 //!
 //! `cargo run --release -p dcoach-research --example car_racing_deploy_probe -- MODE BETA TRACKS FIRST POLICY...`
 //! (`BETA` is read but unused by `speed`; tracks `FIRST..FIRST + TRACKS`).
-use dcoach_agent::desk::car_racing::{
-    car_racing_teacher_params, load_policy, mean_std, world_config, PixelDriver,
-};
-use dcoach_agent::desk::DeskOptions;
+use dcoach_agent::desk::car_racing::{load_policy, mean_std, world_config, PixelDriver, Settings};
 use dcoach_agent::encoder::EncoderWeights;
 use dcoach_agent::model::Deployment;
 use dcoach_agent::preset::car_racing;
@@ -46,13 +43,7 @@ fn main() {
         .map(|p| load_policy(p.as_ref()).unwrap_or_else(|e| panic!("{e}")))
         .collect();
     // The refined settings' teacher, as `dcoach-robot --settings refined` has it.
-    let params = car_racing_teacher_params(&DeskOptions {
-        world: dcoach_agent::desk::WorldOptions {
-            refined: true,
-            ..Default::default()
-        },
-        ..DeskOptions::default()
-    });
+    let params = Settings::refined().teacher;
     let seeds: Vec<u64> = (first..first + tracks).collect();
     if mode == "speed" {
         speed(&loaded, params, &seeds);

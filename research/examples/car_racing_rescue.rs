@@ -8,9 +8,8 @@
 //! `cargo run --release -p dcoach-research --example car_racing_rescue -- POLICY [TRACKS [FIRST [RESCUE [off]]]]`
 //! (100 tracks from 0, rescues of 60 steps).
 use dcoach_agent::desk::car_racing::{
-    car_racing_teacher_params, load_policy, mean_std, score_tracks_with, world_config, PixelDriver,
+    load_policy, mean_std, score_tracks_with, world_config, PixelDriver, Settings,
 };
-use dcoach_agent::desk::DeskOptions;
 use dcoach_agent::model::Deployment;
 use dcoach_sims::car_racing::teacher::PathFollower;
 use dcoach_sims::car_racing::CarRacing;
@@ -23,13 +22,7 @@ fn main() {
     let rescue: u32 = arg(4).map_or(60, |s| s.parse().unwrap());
     let off_road = arg(5).is_some_and(|s| s == "off");
     // The refined settings' teacher, as `dcoach-robot --settings refined` has it.
-    let params = car_racing_teacher_params(&DeskOptions {
-        world: dcoach_agent::desk::WorldOptions {
-            refined: true,
-            ..Default::default()
-        },
-        ..DeskOptions::default()
-    });
+    let params = Settings::refined().teacher;
     let (enc, policy, deployment) = load_policy(path.as_ref()).unwrap_or_else(|e| panic!("{e}"));
     // Driven as the bundle says (made symmetric if it records so).
     let mut driver = PixelDriver::deployed(enc, deployment);

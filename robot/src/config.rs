@@ -366,36 +366,109 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
     let preset_ok = v.problems.len() == n_before;
 
     // [camera]
-    let camera = raw.camera.map(|c| {
-        let d = CameraConfig::default();
-        let format = v.choice(
-            "camera.format",
-            c.format.as_deref(),
-            d.format,
-            &[("mjpeg", CaptureFormat::Mjpeg), ("yuyv", CaptureFormat::Yuyv), ("grey", CaptureFormat::Grey)],
-        );
-        let width = v.int("camera.width", c.width, d.width as i64, 16, 8192) as u32;
-        let height = v.int("camera.height", c.height, d.height as i64, 16, 8192) as u32;
-        let out_width = v.int("camera.out_width", c.out_width, d.out_width as i64, 1, 4096) as u16;
-        let out_height = v.int("camera.out_height", c.out_height, d.out_height as i64, 1, 4096) as u16;
-        if out_width as u32 > width || out_height as u32 > height {
-            v.bad("camera.out_width", format!("the output {out_width}x{out_height} must not exceed the capture size {width}x{height}"));
-        }
-        CameraConfig {
-            device: v.device("camera.device", c.device, &d.device),
-            width,
-            height,
-            fps: v.int("camera.fps", c.fps, d.fps as i64, 1, 240) as u32,
-            format,
-            timeout: Duration::from_millis(v.int("camera.timeout_ms", c.timeout_ms, 500, 1, 60_000) as u64),
-            buffers: v.int("camera.buffers", c.buffers, d.buffers as i64, 2, 32) as u32,
-            out_width,
-            out_height,
-        }
-    });
+    let camera = raw.camera.map(|c| camera(&mut v, c));
 
     // [motors]
-    let rm = raw.motors.unwrap_or_default();
+    let motors = motors(&mut v, raw.motors.unwrap_or_default());
+    // Both sections may be kept in one file; only the chosen driver's is used.
+
+    // [gamepad]
+    let gamepad = gamepad(&mut v, raw.gamepad.unwrap_or_default());
+
+    // [calibration]
+    let (kinematics, calibration_path) = calibration(&mut v, raw.calibration.unwrap_or_default());
+
+    // [paths]
+    let p = raw.paths.unwrap_or_default();
+    let paths = Paths {
+        checkpoint_dir: v.path(p.checkpoint_dir.as_deref().unwrap_or("checkpoints")),
+        log_dir: v.path(p.log_dir.as_deref().unwrap_or("logs")),
+        encoder: p.encoder.as_deref().map(|x| v.path(x)),
+        policy: p.policy.as_deref().map(|x| v.path(x)),
+    };
+    if preset_ok && preset == Preset::Duckie {
+        match &camera {
+            None => v.bad("camera", "the \"duckie\" preset needs a [camera] section"),
+            // The agent box-averages the frame to 64x64 (agent::duckie::check_frame).
+            Some(c) if c.out_width % 64 != 0 || c.out_height % 64 != 0 => v.bad(
+                "camera.out_width",
+                format!(
+                    "the \"duckie\" preset needs an output frame whose sides are multiples of 64; got {}x{} (use 64x64)",
+                    c.out_width, c.out_height
+                ),
+            ),
+            Some(_) => {}
+        }
+        if paths.encoder.is_none() {
+            v.bad(
+                "paths.encoder",
+                "the \"duckie\" preset needs the frozen image encoder file",
+            );
+        }
+    }
+
+    if !v.problems.is_empty() {
+        return Err(ConfigError {
+            file: None,
+            problems: v.problems,
+        });
+    }
+    Ok(RobotConfig {
+        name,
+        tick_rate_hz,
+        preset,
+        camera,
+        motors,
+        gamepad,
+        kinematics,
+        calibration_path,
+        paths,
+    })
+}
+
+/// `[camera]`: the V4L2 device, capture size and format, the output frame.
+fn camera(v: &mut V, c: RawCamera) -> CameraConfig {
+    let d = CameraConfig::default();
+    let format = v.choice(
+        "camera.format",
+        c.format.as_deref(),
+        d.format,
+        &[
+            ("mjpeg", CaptureFormat::Mjpeg),
+            ("yuyv", CaptureFormat::Yuyv),
+            ("grey", CaptureFormat::Grey),
+        ],
+    );
+    let width = v.int("camera.width", c.width, d.width as i64, 16, 8192) as u32;
+    let height = v.int("camera.height", c.height, d.height as i64, 16, 8192) as u32;
+    let out_width = v.int("camera.out_width", c.out_width, d.out_width as i64, 1, 4096) as u16;
+    let out_height = v.int(
+        "camera.out_height",
+        c.out_height,
+        d.out_height as i64,
+        1,
+        4096,
+    ) as u16;
+    if out_width as u32 > width || out_height as u32 > height {
+        v.bad("camera.out_width", format!("the output {out_width}x{out_height} must not exceed the capture size {width}x{height}"));
+    }
+    CameraConfig {
+        device: v.device("camera.device", c.device, &d.device),
+        width,
+        height,
+        fps: v.int("camera.fps", c.fps, d.fps as i64, 1, 240) as u32,
+        format,
+        timeout: Duration::from_millis(
+            v.int("camera.timeout_ms", c.timeout_ms, 500, 1, 60_000) as u64
+        ),
+        buffers: v.int("camera.buffers", c.buffers, d.buffers as i64, 2, 32) as u32,
+        out_width,
+        out_height,
+    }
+}
+
+/// `[motors]`: the chosen driver's section (both may be kept in one file).
+fn motors(v: &mut V, rm: RawMotors) -> MotorsConfig {
     #[derive(Clone, Copy)]
     enum Drv {
         Pca,
@@ -416,7 +489,7 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
             &[("pca9685", Drv::Pca), ("serial", Drv::Ser)],
         ),
     };
-    let motors = match drv {
+    match drv {
         Drv::Pca => {
             let p = rm.pca9685.unwrap_or_default();
             let d = Pca9685Config::default();
@@ -516,11 +589,11 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
                 reconnect_max: Duration::from_millis(max.max(min) as u64),
             })
         }
-    };
-    // Both sections may be kept in one file; only the chosen driver's is used.
+    }
+}
 
-    // [gamepad]
-    let g = raw.gamepad.unwrap_or_default();
+/// `[gamepad]`: the device, the axis and button mapping.
+fn gamepad(v: &mut V, g: RawGamepad) -> GamepadConfig {
     let gd = GamepadConfig::default();
     let mut mapping = GamepadMapping {
         threshold: v.float(
@@ -608,7 +681,7 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
             v.bad("gamepad.signal_buttons", "too many button mappings");
         }
     }
-    let gamepad = GamepadConfig {
+    GamepadConfig {
         device: v.device("gamepad.device", g.device, &gd.device),
         mapping,
         reconnect_interval: Duration::from_millis(v.int(
@@ -618,10 +691,12 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
             10,
             60_000,
         ) as u64),
-    };
+    }
+}
 
-    // [calibration]
-    let c = raw.calibration.unwrap_or_default();
+/// `[calibration]`: the kinematics file and its overrides (the Duckietown
+/// defaults without one).
+fn calibration(v: &mut V, c: RawCalibration) -> (Kinematics, Option<PathBuf>) {
     let mut kinematics = Kinematics::DUCKIETOWN_DEFAULT;
     let calibration_path = c.kinematics.as_deref().map(|p| v.path(p));
     if let Some(p) = &calibration_path {
@@ -656,53 +731,7 @@ pub fn parse(text: &str, base: Option<&Path>) -> Result<RobotConfig, ConfigError
             "an angular rate in rad/s",
         ) as f32;
     }
-
-    // [paths]
-    let p = raw.paths.unwrap_or_default();
-    let paths = Paths {
-        checkpoint_dir: v.path(p.checkpoint_dir.as_deref().unwrap_or("checkpoints")),
-        log_dir: v.path(p.log_dir.as_deref().unwrap_or("logs")),
-        encoder: p.encoder.as_deref().map(|x| v.path(x)),
-        policy: p.policy.as_deref().map(|x| v.path(x)),
-    };
-    if preset_ok && preset == Preset::Duckie {
-        match &camera {
-            None => v.bad("camera", "the \"duckie\" preset needs a [camera] section"),
-            // The agent box-averages the frame to 64x64 (agent::duckie::check_frame).
-            Some(c) if c.out_width % 64 != 0 || c.out_height % 64 != 0 => v.bad(
-                "camera.out_width",
-                format!(
-                    "the \"duckie\" preset needs an output frame whose sides are multiples of 64; got {}x{} (use 64x64)",
-                    c.out_width, c.out_height
-                ),
-            ),
-            Some(_) => {}
-        }
-        if paths.encoder.is_none() {
-            v.bad(
-                "paths.encoder",
-                "the \"duckie\" preset needs the frozen image encoder file",
-            );
-        }
-    }
-
-    if !v.problems.is_empty() {
-        return Err(ConfigError {
-            file: None,
-            problems: v.problems,
-        });
-    }
-    Ok(RobotConfig {
-        name,
-        tick_rate_hz,
-        preset,
-        camera,
-        motors,
-        gamepad,
-        kinematics,
-        calibration_path,
-        paths,
-    })
+    (kinematics, calibration_path)
 }
 
 /// Turns a TOML/serde error into a problem naming the dotted key (found

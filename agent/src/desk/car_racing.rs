@@ -28,45 +28,77 @@ use std::cell::RefCell;
 /// (tracks `EVAL_SEED_BASE + k`; `dcoach eval` scores seeds 0.. by default).
 pub const EVAL_SEED_BASE: u64 = 1_000_000;
 
-/// The Car Racing learner settings for these options: the paper's, or with
-/// `--settings refined` this project's ([`car_racing::refined`]).
-pub fn car_racing_learner_config(opts: &DeskOptions) -> LearnerConfig {
-    let mut cfg = if opts.world.refined {
-        car_racing::refined()
-    } else {
-        car_racing::config()
-    };
-    options::apply_learner_flags(&mut cfg, opts);
-    cfg
+/// What Car Racing's settings name (`--settings paper|refined`) decides, as
+/// one value: the learner, the simulated teacher's feedback model and path
+/// follower, the mirror twins, the view's motion and the teaching tracks.
+/// [`Settings::of`] is a run's: its name's value, each flag overriding its
+/// field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// The learner ([`car_racing::config`] or [`car_racing::refined`]).
+    pub learner: LearnerConfig,
+    /// The simulated teacher's feedback model (the refined one has a dead zone).
+    pub feedback: FeedbackSettings,
+    /// The simulated teacher's path follower (the refined one takes bends
+    /// slower, slows only for bends near enough to see and eases off the
+    /// gas near its speed target).
+    pub teacher: PursuitParams,
+    /// Each correction also teaches its left–right mirror.
+    pub mirror: bool,
+    /// The heads also see the view's motion ([`car_racing::MOTION_S`] inputs).
+    pub motion: bool,
+    /// Candidate tracks per teaching episode (1, a random track: the hardest
+    /// of three measured no better on average).
+    pub teaching_tracks: u32,
 }
 
-/// The simulated teacher's feedback settings for these options (the refined
-/// settings' teacher has a dead zone).
-pub fn car_racing_feedback(opts: &DeskOptions) -> FeedbackSettings {
-    let preset = if opts.world.refined {
-        FeedbackSettings::CAR_RACING_REFINED
-    } else {
-        FeedbackSettings::CAR_RACING
-    };
-    options::feedback_settings(opts, preset)
-}
+impl Settings {
+    /// The authors' settings: e 1, K 1000, SGD, one head seeing the latent,
+    /// a teacher who corrects every difference.
+    pub fn paper() -> Self {
+        Settings {
+            learner: car_racing::config(),
+            feedback: FeedbackSettings::CAR_RACING,
+            teacher: PursuitParams::default(),
+            mirror: false,
+            motion: false,
+            teaching_tracks: 1,
+        }
+    }
 
-/// The simulated teacher's path follower for these options: the default
-/// one, or with the refined settings slower in bends, slowing only for
-/// bends near enough to see and easing off the gas near its speed target;
-/// `--teacher-lateral-accel`, `--teacher-gas-gain` and
-/// `--teacher-horizon-max` override either.
-pub fn car_racing_teacher_params(opts: &DeskOptions) -> PursuitParams {
-    let p = if opts.world.refined {
-        PursuitParams::refined()
-    } else {
-        PursuitParams::default()
-    };
-    PursuitParams {
-        a_lat: opts.teacher.lateral_accel.unwrap_or(p.a_lat),
-        gas_gain: opts.teacher.gas_gain.unwrap_or(p.gas_gain),
-        horizon_max: opts.teacher.horizon_max.unwrap_or(p.horizon_max),
-        ..p
+    /// This project's refined settings (docs/results.md).
+    pub fn refined() -> Self {
+        Settings {
+            learner: car_racing::refined(),
+            feedback: FeedbackSettings::CAR_RACING_REFINED,
+            teacher: PursuitParams::refined(),
+            mirror: true,
+            motion: car_racing::REFINED_MOTION,
+            teaching_tracks: 1,
+        }
+    }
+
+    /// The settings `opts` runs: those its name stands for, each flag given
+    /// overriding its field.
+    pub fn of(opts: &DeskOptions) -> Self {
+        let mut s = if opts.world.refined {
+            Self::refined()
+        } else {
+            Self::paper()
+        };
+        options::apply_learner_flags(&mut s.learner, opts);
+        s.feedback = options::feedback_settings(opts, s.feedback);
+        let t = &opts.teacher;
+        s.teacher = PursuitParams {
+            a_lat: t.lateral_accel.unwrap_or(s.teacher.a_lat),
+            gas_gain: t.gas_gain.unwrap_or(s.teacher.gas_gain),
+            horizon_max: t.horizon_max.unwrap_or(s.teacher.horizon_max),
+            ..s.teacher
+        };
+        s.mirror = opts.learner.mirror.unwrap_or(s.mirror);
+        s.motion = opts.learner.motion.unwrap_or(s.motion);
+        s.teaching_tracks = opts.world.teaching_tracks.unwrap_or(s.teaching_tracks);
+        s
     }
 }
 
@@ -76,19 +108,6 @@ fn put_teacher_params(v: &mut serde_json::Value, p: &PursuitParams) {
     v["teacher_lateral_accel"] = json!(p.a_lat);
     v["teacher_gas_gain"] = json!(p.gas_gain);
     v["teacher_horizon_max"] = json!(p.horizon_max);
-}
-
-/// Whether each correction also teaches its left–right mirror: `--mirror`,
-/// else on with the refined settings.
-pub fn car_racing_mirror(opts: &DeskOptions) -> bool {
-    opts.learner.mirror.unwrap_or(opts.world.refined)
-}
-
-/// Candidate tracks per teaching episode (`--teaching-tracks`; 1, a random
-/// track, unless asked: the hardest of three measured no better on average,
-/// docs/results.md).
-pub fn car_racing_teaching_tracks(opts: &DeskOptions) -> u32 {
-    opts.world.teaching_tracks.unwrap_or(1)
 }
 
 /// The world options of a desk run (rendering on; the authors' optional
@@ -326,19 +345,11 @@ pub fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Runs one Car Racing desk session from pixels (`opts.world.encoder` required).
 pub fn run_car_racing(opts: &DeskOptions) -> Result<DeskResult, String> {
-    if car_racing_motion(opts) {
+    if Settings::of(opts).motion {
         run_car_racing_as::<{ car_racing::MOTION_S }>(opts)
     } else {
         run_car_racing_as::<{ car_racing::S }>(opts)
     }
-}
-
-/// Whether the heads also see the view's motion (`--motion`, on with
-/// `--settings refined`; [`car_racing::REFINED_MOTION`]).
-pub fn car_racing_motion(opts: &DeskOptions) -> bool {
-    opts.learner
-        .motion
-        .unwrap_or(opts.world.refined && car_racing::REFINED_MOTION)
 }
 
 /// [`run_car_racing`] with heads of `S` inputs (the latent, or the latent
@@ -351,15 +362,16 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     let rate = dcoach_sims::World::CarRacing.tick_rate_hz();
     let ticks = (opts.run.minutes * 60.0 * rate).round() as u64;
     options::check_buffer_capacity(opts, car_racing::K, "car-racing")?;
-    let settings = car_racing_feedback(opts);
-    let lcfg = car_racing_learner_config(opts);
-    let teaching_tracks = car_racing_teaching_tracks(opts);
+    let chosen = Settings::of(opts);
+    let settings = chosen.feedback;
+    let lcfg = chosen.learner;
+    let teaching_tracks = chosen.teaching_tracks;
     let wcfg = CarRacingConfig {
         track_choice: teaching_tracks,
         ..world_config(opts.world.no_progress_steps)
     };
-    let teacher_params = car_racing_teacher_params(opts);
-    let mirror = car_racing_mirror(opts);
+    let teacher_params = chosen.teacher;
+    let mirror = chosen.mirror;
     let run_cfg = RunConfig {
         rate_hz: rate,
         max_ticks: Some(ticks),
@@ -521,6 +533,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_settings_name_without_flags_is_its_value_and_a_flag_changes_one_field() {
+        let mut o = DeskOptions {
+            world: options::WorldOptions {
+                sim: options::World::CarRacing,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        assert_eq!(Settings::of(&o), Settings::paper());
+        o.world.refined = true;
+        assert_eq!(Settings::of(&o), Settings::refined());
+        o.learner.mirror = Some(false);
+        let s = Settings::of(&o);
+        assert!(!s.mirror);
+        assert_eq!(Settings { mirror: true, ..s }, Settings::refined());
+    }
+
+    #[test]
     fn the_refined_teacher_takes_bends_slower_and_eases_off_and_the_flags_override_both() {
         let mut o = DeskOptions {
             world: options::WorldOptions {
@@ -530,9 +560,9 @@ mod tests {
             ..Default::default()
         };
         let default = PursuitParams::default();
-        assert_eq!(car_racing_teacher_params(&o), default);
+        assert_eq!(Settings::of(&o).teacher, default);
         o.world.refined = true;
-        let r = car_racing_teacher_params(&o);
+        let r = Settings::of(&o).teacher;
         assert_eq!(r, PursuitParams::refined());
         assert!(r.a_lat < default.a_lat);
         assert!(r.gas_gain > 0.0);
@@ -549,16 +579,16 @@ mod tests {
             default
         );
         o.teacher.horizon_max = Some(0.0);
-        assert_eq!(car_racing_teacher_params(&o).horizon_max, 0.0);
+        assert_eq!(Settings::of(&o).teacher.horizon_max, 0.0);
         o.teacher.horizon_max = None;
         o.teacher.lateral_accel = Some(150.0);
         o.teacher.gas_gain = Some(0.0);
-        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
-        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.0);
+        assert_eq!(Settings::of(&o).teacher.a_lat, 150.0);
+        assert_eq!(Settings::of(&o).teacher.gas_gain, 0.0);
         o.world.refined = false;
         o.teacher.gas_gain = Some(0.2);
-        assert_eq!(car_racing_teacher_params(&o).a_lat, 150.0);
-        assert_eq!(car_racing_teacher_params(&o).gas_gain, 0.2);
+        assert_eq!(Settings::of(&o).teacher.a_lat, 150.0);
+        assert_eq!(Settings::of(&o).teacher.gas_gain, 0.2);
     }
 
     #[test]
@@ -570,22 +600,19 @@ mod tests {
             },
             ..Default::default()
         };
-        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        assert_eq!(Settings::of(&o).learner.heads, 1);
         o.world.refined = true;
-        assert_eq!(
-            car_racing_learner_config(&o).heads,
-            car_racing::REFINED_HEADS
-        );
+        assert_eq!(Settings::of(&o).learner.heads, car_racing::REFINED_HEADS);
         assert_eq!(car_racing::REFINED_HEADS, 2);
         // Taking turns at driving, a track each; the flag overrides it.
-        assert_eq!(car_racing_learner_config(&o).turn_episodes, 1);
+        assert_eq!(Settings::of(&o).learner.turn_episodes, 1);
         o.learner.turn_episodes = Some(0);
-        assert_eq!(car_racing_learner_config(&o).turn_episodes, 0);
+        assert_eq!(Settings::of(&o).learner.turn_episodes, 0);
         o.learner.heads = Some(1);
-        assert_eq!(car_racing_learner_config(&o).heads, 1);
+        assert_eq!(Settings::of(&o).learner.heads, 1);
         o.world.refined = false;
         o.learner.heads = Some(3);
-        assert_eq!(car_racing_learner_config(&o).heads, 3);
+        assert_eq!(Settings::of(&o).learner.heads, 3);
         assert_eq!(car_racing::Learner::MAX_HEADS, 3);
     }
 
@@ -598,14 +625,14 @@ mod tests {
             },
             ..Default::default()
         };
-        assert!(!car_racing_motion(&o), "the paper's head sees the latent");
+        assert!(!Settings::of(&o).motion, "the paper's head sees the latent");
         o.world.refined = true;
-        assert!(car_racing_motion(&o));
+        assert!(Settings::of(&o).motion);
         o.learner.motion = Some(false);
-        assert!(!car_racing_motion(&o));
+        assert!(!Settings::of(&o).motion);
         o.world.refined = false;
         o.learner.motion = Some(true);
-        assert!(car_racing_motion(&o));
+        assert!(Settings::of(&o).motion);
         assert_eq!(motion_frames::<{ car_racing::MOTION_S }>(), 4);
         assert_eq!(motion_frames::<{ car_racing::S }>(), 0);
         assert_eq!(car_racing::MOTION_S, 2 * car_racing::S);

@@ -37,10 +37,10 @@ pub fn resolved(opts: &DeskOptions) -> DeskOptions {
             cartpole::cartpole_learner_config(opts),
             options::feedback_settings(opts, FeedbackSettings::CART_POLE),
         ),
-        World::CarRacing => (
-            car_racing::car_racing_learner_config(opts),
-            car_racing::car_racing_feedback(opts),
-        ),
+        World::CarRacing => {
+            let s = car_racing::Settings::of(opts);
+            (s.learner, s.feedback)
+        }
         World::Duckie => (
             duckie::learner_config(opts),
             options::feedback_settings(opts, FeedbackSettings::DUCKIE),
@@ -77,16 +77,17 @@ pub fn resolved(opts: &DeskOptions) -> DeskOptions {
     o.teacher.p_err = fb.p_err;
     o.teacher.dead_zone = Some(fb.dead_zone[..a].to_vec());
     if opts.world.sim == World::CarRacing {
-        let t = car_racing::car_racing_teacher_params(opts);
+        let s = car_racing::Settings::of(opts);
+        let t = s.teacher;
         o.teacher.lateral_accel = Some(t.a_lat);
         o.teacher.gas_gain = Some(t.gas_gain);
         o.teacher.horizon_max = Some(t.horizon_max);
         o.learner.twin_immediate_after = Some(cfg.twin_immediate_after);
         o.learner.heads = Some(cfg.heads);
         o.learner.turn_episodes = Some(cfg.turn_episodes);
-        o.learner.mirror = Some(car_racing::car_racing_mirror(opts));
-        o.learner.motion = Some(car_racing::car_racing_motion(opts));
-        o.world.teaching_tracks = Some(car_racing::car_racing_teaching_tracks(opts));
+        o.learner.mirror = Some(s.mirror);
+        o.learner.motion = Some(s.motion);
+        o.world.teaching_tracks = Some(s.teaching_tracks);
     }
     o
 }
