@@ -462,38 +462,7 @@ pub fn run(a: Args) -> Result<(), String> {
         ),
         None => None,
     };
-    // The window first: without a display there is nothing to teach with.
-    // An X server that has just started (Xvfb, a session coming up) can
-    // refuse the first connections: try for about two seconds.
-    let title = format!("dcoach teach - {}", env.name());
-    let open = || {
-        minifb::Window::new(
-            &title,
-            view::WIN_W,
-            view::WIN_H,
-            minifb::WindowOptions::default(),
-        )
-    };
-    let mut attempt = open();
-    for _ in 0..10 {
-        match &attempt {
-            Err(e)
-                if std::env::var_os("DISPLAY").is_some()
-                    && e.to_string().contains("XOpenDisplay") =>
-            {
-                std::thread::sleep(Duration::from_millis(200));
-                attempt = open();
-            }
-            _ => break,
-        }
-    }
-    let mut window = attempt.map_err(|e| {
-        format!(
-            "cannot open a window ({e}); dcoach teach needs an X11 display: \
-             check DISPLAY, or run it under `xvfb-run`"
-        )
-    })?;
-    window.set_target_fps(0);
+    let mut window = open_window(env)?;
 
     let plumbing = Plumbing {
         keys: Arc::new(KeyState::default()),
@@ -514,26 +483,7 @@ pub fn run(a: Args) -> Result<(), String> {
         World::CarRacing => (car_racing::Policy::PARAMS, car_racing::shape()),
         World::Duckie => (duckie::Policy::PARAMS, duckie::shape()),
     };
-    // The frozen encoder: --encoder, else the resume bundle's, else the stand-in.
-    let encoder = match (&a.encoder, env) {
-        (Some(_), World::CartPole) => {
-            return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
-        }
-        (Some(e), _) => Some(load_encoder(e)?),
-        (None, World::CartPole) => None,
-        // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
-        (None, World::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
-        // A trained Car Racing encoder in the repository (run from its root).
-        (None, World::CarRacing) => {
-            let shipped = PathBuf::from("models/encoder-car-racing.dcm");
-            if shipped.exists() {
-                eprintln!("teach: using the encoder {}", shipped.display());
-                Some(load_encoder(&shipped)?)
-            } else {
-                None
-            }
-        }
-    };
+    let encoder = frozen_encoder(&a, env)?;
     let file = match encoder {
         Some(w) => PolicyFile::Bundle(shape, Box::new(w)),
         None => PolicyFile::Plain(shape),
@@ -579,9 +529,7 @@ pub fn run(a: Args) -> Result<(), String> {
     );
 
     let seed = a.seed;
-    let mut display = WorkStats::default();
-    let mut skipped_frames = 0u64;
-    let mut shown_frames = 0u64;
+    let mut shown = Shown::default();
     let mut save_errors = Vec::new();
     let result: Result<ControlResult, String> = std::thread::scope(|scope| {
         let plumbing = &plumbing;
@@ -625,189 +573,14 @@ pub fn run(a: Args) -> Result<(), String> {
                 // Real-time priority where permitted, as on the robot.
                 let rt = dcoach_agent::rt::setup(50);
                 eprintln!("teach: control thread: {}", rt.describe());
-                let r = match env {
-                    World::CartPole => {
-                        let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
-                        let mut learner =
-                            Box::new(cartpole::Learner::new(cartpole::config(), seed));
-                        let preset = "cartpole";
-                        let mut hal = Hal {
-                            observer: StateObserver(CartPoleSensor(&world)),
-                            actuator: CartPoleActuator(&world),
-                            input,
-                            monitor: CartPoleMonitor(&world),
-                            clock: RealClock,
-                        };
-                        teach_session(
-                            &mut learner,
-                            &mut hal,
-                            &run_cfg,
-                            dsess,
-                            preset,
-                            seed,
-                            env,
-                            CartPoleCapture(&world),
-                            ends,
-                        )?
-                    }
-                    World::Duckie => {
-                        let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
-                        let last = RefCell::new(vec![0u8; gray_len]);
-                        let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
-                        let preset = "duckie";
-                        let features = match encoder {
-                            Some(w) => Features::Encoder(Box::new(Encoder::new(w))),
-                            None => Features::Pooled,
-                        };
-                        let camera = TeeCamera {
-                            camera: DuckieCamera::new(&world),
-                            last: &last,
-                        };
-                        let observer = GrayObserver::new(camera, features)
-                            .expect("the Duckie camera is Gray8 64x64");
-                        let mut hal = Hal {
-                            observer,
-                            actuator: duckie_actuator(&world, Kinematics::DUCKIETOWN_DEFAULT),
-                            input,
-                            monitor: DuckieMonitor::new(&world),
-                            clock: RealClock,
-                        };
-                        teach_session(
-                            &mut learner,
-                            &mut hal,
-                            &run_cfg,
-                            dsess,
-                            preset,
-                            seed,
-                            env,
-                            GrayCapture(&last),
-                            ends,
-                        )?
-                    }
-                    World::CarRacing if encoder.is_some() => {
-                        let world = RefCell::new(CarRacing::with_run_seed(
-                            CarRacingConfig::default(),
-                            seed,
-                        ));
-                        let mut cfg = car_racing::config();
-                        // The paper's learning rate for a human Car Racing teacher.
-                        cfg.optimizer.lr = 0.001;
-                        let mut learner = Box::new(car_racing::Learner::new(cfg, seed));
-                        let preset = "car_racing";
-                        let weights = encoder.expect("checked by the match guard");
-                        let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)
-                            .expect("the Car Racing camera is 96x96 RGB");
-                        let mut hal = Hal {
-                            observer,
-                            actuator: CarRacingActuator::new(&world),
-                            input,
-                            monitor: CarRacingMonitor::new(&world),
-                            clock: RealClock,
-                        };
-                        teach_session(
-                            &mut learner,
-                            &mut hal,
-                            &run_cfg,
-                            dsess,
-                            preset,
-                            seed,
-                            env,
-                            CarRacingCapture(&world),
-                            ends,
-                        )?
-                    }
-                    World::CarRacing => {
-                        let world = RefCell::new(CarRacing::with_run_seed(
-                            CarRacingConfig::default(),
-                            seed,
-                        ));
-                        let mut learner = Box::new(car_racing_standin::Learner::new(
-                            car_racing_standin::config(),
-                            seed,
-                        ));
-                        let preset = "car_racing_standin";
-                        let camera = CarRacingCamera::new(&world);
-                        let frame = vec![0u8; camera.format().len()];
-                        let mut hal = Hal {
-                            observer: GrayBlocks { camera, frame },
-                            actuator: CarRacingActuator::new(&world),
-                            input,
-                            monitor: CarRacingMonitor::new(&world),
-                            clock: RealClock,
-                        };
-                        teach_session(
-                            &mut learner,
-                            &mut hal,
-                            &run_cfg,
-                            dsess,
-                            preset,
-                            seed,
-                            env,
-                            CarRacingCapture(&world),
-                            ends,
-                        )?
-                    }
-                };
-                Ok(r)
+                teach_world(env, seed, encoder, gray_len, input, &run_cfg, dsess, ends)
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
 
         // The window loop on this (the main) thread.
-        let mut buf = vec![0u32; view::WIN_W * view::WIN_H];
-        let mut last_shown: Option<Instant> = None;
-        let mut last_tick: Option<u64> = None;
-        let mut quit_sent = false;
-        let mut fps = 0.0f64;
-        let keys = &plumbing.keys;
-        use minifb::{Key, KeyRepeat};
-        while !control.is_finished() {
-            if !quit_sent && (!window.is_open() || window.is_key_down(Key::Escape)) {
-                keys.push(ControlEvents::QUIT);
-                quit_sent = true;
-            }
-            keys.set_held(layout.arrows.held(
-                window.is_key_down(Key::Up),
-                window.is_key_down(Key::Down),
-                window.is_key_down(Key::Left),
-                window.is_key_down(Key::Right),
-            ));
-            for (k, e) in [
-                (Key::Space, ControlEvents::END_EPISODE),
-                (Key::P, ControlEvents::TOGGLE_PAUSE),
-                (Key::S, ControlEvents::SAVE_CHECKPOINT),
-            ] {
-                if window.is_key_pressed(k, KeyRepeat::No) {
-                    keys.push(e);
-                }
-            }
-            if frames_r.update() {
-                let now = Instant::now();
-                let snap = frames_r.get();
-                if let Some(prev) = last_shown {
-                    let dt = now.duration_since(prev).as_nanos() as u64;
-                    display.add(dt);
-                    fps = 0.9 * fps + 0.1 * (1e9 / dt.max(1) as f64);
-                }
-                if let Some(t) = last_tick {
-                    skipped_frames += snap.tick.saturating_sub(t + 1);
-                }
-                last_tick = Some(snap.tick);
-                last_shown = Some(now);
-                shown_frames += 1;
-                view::draw(&mut buf, &layout, snap, fps);
-                if window
-                    .update_with_buffer(&buf, view::WIN_W, view::WIN_H)
-                    .is_err()
-                    && !quit_sent
-                {
-                    keys.push(ControlEvents::QUIT);
-                    quit_sent = true;
-                }
-            } else {
-                window.update();
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
+        shown = show(&mut window, &layout, &plumbing.keys, &mut frames_r, || {
+            control.is_finished()
+        });
         let r = control
             .join()
             .map_err(|_| "the control thread panicked (the world was stopped)".to_string())
@@ -820,6 +593,306 @@ pub fn run(a: Args) -> Result<(), String> {
     let r = result?;
     // Esc / the time limit: save the final policy.
     save_policy(&checkpoint, &file, &r.params)?;
+    report(
+        &a,
+        env,
+        seed,
+        &layout,
+        &r,
+        &checkpoint,
+        &file,
+        &shown,
+        &save_errors,
+        &dsess,
+        encoder.is_some(),
+    )
+}
+
+/// The teaching window. Without a display there is nothing to teach with;
+/// an X server that has just started (Xvfb, a session coming up) can refuse
+/// the first connections: try for about two seconds.
+fn open_window(env: World) -> Result<minifb::Window, String> {
+    let title = format!("dcoach teach - {}", env.name());
+    let open = || {
+        minifb::Window::new(
+            &title,
+            view::WIN_W,
+            view::WIN_H,
+            minifb::WindowOptions::default(),
+        )
+    };
+    let mut attempt = open();
+    for _ in 0..10 {
+        match &attempt {
+            Err(e)
+                if std::env::var_os("DISPLAY").is_some()
+                    && e.to_string().contains("XOpenDisplay") =>
+            {
+                std::thread::sleep(Duration::from_millis(200));
+                attempt = open();
+            }
+            _ => break,
+        }
+    }
+    let mut window = attempt.map_err(|e| {
+        format!(
+            "cannot open a window ({e}); dcoach teach needs an X11 display: \
+             check DISPLAY, or run it under `xvfb-run`"
+        )
+    })?;
+    window.set_target_fps(0);
+    Ok(window)
+}
+
+/// The frozen encoder: `--encoder`, else the world's shipped one, else none
+/// (the stand-in).
+fn frozen_encoder(a: &Args, env: World) -> Result<Option<EncoderWeights>, String> {
+    Ok(match (&a.encoder, env) {
+        (Some(_), World::CartPole) => {
+            return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
+        }
+        (Some(e), _) => Some(load_encoder(e)?),
+        (None, World::CartPole) => None,
+        // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
+        (None, World::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
+        // A trained Car Racing encoder in the repository (run from its root).
+        (None, World::CarRacing) => {
+            let shipped = PathBuf::from("models/encoder-car-racing.dcm");
+            if shipped.exists() {
+                eprintln!("teach: using the encoder {}", shipped.display());
+                Some(load_encoder(&shipped)?)
+            } else {
+                None
+            }
+        }
+    })
+}
+
+/// Builds the world `env` names, its HAL and learner, and teaches it on this
+/// (the control) thread until Esc or the time limit.
+#[allow(clippy::too_many_arguments)]
+fn teach_world(
+    env: World,
+    seed: u64,
+    encoder: Option<EncoderWeights>,
+    gray_len: usize,
+    input: KeyboardInput,
+    run_cfg: &RunConfig,
+    dsess: &DeskSession,
+    ends: SinkEnds<'_>,
+) -> Result<ControlResult, String> {
+    Ok(match env {
+        World::CartPole => {
+            let world = RefCell::new(CartPole::new(CartPoleParams::default(), seed));
+            let mut learner = Box::new(cartpole::Learner::new(cartpole::config(), seed));
+            let preset = "cartpole";
+            let mut hal = Hal {
+                observer: StateObserver(CartPoleSensor(&world)),
+                actuator: CartPoleActuator(&world),
+                input,
+                monitor: CartPoleMonitor(&world),
+                clock: RealClock,
+            };
+            teach_session(
+                &mut learner,
+                &mut hal,
+                run_cfg,
+                dsess,
+                preset,
+                seed,
+                env,
+                CartPoleCapture(&world),
+                ends,
+            )?
+        }
+        World::Duckie => {
+            let world = RefCell::new(DuckieWorld::new(DuckieConfig::default(), seed));
+            let last = RefCell::new(vec![0u8; gray_len]);
+            let mut learner = Box::new(duckie::Learner::new(duckie::config(), seed));
+            let preset = "duckie";
+            let features = match encoder {
+                Some(w) => Features::Encoder(Box::new(Encoder::new(w))),
+                None => Features::Pooled,
+            };
+            let camera = TeeCamera {
+                camera: DuckieCamera::new(&world),
+                last: &last,
+            };
+            let observer =
+                GrayObserver::new(camera, features).expect("the Duckie camera is Gray8 64x64");
+            let mut hal = Hal {
+                observer,
+                actuator: duckie_actuator(&world, Kinematics::DUCKIETOWN_DEFAULT),
+                input,
+                monitor: DuckieMonitor::new(&world),
+                clock: RealClock,
+            };
+            teach_session(
+                &mut learner,
+                &mut hal,
+                run_cfg,
+                dsess,
+                preset,
+                seed,
+                env,
+                GrayCapture(&last),
+                ends,
+            )?
+        }
+        World::CarRacing if encoder.is_some() => {
+            let world = RefCell::new(CarRacing::with_run_seed(CarRacingConfig::default(), seed));
+            let mut cfg = car_racing::config();
+            // The paper's learning rate for a human Car Racing teacher.
+            cfg.optimizer.lr = 0.001;
+            let mut learner = Box::new(car_racing::Learner::new(cfg, seed));
+            let preset = "car_racing";
+            let weights = encoder.expect("checked by the match guard");
+            let observer = PixelObserver::new(CarRacingCamera::new(&world), weights)
+                .expect("the Car Racing camera is 96x96 RGB");
+            let mut hal = Hal {
+                observer,
+                actuator: CarRacingActuator::new(&world),
+                input,
+                monitor: CarRacingMonitor::new(&world),
+                clock: RealClock,
+            };
+            teach_session(
+                &mut learner,
+                &mut hal,
+                run_cfg,
+                dsess,
+                preset,
+                seed,
+                env,
+                CarRacingCapture(&world),
+                ends,
+            )?
+        }
+        World::CarRacing => {
+            let world = RefCell::new(CarRacing::with_run_seed(CarRacingConfig::default(), seed));
+            let mut learner = Box::new(car_racing_standin::Learner::new(
+                car_racing_standin::config(),
+                seed,
+            ));
+            let preset = "car_racing_standin";
+            let camera = CarRacingCamera::new(&world);
+            let frame = vec![0u8; camera.format().len()];
+            let mut hal = Hal {
+                observer: GrayBlocks { camera, frame },
+                actuator: CarRacingActuator::new(&world),
+                input,
+                monitor: CarRacingMonitor::new(&world),
+                clock: RealClock,
+            };
+            teach_session(
+                &mut learner,
+                &mut hal,
+                run_cfg,
+                dsess,
+                preset,
+                seed,
+                env,
+                CarRacingCapture(&world),
+                ends,
+            )?
+        }
+    })
+}
+
+/// What the window showed: the interval between frames and the ticks drawn
+/// and left out.
+#[derive(Default)]
+struct Shown {
+    /// Time between shown frames.
+    display: WorkStats,
+    /// Ticks never drawn (a newer one came first).
+    skipped: u64,
+    /// Frames drawn.
+    frames: u64,
+}
+
+/// The window loop, on the main thread until `finished`: the keys to the
+/// control thread, the newest tick drawn.
+fn show(
+    window: &mut minifb::Window,
+    layout: &Layout,
+    keys: &KeyState,
+    frames_r: &mut triple::Reader<Snapshot>,
+    finished: impl Fn() -> bool,
+) -> Shown {
+    let mut shown = Shown::default();
+    let mut buf = vec![0u32; view::WIN_W * view::WIN_H];
+    let mut last_shown: Option<Instant> = None;
+    let mut last_tick: Option<u64> = None;
+    let mut quit_sent = false;
+    let mut fps = 0.0f64;
+    use minifb::{Key, KeyRepeat};
+    while !finished() {
+        if !quit_sent && (!window.is_open() || window.is_key_down(Key::Escape)) {
+            keys.push(ControlEvents::QUIT);
+            quit_sent = true;
+        }
+        keys.set_held(layout.arrows.held(
+            window.is_key_down(Key::Up),
+            window.is_key_down(Key::Down),
+            window.is_key_down(Key::Left),
+            window.is_key_down(Key::Right),
+        ));
+        for (k, e) in [
+            (Key::Space, ControlEvents::END_EPISODE),
+            (Key::P, ControlEvents::TOGGLE_PAUSE),
+            (Key::S, ControlEvents::SAVE_CHECKPOINT),
+        ] {
+            if window.is_key_pressed(k, KeyRepeat::No) {
+                keys.push(e);
+            }
+        }
+        if frames_r.update() {
+            let now = Instant::now();
+            let snap = frames_r.get();
+            if let Some(prev) = last_shown {
+                let dt = now.duration_since(prev).as_nanos() as u64;
+                shown.display.add(dt);
+                fps = 0.9 * fps + 0.1 * (1e9 / dt.max(1) as f64);
+            }
+            if let Some(t) = last_tick {
+                shown.skipped += snap.tick.saturating_sub(t + 1);
+            }
+            last_tick = Some(snap.tick);
+            last_shown = Some(now);
+            shown.frames += 1;
+            view::draw(&mut buf, layout, snap, fps);
+            if window
+                .update_with_buffer(&buf, view::WIN_W, view::WIN_H)
+                .is_err()
+                && !quit_sent
+            {
+                keys.push(ControlEvents::QUIT);
+                quit_sent = true;
+            }
+        } else {
+            window.update();
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    shown
+}
+
+/// The closing lines of a teaching session and, with `--summary`, its JSON.
+#[allow(clippy::too_many_arguments)]
+fn report(
+    a: &Args,
+    env: World,
+    seed: u64,
+    layout: &Layout,
+    r: &ControlResult,
+    checkpoint: &Path,
+    file: &PolicyFile,
+    shown: &Shown,
+    save_errors: &[String],
+    dsess: &DeskSession,
+    has_encoder: bool,
+) -> Result<(), String> {
     let rep = &r.report;
     let stop = match rep.stop {
         StopReason::Quit => "quit",
@@ -853,10 +926,10 @@ pub fn run(a: Args) -> Result<(), String> {
     );
     println!(
         "frame interval (window): mean {:.2} ms, worst {:.2} ms over {} frames; {} ticks not shown",
-        display.mean_ns() / 1e6,
-        display.max_ns as f64 / 1e6,
-        display.count,
-        skipped_frames
+        shown.display.mean_ns() / 1e6,
+        shown.display.max_ns as f64 / 1e6,
+        shown.display.count,
+        shown.skipped
     );
     let counted = rep.allocation_counting;
     println!(
@@ -908,9 +981,9 @@ pub fn run(a: Args) -> Result<(), String> {
             "checkpoint_requests": r.saves,
             "checkpoint_errors": save_errors,
             "tick_interval_ms": stats_ms(&r.tick_interval),
-            "frame_interval_ms": stats_ms(&display),
-            "frames_shown": shown_frames,
-            "ticks_not_shown": skipped_frames,
+            "frame_interval_ms": stats_ms(&shown.display),
+            "frames_shown": shown.frames,
+            "ticks_not_shown": shown.skipped,
             "wake_lateness_ms": stats_ms(&rep.lateness),
             "tick_work_ms": stats_ms(&rep.work),
             "deadline_overruns": rep.deadline_overruns,
@@ -919,9 +992,9 @@ pub fn run(a: Args) -> Result<(), String> {
             "allocation_counting": rep.allocation_counting,
             "observer": match env {
                 World::CartPole => "state (x, x', theta, theta')",
-                World::CarRacing if encoder.is_some() => "pixels: 64x64 gray, frozen encoder, 256 latent",
+                World::CarRacing if has_encoder => "pixels: 64x64 gray, frozen encoder, 256 latent",
                 World::CarRacing => "stand-in: 16x16 gray blocks of the 96x96 frame (256 values)",
-                World::Duckie if encoder.is_some() => "camera: 64x64 gray, frozen encoder, 256 latent",
+                World::Duckie if has_encoder => "camera: 64x64 gray, frozen encoder, 256 latent",
                 World::Duckie => "camera: 64x64 gray, 16x16 pooled stand-in (256 values)",
             },
             "checkpoint_format": match file {
