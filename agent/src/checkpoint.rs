@@ -41,6 +41,7 @@
 //! (a damaged file), then the preset (a file of another preset, naming both).
 
 use crate::buffer::Correction;
+use crate::frame::{Format, FrameError, CRC32};
 use crate::learner::{BatchJob, Learner, LearnerConfig, LearnerStats};
 use crate::nn::Mlp;
 use crate::optim::OptimizerState;
@@ -61,7 +62,14 @@ const BLOB_MAX: usize = 512;
 /// Longest preset name, bytes.
 pub const NAME_LEN: usize = 24;
 
-const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+/// The checkpoint's frame ([`crate::frame`]).
+pub const FORMAT: Format = Format {
+    magic: MAGIC,
+    name: "checkpoint",
+    damaged_fix: "an interrupted copy or a full disk; an older checkpoint is needed",
+    oldest: OLDEST_VERSION,
+    newest: FORMAT_VERSION,
+};
 
 /// A preset's identity: name and learner shape.
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -182,39 +190,8 @@ pub struct CheckpointInfo {
 /// Why a checkpoint was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum CheckpointError {
-    /// The output buffer cannot hold the checkpoint.
-    BufferTooSmall {
-        /// Bytes needed.
-        needed: usize,
-    },
-    /// Fewer bytes than the header or the declared payload need.
-    Truncated {
-        /// Bytes the file should have.
-        expected: usize,
-        /// Bytes it has.
-        found: usize,
-    },
-    /// More bytes than the header declares.
-    TrailingBytes {
-        /// Bytes the file should have.
-        expected: usize,
-        /// Bytes it has.
-        found: usize,
-    },
-    /// Not a dcoach checkpoint.
-    BadMagic,
-    /// A format version this build does not read.
-    UnsupportedVersion {
-        /// Version in the file.
-        found: u16,
-    },
-    /// Contents do not match the checksum: the file is damaged.
-    Checksum {
-        /// CRC stored in the file.
-        stored: u32,
-        /// CRC of the contents.
-        computed: u32,
-    },
+    /// The file's frame: its length, magic, version or checksum.
+    Frame(FrameError),
     /// A valid checkpoint of another preset.
     PresetMismatch {
         /// Preset in the file.
@@ -234,31 +211,16 @@ pub enum CheckpointError {
     },
 }
 
+impl From<FrameError> for CheckpointError {
+    fn from(e: FrameError) -> Self {
+        CheckpointError::Frame(e)
+    }
+}
+
 impl fmt::Display for CheckpointError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CheckpointError::BufferTooSmall { needed } => {
-                write!(f, "checkpoint buffer too small: {needed} bytes needed")
-            }
-            CheckpointError::Truncated { expected, found } => write!(
-                f,
-                "checkpoint truncated: {found} bytes, expected {expected} (an interrupted copy or a full disk); an older checkpoint is needed"
-            ),
-            CheckpointError::TrailingBytes { expected, found } => write!(
-                f,
-                "checkpoint has trailing bytes: {found} bytes, expected {expected}; it is not a single checkpoint file"
-            ),
-            CheckpointError::BadMagic => {
-                write!(f, "not a dcoach checkpoint (bad magic); pass a file written by dcoach-robot")
-            }
-            CheckpointError::UnsupportedVersion { found } => write!(
-                f,
-                "checkpoint format version {found} is not supported (this build reads versions {OLDEST_VERSION} to {FORMAT_VERSION}); use a matching dcoach"
-            ),
-            CheckpointError::Checksum { stored, computed } => write!(
-                f,
-                "checkpoint is damaged: checksum {computed:08x} does not match stored {stored:08x}; an older checkpoint is needed"
-            ),
+            CheckpointError::Frame(e) => fmt::Display::fmt(&e.of(&FORMAT), f),
             CheckpointError::PresetMismatch { file, expected } => write!(
                 f,
                 "checkpoint is for another preset: the file holds {file} but this run uses {expected}; pick a checkpoint directory of this preset or start fresh"
@@ -517,7 +479,9 @@ pub fn snapshot_with<
         None => capacity::<S, H1, H2, A, K, X>(),
     };
     if out.len() < needed {
-        return Err(CheckpointError::BufferTooSmall { needed });
+        return Err(CheckpointError::Frame(FrameError::BufferTooSmall {
+            needed,
+        }));
     }
     let mut w = Writer { out, at: 0 };
     w.bytes(&MAGIC);
@@ -538,8 +502,10 @@ pub fn snapshot_with<
     );
     let blob_at = w.at + 4;
     let n = postcard::to_slice(&blob, &mut w.out[blob_at..blob_at + BLOB_MAX])
-        .map_err(|_| CheckpointError::BufferTooSmall {
-            needed: needed + BLOB_MAX,
+        .map_err(|_| {
+            CheckpointError::Frame(FrameError::BufferTooSmall {
+                needed: needed + BLOB_MAX,
+            })
         })?
         .len();
     w.u32(n as u32);
@@ -593,7 +559,9 @@ pub fn snapshot_with<
                 }
             });
             if !room {
-                return Err(CheckpointError::BufferTooSmall { needed });
+                return Err(CheckpointError::Frame(FrameError::BufferTooSmall {
+                    needed,
+                }));
             }
             w.out[jobs_at..jobs_at + 4].copy_from_slice(&jobs.to_le_bytes());
         }
@@ -607,9 +575,11 @@ pub fn snapshot_with<
 /// file length.
 pub fn seal(buf: &mut [u8], len: usize) -> Result<usize, CheckpointError> {
     if buf.len() < len + 4 {
-        return Err(CheckpointError::BufferTooSmall { needed: len + 4 });
+        return Err(CheckpointError::Frame(FrameError::BufferTooSmall {
+            needed: len + 4,
+        }));
     }
-    let crc = CRC.checksum(&buf[..len]);
+    let crc = CRC32.checksum(&buf[..len]);
     buf[len..len + 4].copy_from_slice(&crc.to_le_bytes());
     Ok(len + 4)
 }
@@ -649,19 +619,7 @@ fn preset_of(b: &[u8]) -> PresetShape {
 /// Checks a checkpoint (length, magic, version, checksum) and reads what it
 /// holds, without a learner.
 pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
-    if bytes.len() >= 8 && bytes[..8] != MAGIC {
-        return Err(CheckpointError::BadMagic);
-    }
-    if bytes.len() < HEADER_LEN + 4 {
-        return Err(CheckpointError::Truncated {
-            expected: HEADER_LEN + 4,
-            found: bytes.len(),
-        });
-    }
-    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
-        return Err(CheckpointError::UnsupportedVersion { found: version });
-    }
+    let version = FORMAT.version(bytes, HEADER_LEN + 4)?;
     let mut l = [0u8; 8];
     l.copy_from_slice(&bytes[56..64]);
     let payload = u64::from_le_bytes(l);
@@ -669,24 +627,8 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
         .saturating_add(payload)
         .saturating_add(4)
         .min(usize::MAX as u64) as usize;
-    if bytes.len() < expected {
-        return Err(CheckpointError::Truncated {
-            expected,
-            found: bytes.len(),
-        });
-    }
-    if bytes.len() > expected {
-        return Err(CheckpointError::TrailingBytes {
-            expected,
-            found: bytes.len(),
-        });
-    }
+    FORMAT.check_sealed(bytes, expected)?;
     let e = expected - 4;
-    let stored = u32::from_le_bytes([bytes[e], bytes[e + 1], bytes[e + 2], bytes[e + 3]]);
-    let computed = CRC.checksum(&bytes[..e]);
-    if stored != computed {
-        return Err(CheckpointError::Checksum { stored, computed });
-    }
     let preset = preset_of(bytes);
     let mut r = Reader {
         b: &bytes[..e],
@@ -1021,7 +963,7 @@ mod tests {
         out.extend_from_slice(&bytes[HEADER_LEN + 4 + n.next_multiple_of(4)..bytes.len() - 8]);
         let payload = (out.len() - HEADER_LEN) as u64;
         out[56..64].copy_from_slice(&payload.to_le_bytes());
-        let crc = CRC.checksum(&out);
+        let crc = CRC32.checksum(&out);
         out.extend_from_slice(&crc.to_le_bytes());
         out
     }
@@ -1056,7 +998,10 @@ mod tests {
             let mut older = old.clone();
             older[8..10].copy_from_slice(&3u16.to_le_bytes());
             let e = inspect(&older).unwrap_err();
-            assert_eq!(e, CheckpointError::UnsupportedVersion { found: 3 });
+            assert_eq!(
+                e,
+                CheckpointError::Frame(FrameError::UnsupportedVersion { found: 3 })
+            );
             assert!(e.to_string().contains("versions 4 to 9"), "{e}");
         }
     }
@@ -1113,7 +1058,7 @@ mod tests {
         bad[n - 100] ^= 1;
         assert!(matches!(
             inspect(&bad),
-            Err(CheckpointError::Checksum { .. })
+            Err(CheckpointError::Frame(FrameError::Checksum { .. }))
         ));
         // More heads asked for than the type holds: it uses (and records)
         // all it holds, and its checkpoint reads back.
@@ -1186,13 +1131,13 @@ mod tests {
         let before = *fresh.policy.params().first().unwrap();
         assert!(matches!(
             restore(&buf[..n - 10], "cartpole", &mut fresh),
-            Err(CheckpointError::Truncated { .. })
+            Err(CheckpointError::Frame(FrameError::Truncated { .. }))
         ));
         let mut flipped = buf;
         flipped[n / 2] ^= 0x10;
         assert!(matches!(
             restore(&flipped[..n], "cartpole", &mut fresh),
-            Err(CheckpointError::Checksum { .. })
+            Err(CheckpointError::Frame(FrameError::Checksum { .. }))
         ));
         let err = restore(&buf[..n], "cartpole-x", &mut fresh).unwrap_err();
         assert!(matches!(err, CheckpointError::PresetMismatch { .. }));

@@ -14,6 +14,7 @@ pub mod buffer;
 pub mod checkpoint;
 pub mod duckie;
 pub mod encoder;
+pub mod frame;
 pub mod gemm;
 pub mod learner;
 pub mod mapping;

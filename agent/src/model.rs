@@ -30,6 +30,7 @@
 //! the network alone, so bundles written before the record existed read as
 //! they did.
 
+use crate::frame::{u32_at, Format, FrameError};
 use core::fmt;
 
 /// The file's first eight bytes.
@@ -39,7 +40,14 @@ pub const FORMAT_VERSION: u16 = 1;
 /// Most shape entries a descriptor holds.
 pub const MAX_SHAPE: usize = 8;
 
-const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+/// The model file's frame ([`crate::frame`]).
+pub const FORMAT: Format = Format {
+    magic: MAGIC,
+    name: "model file",
+    damaged_fix: "copy the file again from its source, or restore it from a backup",
+    oldest: FORMAT_VERSION,
+    newest: FORMAT_VERSION,
+};
 
 /// What a model file holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -158,41 +166,10 @@ impl fmt::Display for Shape {
 /// Why a model file was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ModelError {
-    /// The output buffer is too small to hold the file.
-    BufferTooSmall {
-        /// Bytes needed.
-        needed: usize,
-    },
-    /// Fewer bytes than the header or the declared contents need.
-    Truncated {
-        /// Bytes the file should have.
-        expected: usize,
-        /// Bytes it has.
-        found: usize,
-    },
-    /// Longer than its contents declare (trailing bytes).
-    TrailingBytes {
-        /// Bytes the file should have.
-        expected: usize,
-        /// Bytes it has.
-        found: usize,
-    },
-    /// Not a dcoach model file.
-    BadMagic,
-    /// A format version this build does not read.
-    UnsupportedVersion {
-        /// Version in the file.
-        found: u16,
-    },
+    /// The file's frame: its length, magic, version or checksum.
+    Frame(FrameError),
     /// Header fields out of range (unknown kind, shape too long).
     BadHeader,
-    /// Contents do not match the checksum: the file is damaged.
-    Checksum {
-        /// CRC stored in the file.
-        stored: u32,
-        /// CRC of the contents.
-        computed: u32,
-    },
     /// A valid file for another network shape.
     ShapeMismatch {
         /// Shape in the file.
@@ -214,28 +191,17 @@ pub enum ModelError {
     },
 }
 
+impl From<FrameError> for ModelError {
+    fn from(e: FrameError) -> Self {
+        ModelError::Frame(e)
+    }
+}
+
 impl fmt::Display for ModelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ModelError::BufferTooSmall { needed } => write!(f, "output buffer too small: {needed} bytes needed"),
-            ModelError::Truncated { expected, found } => write!(
-                f,
-                "model file truncated: {found} bytes, expected {expected}; copy the file again from its source"
-            ),
-            ModelError::TrailingBytes { expected, found } => write!(
-                f,
-                "model file has trailing bytes: {found} bytes, expected {expected}; it is not a single model file"
-            ),
-            ModelError::BadMagic => write!(f, "not a dcoach model file (bad magic); pass a file written by dcoach"),
-            ModelError::UnsupportedVersion { found } => write!(
-                f,
-                "model format version {found} is not supported (this build reads version {FORMAT_VERSION}); convert it or use a matching dcoach"
-            ),
+            ModelError::Frame(e) => fmt::Display::fmt(&e.of(&FORMAT), f),
             ModelError::BadHeader => write!(f, "model file header is invalid (unknown kind or shape); the file is damaged"),
-            ModelError::Checksum { stored, computed } => write!(
-                f,
-                "model file is damaged: checksum {computed:08x} does not match stored {stored:08x}; restore it from a backup"
-            ),
             ModelError::ShapeMismatch { file, expected } => write!(
                 f,
                 "model shape mismatch: the file holds {file} but this build expects {expected}; use a model trained for this preset"
@@ -256,7 +222,7 @@ impl fmt::Display for ModelError {
 pub fn write_model(shape: &Shape, params: &[f32], out: &mut [u8]) -> Result<usize, ModelError> {
     let needed = shape.file_len(params.len());
     if out.len() < needed {
-        return Err(ModelError::BufferTooSmall { needed });
+        return Err(ModelError::Frame(FrameError::BufferTooSmall { needed }));
     }
     let mut w = 0usize;
     let mut put = |bytes: &[u8]| {
@@ -273,30 +239,12 @@ pub fn write_model(shape: &Shape, params: &[f32], out: &mut [u8]) -> Result<usiz
     for p in params {
         put(&p.to_le_bytes());
     }
-    let crc = CRC.checksum(&out[..w]);
-    out[w..w + 4].copy_from_slice(&crc.to_le_bytes());
-    Ok(w + 4)
-}
-
-fn u32_at(b: &[u8], at: usize) -> u32 {
-    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+    Ok(crate::frame::seal(out, w))
 }
 
 /// Checks a model file's first 12 bytes: length, magic, version, kind.
 fn check_prelude(bytes: &[u8]) -> Result<ModelKind, ModelError> {
-    if bytes.len() < 12 {
-        return Err(ModelError::Truncated {
-            expected: 12,
-            found: bytes.len(),
-        });
-    }
-    if bytes[..8] != MAGIC {
-        return Err(ModelError::BadMagic);
-    }
-    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if version != FORMAT_VERSION {
-        return Err(ModelError::UnsupportedVersion { found: version });
-    }
+    FORMAT.version(bytes, 12)?;
     ModelKind::from_u8(bytes[10]).ok_or(ModelError::BadHeader)
 }
 
@@ -310,10 +258,10 @@ pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
     }
     let head = 12 + 4 * n + 4;
     if bytes.len() < head {
-        return Err(ModelError::Truncated {
+        return Err(ModelError::Frame(FrameError::Truncated {
             expected: head,
             found: bytes.len(),
-        });
+        }));
     }
     let mut dims = [0u32; MAX_SHAPE];
     for (i, d) in dims.iter_mut().enumerate().take(n) {
@@ -326,23 +274,7 @@ pub fn read_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
         dims,
     };
     let expected = shape.file_len(count);
-    if bytes.len() < expected {
-        return Err(ModelError::Truncated {
-            expected,
-            found: bytes.len(),
-        });
-    }
-    if bytes.len() > expected {
-        return Err(ModelError::TrailingBytes {
-            expected,
-            found: bytes.len(),
-        });
-    }
-    let stored = u32_at(bytes, expected - 4);
-    let computed = CRC.checksum(&bytes[..expected - 4]);
-    if stored != computed {
-        return Err(ModelError::Checksum { stored, computed });
-    }
+    FORMAT.check_sealed(bytes, expected)?;
     Ok(shape)
 }
 
@@ -378,10 +310,10 @@ pub fn declared_len(bytes: &[u8]) -> Result<usize, ModelError> {
     }
     let head = 12 + 4 * n + 4;
     if bytes.len() < head {
-        return Err(ModelError::Truncated {
+        return Err(ModelError::Frame(FrameError::Truncated {
             expected: head,
             found: bytes.len(),
-        });
+        }));
     }
     let count = u32_at(bytes, 12 + 4 * n) as usize;
     Ok(head + 4 * count + 4)
@@ -408,7 +340,7 @@ pub fn write_bundle(
         deployment,
     );
     if out.len() < needed {
-        return Err(ModelError::BufferTooSmall { needed });
+        return Err(ModelError::Frame(FrameError::BufferTooSmall { needed }));
     }
     let mut n = write_model(enc_shape, enc_params, out)?;
     for h in heads {

@@ -23,6 +23,7 @@
 //! the mirrored observation the learner also learnt the correction from
 //! (format 2; format 1 logs have no twins and still read).
 
+use crate::frame::{Format, CRC32};
 use crate::runtime::{EpisodeRecord, TickRecord};
 use dcoach_hw::EpisodeEnd;
 use serde_json::Value;
@@ -53,7 +54,15 @@ pub mod kind {
     pub const DROPPED: u8 = 6;
 }
 
-const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+/// The session log's frame ([`crate::frame`]): a segment's header; each
+/// record carries its own CRC-32.
+pub const FORMAT: Format = Format {
+    magic: MAGIC,
+    name: "session log",
+    damaged_fix: "the segment was cut short; the records before the damage still read",
+    oldest: OLDEST_VERSION,
+    newest: FORMAT_VERSION,
+};
 
 /// Flag bits of a tick record.
 pub mod flags {
@@ -267,15 +276,14 @@ pub fn frame(kind: u8, payload: &[u8], out: &mut Vec<u8>) {
     let start = out.len();
     out.push(kind);
     out.extend_from_slice(payload);
-    let crc = CRC.checksum(&out[start..]);
+    let crc = CRC32.checksum(&out[start..]);
     out.extend_from_slice(&crc.to_le_bytes());
 }
 
 /// The segment header bytes.
 pub fn segment_header(segment: u32, session: u64) -> [u8; HEADER_LEN] {
     let mut h = [0u8; HEADER_LEN];
-    h[..8].copy_from_slice(&MAGIC);
-    h[8..10].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    FORMAT.put_header(&mut h);
     h[12..16].copy_from_slice(&segment.to_le_bytes());
     h[16..24].copy_from_slice(&session.to_le_bytes());
     h
@@ -404,15 +412,9 @@ fn decode_episode(p: &[u8]) -> Option<EpisodeRecord> {
 
 /// Parses a segment file's bytes; `Err` when it is not a session log at all.
 pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
-    if bytes.len() < HEADER_LEN || bytes[..8] != MAGIC {
-        return Err("not a dcoach session log (bad magic or shorter than its header)".into());
-    }
-    let version = u16::from_le_bytes([bytes[8], bytes[9]]);
-    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
-        return Err(format!(
-            "session log format version {version} is not supported (this build reads {OLDEST_VERSION} to {FORMAT_VERSION})"
-        ));
-    }
+    FORMAT
+        .version(bytes, HEADER_LEN)
+        .map_err(|e| e.of(&FORMAT).to_string())?;
     let index = u32::from_le_bytes(bytes[12..16].try_into().unwrap_or([0; 4]));
     let session = u64::from_le_bytes(bytes[16..24].try_into().unwrap_or([0; 8]));
     let mut entries = Vec::new();
@@ -434,7 +436,7 @@ pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
         };
         let (content, crc) = body.split_at(n);
         let stored = u32::from_le_bytes(crc.try_into().unwrap_or([0; 4]));
-        if CRC.checksum(content) != stored {
+        if CRC32.checksum(content) != stored {
             stopped_early = Some(format!("record at byte {at} is damaged (checksum)"));
             break;
         }

@@ -9,9 +9,10 @@ use std::path::Path;
 
 /// Bottom to top; a module on layer i may import modules on layers 0..=i.
 const LAYERS: &[&[&str]] = &[
-    // Arithmetic, files and time, independent of the learner.
+    // Arithmetic, the file frame and time, independent of the learner.
     &[
         "math",
+        "frame",
         "alloc_count",
         "clock",
         "rt",

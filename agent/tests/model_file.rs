@@ -1,5 +1,6 @@
 //! The model file: round trip, and clear refusals of damaged or foreign files.
 
+use dcoach_agent::frame::FrameError;
 use dcoach_agent::model::{read_model, read_shape, write_model, ModelError, ModelKind, Shape};
 use dcoach_agent::nn::Mlp;
 use dcoach_agent::preset::cartpole;
@@ -29,10 +30,16 @@ fn truncated_file_is_refused() {
     let (_, buf) = policy_file();
     let mut q: cartpole::Policy = bytemuck::Zeroable::zeroed();
     let err = read_model(&buf[..buf.len() - 7], &cartpole::shape(), q.params_mut()).unwrap_err();
-    assert!(matches!(err, ModelError::Truncated { .. }), "{err:?}");
+    assert!(
+        matches!(err, ModelError::Frame(FrameError::Truncated { .. })),
+        "{err:?}"
+    );
     assert!(err.to_string().contains("truncated"), "{err}");
     let err = read_model(&buf[..5], &cartpole::shape(), q.params_mut()).unwrap_err();
-    assert!(matches!(err, ModelError::Truncated { .. }));
+    assert!(matches!(
+        err,
+        ModelError::Frame(FrameError::Truncated { .. })
+    ));
 }
 
 #[test]
@@ -44,7 +51,7 @@ fn flipped_byte_is_refused_as_damaged() {
         bad[at] ^= 0x10;
         let err = read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err();
         assert!(
-            matches!(err, ModelError::Checksum { .. }),
+            matches!(err, ModelError::Frame(FrameError::Checksum { .. })),
             "byte {at}: {err:?}"
         );
         assert!(err.to_string().contains("damaged"), "{err}");
@@ -53,13 +60,13 @@ fn flipped_byte_is_refused_as_damaged() {
     bad[0] = b'X';
     assert_eq!(
         read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err(),
-        ModelError::BadMagic
+        ModelError::Frame(FrameError::BadMagic)
     );
     let mut bad = buf;
     bad[8] = 9;
     assert!(matches!(
         read_model(&bad, &cartpole::shape(), q.params_mut()).unwrap_err(),
-        ModelError::UnsupportedVersion { found: 9 }
+        ModelError::Frame(FrameError::UnsupportedVersion { found: 9 })
     ));
 }
 
@@ -143,7 +150,10 @@ fn a_damaged_or_unknown_deployment_record_is_refused() {
     let mut bad = sym.clone();
     let k = bad.len() - 12; // the record's code
     bad[k] ^= 1;
-    assert!(matches!(read(&bad), Err(ModelError::Checksum { .. })));
+    assert!(matches!(
+        read(&bad),
+        Err(ModelError::Frame(FrameError::Checksum { .. }))
+    ));
     // A record from a later build (code 7) is named, not ignored.
     let (_, alone) = bundle(Deployment::Alone);
     let mut later = alone.clone();
@@ -160,7 +170,7 @@ fn a_damaged_or_unknown_deployment_record_is_refused() {
     // A truncated record.
     assert!(matches!(
         read(&sym[..sym.len() - 3]),
-        Err(ModelError::Truncated { .. })
+        Err(ModelError::Frame(FrameError::Truncated { .. }))
     ));
 }
 
@@ -229,9 +239,12 @@ fn a_bundle_of_several_heads_reads_back_whole_and_a_one_head_reader_refuses_it()
             &ps,
             &mut [a.params_mut(), b.params_mut()]
         ),
-        Err(ModelError::Checksum { .. })
+        Err(ModelError::Frame(FrameError::Checksum { .. }))
     ));
     // No policy file at all after the encoder.
     let enc_only = &two[..es.file_len(3)];
-    assert!(matches!(read(enc_only), Err(ModelError::Truncated { .. })));
+    assert!(matches!(
+        read(enc_only),
+        Err(ModelError::Frame(FrameError::Truncated { .. }))
+    ));
 }
