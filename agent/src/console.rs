@@ -21,7 +21,9 @@ impl TickSink for EpisodeQueue<'_> {
     }
 }
 
-fn print_episode(ep: &EpisodeRecord) {
+/// Prints the episode line `dcoach-robot` and `dcoach teach` print: track %
+/// for a world that measures progress, the return for the others.
+pub fn print_episode(ep: &EpisodeRecord) {
     if ep.progress >= 0.0 {
         println!(
             "episode {:4}  minute {:6.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",

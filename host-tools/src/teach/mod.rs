@@ -368,19 +368,6 @@ fn start_record(preset: &str, seed: u64, env: World, start: &StartPoint) -> serd
     })
 }
 
-/// The episode line `dcoach-robot` prints.
-fn print_episode(ep: &EpisodeRecord) {
-    println!(
-        "episode {:4}  minute {:6.2}  return {:8.2}  steps {:4}  corrections {:4}  end {}",
-        ep.index,
-        ep.end_minute,
-        ep.ret,
-        ep.steps,
-        ep.corrections,
-        end_name(ep.end)
-    );
-}
-
 /// How the policy file is written: a plain model file, or (pixel presets)
 /// the encoder followed by the head, as `dcoach-robot --save` writes it.
 #[derive(Clone)]
@@ -542,7 +529,7 @@ pub fn run(a: Args) -> Result<(), String> {
             loop {
                 let finished = plumbing.done.load(Ordering::Acquire);
                 while let Some(ep) = consumer.dequeue() {
-                    print_episode(&ep);
+                    dcoach_agent::console::print_episode(&ep);
                 }
                 if policy_r.update() {
                     let p = policy_r.get();

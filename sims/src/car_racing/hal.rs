@@ -36,22 +36,10 @@ fn tick_time(n: u64) -> Instant {
     Instant((n as f64 * 1e9 / CAR_RACING_HZ) as u64)
 }
 
-/// Camera: yields the observation of the world's current state (rendered by
-/// each step; with `CarRacingConfig::render` off it renders on capture).
-#[derive(Debug, Clone, Copy)]
-pub struct CarRacingCamera<'a> {
-    world: &'a RefCell<CarRacing>,
-}
-
-impl<'a> CarRacingCamera<'a> {
-    /// A camera on `world`.
-    pub fn new(world: &'a RefCell<CarRacing>) -> Self {
-        CarRacingCamera { world }
-    }
-}
-
-impl ErrorType for CarRacingCamera<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// Camera: yields the observation of the world's current state (rendered by
+    /// each step; with `CarRacingConfig::render` off it renders on capture).
+    CarRacingCamera on CarRacing, "A camera on `world`."
 }
 
 impl Camera for CarRacingCamera<'_> {
@@ -72,21 +60,9 @@ impl Camera for CarRacingCamera<'_> {
     }
 }
 
-/// Actuator: (steer, gas, brake); each command runs one env step.
-#[derive(Debug, Clone, Copy)]
-pub struct CarRacingActuator<'a> {
-    world: &'a RefCell<CarRacing>,
-}
-
-impl<'a> CarRacingActuator<'a> {
-    /// An actuator on `world`.
-    pub fn new(world: &'a RefCell<CarRacing>) -> Self {
-        CarRacingActuator { world }
-    }
-}
-
-impl ErrorType for CarRacingActuator<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// Actuator: (steer, gas, brake); each command runs one env step.
+    CarRacingActuator on CarRacing, "An actuator on `world`."
 }
 
 impl Actuator for CarRacingActuator<'_> {
@@ -110,22 +86,10 @@ impl Actuator for CarRacingActuator<'_> {
     }
 }
 
-/// Episode monitor: the last step's outcome; `reset` starts the next track of
-/// the run's deterministic seed sequence.
-#[derive(Debug, Clone, Copy)]
-pub struct CarRacingMonitor<'a> {
-    world: &'a RefCell<CarRacing>,
-}
-
-impl<'a> CarRacingMonitor<'a> {
-    /// A monitor on `world`.
-    pub fn new(world: &'a RefCell<CarRacing>) -> Self {
-        CarRacingMonitor { world }
-    }
-}
-
-impl ErrorType for CarRacingMonitor<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// Episode monitor: the last step's outcome; `reset` starts the next track of
+    /// the run's deterministic seed sequence.
+    CarRacingMonitor on CarRacing, "A monitor on `world`."
 }
 
 /// The HAL's end reason for a world end reason.

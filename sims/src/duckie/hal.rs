@@ -22,21 +22,9 @@ pub const ACTION_LOW: [f32; 2] = [-1.0, -1.0];
 /// Upper action bounds.
 pub const ACTION_HIGH: [f32; 2] = [1.0, 1.0];
 
-/// The simulated camera: renders the current pose into the caller's buffer.
-#[derive(Debug, Clone, Copy)]
-pub struct DuckieCamera<'a> {
-    world: &'a RefCell<DuckieWorld>,
-}
-
-impl<'a> DuckieCamera<'a> {
-    /// A camera on `world`.
-    pub fn new(world: &'a RefCell<DuckieWorld>) -> Self {
-        DuckieCamera { world }
-    }
-}
-
-impl ErrorType for DuckieCamera<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// The simulated camera: renders the current pose into the caller's buffer.
+    DuckieCamera on DuckieWorld, "A camera on `world`."
 }
 
 impl Camera for DuckieCamera<'_> {
@@ -58,21 +46,9 @@ impl Camera for DuckieCamera<'_> {
     }
 }
 
-/// The simulated wheel motors: each command is one world step.
-#[derive(Debug, Clone, Copy)]
-pub struct DuckieWheels<'a> {
-    world: &'a RefCell<DuckieWorld>,
-}
-
-impl<'a> DuckieWheels<'a> {
-    /// Motors of `world`.
-    pub fn new(world: &'a RefCell<DuckieWorld>) -> Self {
-        DuckieWheels { world }
-    }
-}
-
-impl ErrorType for DuckieWheels<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// The simulated wheel motors: each command is one world step.
+    DuckieWheels on DuckieWorld, "Motors of `world`."
 }
 
 impl WheelMotors for DuckieWheels<'_> {
@@ -96,21 +72,9 @@ pub fn actuator(world: &RefCell<DuckieWorld>, kinematics: Kinematics) -> DuckieA
     DuckieDrive::new(DuckieWheels::new(world), kinematics)
 }
 
-/// Episode monitor: the last step's outcome (`progress` = track fraction).
-#[derive(Debug, Clone, Copy)]
-pub struct DuckieMonitor<'a> {
-    world: &'a RefCell<DuckieWorld>,
-}
-
-impl<'a> DuckieMonitor<'a> {
-    /// A monitor on `world`.
-    pub fn new(world: &'a RefCell<DuckieWorld>) -> Self {
-        DuckieMonitor { world }
-    }
-}
-
-impl ErrorType for DuckieMonitor<'_> {
-    type Error = Infallible;
+world_handle! {
+    /// Episode monitor: the last step's outcome (`progress` = track fraction).
+    DuckieMonitor on DuckieWorld, "A monitor on `world`."
 }
 
 impl EpisodeMonitor for DuckieMonitor<'_> {
