@@ -59,7 +59,7 @@ impl EpisodeMonitor for RobotMonitor {
 }
 
 #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
-pub use drivers::{run_robot, RobotOptions};
+pub use drivers::{robot_session, run_robot, RobotOptions};
 
 #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
 mod drivers {
@@ -69,6 +69,7 @@ mod drivers {
     use dcoach_agent::gray_observer::{Features, GrayObserver};
     use dcoach_agent::mapping::FeedbackMapping;
     use dcoach_agent::runtime::{Hal, RunConfig};
+    use dcoach_agent::session::DeskSession;
     use dcoach_hw::{DuckieDrive, WheelMotors};
     use std::path::{Path, PathBuf};
 
@@ -90,7 +91,7 @@ mod drivers {
         pub stop: Option<&'static std::sync::atomic::AtomicBool>,
         /// Checkpoints, session log and resume (`--checkpoint-dir`, `--log`,
         /// ...); checkpoints default to robot.toml's `paths.checkpoint_dir`.
-        pub session: dcoach_agent::session::DeskSession,
+        pub session: DeskSession,
         /// Ticks between drawing a mini-batch step and adding its change,
         /// taken by a worker thread (0: in the tick, `--learner inline`;
         /// default [`dcoach_agent::learner::DEFAULT_BATCH_DELAY`], `--learner offload`).
@@ -110,6 +111,22 @@ mod drivers {
                 batch_delay: dcoach_agent::learner::DEFAULT_BATCH_DELAY,
             }
         }
+    }
+
+    /// The session of a robot run: `--checkpoint-dir` and `--log`, else
+    /// robot.toml's `paths.checkpoint_dir` and `paths.log_dir`; the stop
+    /// flag; never waiting for the I/O thread (real time).
+    pub fn robot_session(cfg: &config::RobotConfig, opts: &RobotOptions) -> DeskSession {
+        let mut sess = opts.session.clone();
+        if sess.opts.checkpoint_dir.is_none() {
+            sess.opts.checkpoint_dir = Some(cfg.paths.checkpoint_dir.clone());
+        }
+        if sess.opts.log_dir.is_none() {
+            sess.opts.log_dir = Some(cfg.paths.log_dir.clone());
+        }
+        sess.stop = sess.stop.or(opts.stop);
+        sess.opts.wait_when_full = false;
+        sess
     }
 
     /// Runs the Duckie preset on the robot described by `config_path`.
@@ -218,12 +235,7 @@ mod drivers {
                     // Crash-safe session: resume from the newest valid checkpoint
                     // (it takes precedence over paths.policy), checkpoints at the
                     // interval, on the pad's save button and on SIGTERM; the log.
-                    let mut sess = opts.session.clone();
-                    if sess.opts.checkpoint_dir.is_none() {
-                        sess.opts.checkpoint_dir = Some(cfg.paths.checkpoint_dir.clone());
-                    }
-                    sess.stop = sess.stop.or(opts.stop);
-                    sess.opts.wait_when_full = false;
+                    let sess = robot_session(cfg, opts);
                     let start = dcoach_agent::session::prepare(&sess, "duckie", &mut learner, opts.seed)?;
                     let record = serde_json::json!({
                         "preset": "duckie",
@@ -286,6 +298,29 @@ mod drivers {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
+    #[test]
+    fn a_robot_session_logs_and_checkpoints_where_robot_toml_says_unless_the_flags_do() {
+        let text = "preset = \"duckie\"\n[camera]\n[motors]\ndriver = \"serial\"\n[paths]\ncheckpoint_dir = \"/data/ck\"\nlog_dir = \"/data/logs\"\nencoder = \"/data/enc.dcm\"\n";
+        let cfg = crate::config::parse(text, None).unwrap_or_else(|e| panic!("{e}"));
+        let s = robot_session(&cfg, &RobotOptions::default());
+        assert_eq!(
+            s.opts.log_dir.as_deref(),
+            Some(std::path::Path::new("/data/logs"))
+        );
+        assert_eq!(
+            s.opts.checkpoint_dir.as_deref(),
+            Some(std::path::Path::new("/data/ck"))
+        );
+        assert!(!s.opts.wait_when_full);
+        let mut o = RobotOptions::default();
+        o.session.opts.log_dir = Some("elsewhere".into());
+        assert_eq!(
+            robot_session(&cfg, &o).opts.log_dir.as_deref(),
+            Some(std::path::Path::new("elsewhere"))
+        );
+    }
 
     #[test]
     fn robot_episodes_end_at_the_time_limit_and_wait_for_start() {
