@@ -73,8 +73,10 @@ pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
     ))
 }
 
-/// Track fractions of the policy without teacher: `episodes` episodes
-/// cycling through the layouts, on a world seeded apart from training.
+/// Track fractions of the deployed policy (what `--save` writes and the
+/// robot drives; with `--average-ticks` the weight average) without
+/// teacher: `episodes` episodes cycling through the layouts, on a world
+/// seeded apart from training.
 pub fn evaluate(
     learner: &mut preset::Learner,
     features: &Features,
@@ -97,7 +99,7 @@ pub fn evaluate(
         }
         loop {
             obs.observe(&mut s).map_err(|e| format!("{e:?}"))?;
-            learner.act(&s, &mut a);
+            learner.act_deployed(&s, &mut a);
             dcoach_hw::Actuator::command(&mut act, &a).ok();
             let last = world.borrow().last;
             if last.end.is_some() {
