@@ -87,7 +87,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "M", value_parser = positive_minutes, help_heading = "Run")]
     pub minutes: Option<f64>,
     /// Seed of every random stream.
-    #[arg(long, value_name = "S", default_value_t = 0, value_parser = whole_u64("--seed"), help_heading = "Run")]
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = num::<u64>("--seed", "a whole number"), help_heading = "Run")]
     pub seed: u64,
     /// Write the learned policy (a dcoach model file).
     #[arg(long, value_name = "FILE", help_heading = "Run")]
@@ -140,7 +140,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "MB", default_value_t = 64.0, value_parser = log_max_mb, help_heading = "Session")]
     pub log_max_mb: f64,
     /// Log segment files kept, the oldest deleted.
-    #[arg(long, value_name = "N", default_value_t = 16, value_parser = whole_usize("--log-keep"), help_heading = "Session")]
+    #[arg(long, value_name = "N", default_value_t = 16, value_parser = num::<usize>("--log-keep", "a whole number"), help_heading = "Session")]
     pub log_keep: usize,
 }
 
@@ -177,14 +177,12 @@ pub fn number<T: std::str::FromStr>(s: &str, flag: &str, what: &str) -> Result<T
         .map_err(|_| format!("{flag}: \"{s}\" is not {what}"))
 }
 
-/// A parser of a whole number for `flag`.
-fn whole_u64(flag: &'static str) -> impl Fn(&str) -> Result<u64, String> + Clone {
-    move |s| number(s, flag, "a whole number")
-}
-
-/// A parser of a whole number for `flag`.
-fn whole_usize(flag: &'static str) -> impl Fn(&str) -> Result<usize, String> + Clone {
-    move |s| number(s, flag, "a whole number")
+/// A parser of a `T` for `flag`, `what` naming it in the message.
+pub fn num<T: std::str::FromStr>(
+    flag: &'static str,
+    what: &'static str,
+) -> impl Fn(&str) -> Result<T, String> + Clone {
+    move |s| number(s, flag, what)
 }
 
 fn positive_frames(s: &str) -> Result<usize, String> {

@@ -2,7 +2,7 @@
 //! its teacher and the learner's overrides, turned into [`DeskOptions`];
 //! and the desk run's closing lines.
 
-use crate::cli::{number, RunArgs};
+use crate::cli::{num, number, RunArgs};
 use clap::Args;
 use dcoach_agent::desk::{self, DeskOptions, World};
 use dcoach_agent::optim::OptimizerKind;
@@ -31,11 +31,11 @@ pub struct DeskArgs {
     #[arg(long, help_heading = "World")]
     pub realtime: bool,
     /// Episodes to score the final policy without teacher.
-    #[arg(long, value_name = "N", default_value_t = 10, value_parser = whole_u32("--eval-episodes"), help_heading = "World")]
+    #[arg(long, value_name = "N", default_value_t = 10, value_parser = num::<u32>("--eval-episodes", "a whole number"), help_heading = "World")]
     pub eval_episodes: u32,
     /// Car-racing: end an episode after N steps without a new tile (the
     /// authors' experiment option; default off).
-    #[arg(long, value_name = "N", value_parser = whole_u32("--no-progress-steps"), help_heading = "World")]
+    #[arg(long, value_name = "N", value_parser = num::<u32>("--no-progress-steps", "a whole number"), help_heading = "World")]
     pub no_progress_steps: Option<u32>,
     /// Car-racing: each teaching episode drives the hardest of N candidate
     /// tracks (most kerbed bends, roads closest side by side), so the hard
@@ -52,10 +52,10 @@ pub struct DeskArgs {
     #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = p_err, help_heading = "Teacher")]
     pub p_err: f64,
     /// Feedback probability at the start [default: 0.6].
-    #[arg(long, value_name = "A", value_parser = real("--alpha", "a probability"), help_heading = "Teacher")]
+    #[arg(long, value_name = "A", value_parser = num::<f64>("--alpha", "a probability"), help_heading = "Teacher")]
     pub alpha: Option<f64>,
     /// Feedback decay per step [default: the preset's].
-    #[arg(long, value_name = "T", value_parser = real("--tau", "a number"), help_heading = "Teacher")]
+    #[arg(long, value_name = "T", value_parser = num::<f64>("--tau", "a number"), help_heading = "Teacher")]
     pub tau: Option<f64>,
     /// No correction on a dimension while |a_teacher - a| <= D (default 0,
     /// the paper's teacher); D1,D2,.. gives one per action dimension.
@@ -93,7 +93,7 @@ pub struct DeskArgs {
     pub print_settings: bool,
     /// Learning rate [default: the preset's: 0.003 cartpole and car-racing,
     /// 0.001 duckie, 3e-5 car-racing --settings refined].
-    #[arg(long, value_name = "LR", value_parser = real_f32("--lr", "a number"), help_heading = "Learner")]
+    #[arg(long, value_name = "LR", value_parser = num::<f32>("--lr", "a number"), help_heading = "Learner")]
     pub lr: Option<f32>,
     /// The paper's ablation: no correction buffer.
     #[arg(long, help_heading = "Learner")]
@@ -109,7 +109,7 @@ pub struct DeskArgs {
     #[arg(long, value_name = "E", value_parser = error_magnitude, help_heading = "Learner")]
     pub error_magnitude: Option<f32>,
     /// Correction buffer size, pairs [default: the preset's].
-    #[arg(long, value_name = "K", value_parser = whole_u32("--buffer-capacity"), help_heading = "Learner")]
+    #[arg(long, value_name = "K", value_parser = num::<u32>("--buffer-capacity", "a whole number"), help_heading = "Learner")]
     pub buffer_capacity: Option<u32>,
     /// Replay a mini-batch every B steps [default: the preset's].
     #[arg(long, value_name = "B", value_parser = replay_interval, help_heading = "Learner")]
@@ -121,7 +121,7 @@ pub struct DeskArgs {
     /// Score, save and deploy a running average of the policy's weights over
     /// about N control steps (the policy itself still acts while teaching;
     /// default: the preset's, 0 = off).
-    #[arg(long, value_name = "N", value_parser = whole_u32("--average-ticks"), help_heading = "Learner")]
+    #[arg(long, value_name = "N", value_parser = num::<u32>("--average-ticks", "a whole number"), help_heading = "Learner")]
     pub average_ticks: Option<u32>,
     /// Labels may go up to S below an action's lower bound (the action
     /// itself stays within it); S1,S2,.. gives one per action dimension
@@ -136,12 +136,12 @@ pub struct DeskArgs {
     /// Car-racing, with --heads 2 or more: the heads take turns driving while
     /// teaching, N episodes (tracks) each (0: the first head always drives;
     /// default 0; refined 1).
-    #[arg(long, value_name = "N", value_parser = whole_u32_what("--turn-episodes", "a whole number of episodes"), help_heading = "Learner")]
+    #[arg(long, value_name = "N", value_parser = num::<u32>("--turn-episodes", "a whole number of episodes"), help_heading = "Learner")]
     pub turn_episodes: Option<u32>,
     /// Car-racing, with --mirror on: mirror twins join only the buffer, not
     /// the immediate step, for the first N control steps (refined 7380 = 6
     /// simulated minutes).
-    #[arg(long, value_name = "N", value_parser = whole_u32_what("--twin-immediate-after", "a whole number of control steps"), help_heading = "Learner")]
+    #[arg(long, value_name = "N", value_parser = num::<u32>("--twin-immediate-after", "a whole number of control steps"), help_heading = "Learner")]
     pub twin_immediate_after: Option<u32>,
     /// Car-racing: each correction also teaches the left-right mirrored view
     /// with the steering label negated (on|off; default on with --settings
@@ -210,32 +210,6 @@ fn on_off(flag: &'static str) -> impl Fn(&str) -> Result<bool, String> + Clone {
         "off" => Ok(false),
         v => Err(format!("{flag}: \"{v}\" is neither on nor off")),
     }
-}
-
-/// A parser of a number for `flag`.
-fn real(flag: &'static str, what: &'static str) -> impl Fn(&str) -> Result<f64, String> + Clone {
-    move |s| number(s, flag, what)
-}
-
-/// A parser of a number for `flag`.
-fn real_f32(
-    flag: &'static str,
-    what: &'static str,
-) -> impl Fn(&str) -> Result<f32, String> + Clone {
-    move |s| number(s, flag, what)
-}
-
-/// A parser of a whole number for `flag`.
-fn whole_u32(flag: &'static str) -> impl Fn(&str) -> Result<u32, String> + Clone {
-    whole_u32_what(flag, "a whole number")
-}
-
-/// A parser of a whole number for `flag`, `what` naming it in the message.
-fn whole_u32_what(
-    flag: &'static str,
-    what: &'static str,
-) -> impl Fn(&str) -> Result<u32, String> + Clone {
-    move |s| number(s, flag, what)
 }
 
 /// A number for `flag` that `check` accepts (its message, after the flag's
