@@ -504,7 +504,8 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         report: &report,
         final_returns: &final_returns,
         sha: &sha,
-        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        start: &start,
+        session: &session_stats,
         track_fraction: false,
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());

@@ -129,7 +129,8 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         report: &report,
         final_returns: &final_returns,
         sha: &sha,
-        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        start: &start,
+        session: &session_stats,
         track_fraction: false,
     });
     write_summary(opts, &summary)?;

@@ -233,7 +233,8 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         report: &report,
         final_returns: &final_returns,
         sha: &sha,
-        session: crate::session::summary_json(&start, &session_stats, report.ticks, &report.stop),
+        start: &start,
+        session: &session_stats,
         track_fraction: true,
     });
     summary["task"] = json!(opts.world.task.name());

@@ -65,8 +65,10 @@ pub struct SummaryParts<'a> {
     pub final_returns: &'a [f64],
     /// SHA-256 of the final policy.
     pub sha: &'a str,
-    /// The session block (checkpoints, log, resume).
-    pub session: Value,
+    /// Where the session started (a fresh start or a resumed checkpoint).
+    pub start: &'a crate::session::StartPoint,
+    /// The session's checkpoint and log counters.
+    pub session: &'a crate::session::SessionStats,
     /// Add each episode's `track_fraction` (worlds that measure progress).
     pub track_fraction: bool,
 }
@@ -139,7 +141,7 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
         "final_policy_returns": p.final_returns,
         "final_policy_mean": mean(p.final_returns),
         "weights_sha256": p.sha,
-        "session": p.session,
+        "session": crate::session::summary_json(p.start, p.session, p.report.ticks, &p.report.stop),
     })
 }
 
