@@ -346,6 +346,23 @@ impl<
         self.buffer.set_capacity(cfg.buffer_capacity as usize);
     }
 
+    /// Copies `other`'s settings and every head's policy and weight average
+    /// into this learner (not the buffer, optimiser state, counters or random
+    /// streams): a snapshot of the policy to score apart from the run.
+    pub fn copy_policies_from(&mut self, other: &Self) {
+        self.cfg = other.cfg;
+        self.policy
+            .params_mut()
+            .copy_from_slice(other.policy.params());
+        self.average
+            .params_mut()
+            .copy_from_slice(other.average.params());
+        for (h, o) in self.extra.iter_mut().zip(&other.extra) {
+            h.policy.params_mut().copy_from_slice(o.policy.params());
+            h.average.params_mut().copy_from_slice(o.average.params());
+        }
+    }
+
     /// The policy to score, save and deploy: the weight average if
     /// `average_ticks` > 0, else `pi` itself.
     pub fn deployed(&self) -> &Mlp<S, H1, H2, A> {

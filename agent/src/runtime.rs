@@ -175,6 +175,49 @@ pub trait LearnerHook<
         learner: &Learner<S, H1, H2, A, K, X>,
         deferred: Option<&mut Offload<S, H1, H2, A, X>>,
     );
+
+    /// Called once when the run has ended, before the session writes its end
+    /// record (off the tick: it may wait, e.g. for work it handed off).
+    fn run_ended(&mut self) {}
+}
+
+/// Two hooks called in order.
+pub struct HookPair<
+    'a,
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    pub &'a mut dyn LearnerHook<S, H1, H2, A, K, X>,
+    pub &'a mut dyn LearnerHook<S, H1, H2, A, K, X>,
+);
+
+impl<
+        const S: usize,
+        const H1: usize,
+        const H2: usize,
+        const A: usize,
+        const K: usize,
+        const X: usize,
+    > LearnerHook<S, H1, H2, A, K, X> for HookPair<'_, S, H1, H2, A, K, X>
+{
+    fn after_tick(
+        &mut self,
+        end: &TickEnd,
+        learner: &Learner<S, H1, H2, A, K, X>,
+        mut deferred: Option<&mut Offload<S, H1, H2, A, X>>,
+    ) {
+        self.0.after_tick(end, learner, deferred.as_deref_mut());
+        self.1.after_tick(end, learner, deferred);
+    }
+
+    fn run_ended(&mut self) {
+        self.0.run_ended();
+        self.1.run_ended();
+    }
 }
 
 impl<

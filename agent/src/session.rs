@@ -51,6 +51,31 @@ pub struct SessionOptions {
     /// Wait for the I/O thread instead of dropping when a queue is full
     /// (simulated clock only).
     pub wait_when_full: bool,
+    /// Records other threads hand the log (the teacher-free scores of a desk
+    /// run), written as they come.
+    pub inbox: Option<std::sync::Arc<LogInbox>>,
+}
+
+/// Records for the session log from threads other than the control thread
+/// (never the control thread: it locks): kind and JSON text.
+#[derive(Debug, Default)]
+pub struct LogInbox(std::sync::Mutex<Vec<(u8, String)>>);
+
+impl LogInbox {
+    /// Queues a teacher-free score record ([`session_log::kind::SCORE`]).
+    pub fn push_score(&self, rec: &Value) {
+        if let Ok(mut q) = self.0.lock() {
+            q.push((kind::SCORE, rec.to_string()));
+        }
+    }
+
+    /// Takes every queued record.
+    fn take(&self) -> Vec<(u8, String)> {
+        self.0
+            .lock()
+            .map(|mut q| std::mem::take(&mut *q))
+            .unwrap_or_default()
+    }
 }
 
 impl Default for SessionOptions {
@@ -63,6 +88,7 @@ impl Default for SessionOptions {
             log_segment_bytes: 64 << 20,
             log_keep_segments: 16,
             wait_when_full: false,
+            inbox: None,
         }
     }
 }
@@ -671,6 +697,17 @@ pub fn with_session<
                             }
                         }
                     }
+                    if let Some(inbox) = &opts.inbox {
+                        for (k, text) in inbox.take() {
+                            busy = true;
+                            if let Some(w) = log.as_mut() {
+                                match w.write(k, text.as_bytes()) {
+                                    Ok(()) => st.log_records += 1,
+                                    Err(e) => note_err(&mut st, "session log", e),
+                                }
+                            }
+                        }
+                    }
                     let d = dropped.load(Ordering::Relaxed);
                     if d != dropped_seen {
                         if let Some(w) = log.as_mut() {
@@ -922,7 +959,8 @@ pub fn resumed_seed(seed: u64, tick: u64) -> u64 {
 }
 
 /// Runs the control loop with checkpoints and the session log as `sess`
-/// says: resumes at `start`, prints through `printer`, takes a final
+/// says: resumes at `start`, prints through `printer`, lets `scorer` (or
+/// `&mut ()`) see the learner after each tick's checkpoint hook, takes a final
 /// checkpoint (reason `Signal` when the stop flag ended the run) and writes
 /// the log's end record.
 #[allow(clippy::too_many_arguments)]
@@ -947,6 +985,7 @@ pub fn run_session<
     start_record: Value,
     start: &StartPoint,
     printer: &mut dyn TickSink,
+    scorer: &mut dyn LearnerHook<S, H1, H2, A, K, X>,
 ) -> Result<(crate::runtime::RunReport, SessionStats), String>
 where
     O: crate::runtime::Observer<S>,
@@ -984,7 +1023,18 @@ where
         |log, hook| {
             let report = {
                 let mut tee = crate::runtime::Tee(printer, log);
-                crate::runtime::run_with(learner, hal, cfg, &ctl, &mut tee, hook, offload.as_mut())
+                let mut hooks = crate::runtime::HookPair(hook, scorer);
+                let r = crate::runtime::run_with(
+                    learner,
+                    hal,
+                    cfg,
+                    &ctl,
+                    &mut tee,
+                    &mut hooks,
+                    offload.as_mut(),
+                );
+                hooks.1.run_ended();
+                r
             };
             let last_ep = report.episodes.last();
             let episode = match last_ep {

@@ -4,13 +4,14 @@
 //!
 //! A segment file is a 24-byte header then records:
 //! ```text
-//! header: magic b"DCOACHLG", u16 version (2), u16 0, u32 segment index, u64 session id
+//! header: magic b"DCOACHLG", u16 version (3), u16 0, u32 segment index, u64 session id
 //! record: u32 n, u8 kind, n-1 payload bytes, u32 CRC-32 of kind and payload
 //! ```
 //! Kinds: 1 start (JSON: preset, shape, seed, learner and run settings, the
 //! checkpoint resumed from), 2 tick (binary, below), 3 episode (binary),
 //! 4 checkpoint written (JSON), 5 end (JSON: ticks, final weights SHA-256),
-//! 6 records dropped (u64 count). Every segment starts with a start record,
+//! 6 records dropped (u64 count), 7 teacher-free score (JSON: tick, minute,
+//! the policy's results alone; format 3). Every segment starts with a start record,
 //! so each file describes itself. A record cut short by a crash ends the
 //! file; everything before it reads.
 //!
@@ -32,7 +33,7 @@ use std::path::{Path, PathBuf};
 /// The segment file's first eight bytes.
 pub const MAGIC: [u8; 8] = *b"DCOACHLG";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// The oldest format version this build reads.
 pub const OLDEST_VERSION: u16 = 1;
 /// Bytes of the segment header.
@@ -52,6 +53,8 @@ pub mod kind {
     pub const END: u8 = 5;
     /// Records dropped because the queue was full (u64).
     pub const DROPPED: u8 = 6;
+    /// A teacher-free score of the policy during a desk run (JSON, format 3).
+    pub const SCORE: u8 = 7;
 }
 
 /// The session log's frame ([`crate::frame`]): a segment's header; each
@@ -304,6 +307,8 @@ pub enum LogEntry {
     End(Value),
     /// Records lost because the queue was full.
     Dropped(u64),
+    /// A teacher-free score of the policy (tick, minute, results).
+    Score(Value),
 }
 
 /// A segment read back.
@@ -448,6 +453,7 @@ pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
             kind::EPISODE => decode_episode(payload).map(LogEntry::Episode),
             kind::CHECKPOINT => json(payload).map(LogEntry::Checkpoint),
             kind::END => json(payload).map(LogEntry::End),
+            kind::SCORE => json(payload).map(LogEntry::Score),
             kind::DROPPED => payload
                 .try_into()
                 .ok()

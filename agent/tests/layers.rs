@@ -35,6 +35,8 @@ const LAYERS: &[&[&str]] = &[
     // The desk layer on top: options and summary, one module per world, the dispatch.
     &["desk::options"],
     &["desk::summary"],
+    // The curve alone: the policy scored without the teacher during a run.
+    &["desk::alone"],
     &["desk::cartpole", "desk::car_racing", "desk::duckie"],
     &["desk"],
     &["experiment"],

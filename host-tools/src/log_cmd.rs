@@ -127,6 +127,7 @@ pub fn run(a: Args) -> Result<(), String> {
                 LogEntry::Checkpoint(v) => json!({"kind": "checkpoint", "checkpoint": v}),
                 LogEntry::End(v) => json!({"kind": "end", "end": v}),
                 LogEntry::Dropped(n) => json!({"kind": "dropped", "count": n}),
+                LogEntry::Score(v) => json!({"kind": "score", "score": v}),
             };
             io(writeln!(out, "{v}"))?;
         }

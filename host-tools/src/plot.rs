@@ -1,6 +1,7 @@
 //! `dcoach plot LOG --out curve.png`: the learning curve as the paper plots
-//! it (return or track % per episode, and corrections per minute, against
-//! minutes of teaching), drawn straight into a PNG (no font or plotting
+//! it (return or track % per taught episode, the policy scored without the
+//! teacher during the run, and corrections per minute, against minutes of
+//! teaching, under a line naming the run), drawn straight into a PNG (no font or plotting
 //! dependencies: a built-in 3x5 pixel font).
 
 use clap::Args as ClapArgs;
@@ -69,6 +70,10 @@ const FONT: &[(char, [&str; 5])] = &[
     ('X', ["#.#", "#.#", ".#.", "#.#", "#.#"]),
     ('Y', ["#.#", "#.#", ".#.", ".#.", ".#."]),
     ('Z', ["###", "..#", ".#.", "#..", "###"]),
+    (',', ["...", "...", "...", ".#.", "#.."]),
+    ('=', ["...", "###", "...", "###", "..."]),
+    ('_', ["...", "...", "...", "...", "###"]),
+    ('+', ["...", ".#.", "###", ".#.", "..."]),
     ('(', [".#.", "#..", "#..", "#..", ".#."]),
     (')', [".#.", "..#", "..#", "..#", ".#."]),
 ];
@@ -158,22 +163,29 @@ fn fmt_tick(v: f64, step: f64) -> String {
     }
 }
 
-/// One panel: axes, ticks, title and the series (points joined by lines, or bars).
-#[allow(clippy::too_many_arguments)]
+/// One series of a panel: points, colour, and its name in the legend.
+struct Line<'a> {
+    pts: &'a [(f64, f64)],
+    color: [u8; 3],
+    name: &'a str,
+}
+
+/// One panel: axes, ticks, title, legend and the series (points joined by
+/// lines, or bars).
 fn panel(
     c: &mut Canvas,
     top: i64,
     height: i64,
     title: &str,
     xmax: f64,
-    pts: &[(f64, f64)],
+    lines: &[Line<'_>],
     bars: bool,
-    color: [u8; 3],
 ) {
     let (left, right) = (70i64, c.w as i64 - 20);
     let (y0, y1) = (top + 24, top + height - 30);
-    let ymin = pts.iter().map(|p| p.1).fold(0.0f64, f64::min);
-    let mut ymax = pts.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+    let all = || lines.iter().flat_map(|l| l.pts.iter());
+    let ymin = all().map(|p| p.1).fold(0.0f64, f64::min);
+    let mut ymax = all().map(|p| p.1).fold(f64::MIN, f64::max);
     if ymax.is_nan() || ymax <= ymin {
         ymax = ymin + 1.0;
     }
@@ -215,19 +227,29 @@ fn panel(
     c.rect(left, y0, left, y1, black);
     c.rect(left, y1, right, y1, black);
     c.text(left, top + 4, title, 3, black);
-    if bars {
-        let w = ((right - left) as f64 / xmax).max(1.0);
-        for &(x, y) in pts {
-            let (bx, by) = (sx(x), sy(y));
-            c.rect(
-                bx as i64 + 1,
-                by as i64,
-                (bx + w) as i64 - 1,
-                sy(ymin.max(0.0)) as i64,
-                color,
-            );
+    // The legend, right-aligned on the title line.
+    let mut lx = right;
+    for l in lines.iter().rev().filter(|l| !l.name.is_empty()) {
+        lx -= Canvas::text_width(l.name, 2) + 24;
+        c.rect(lx, top + 8, lx + 14, top + 12, l.color);
+        c.text(lx + 18, top + 6, l.name, 2, black);
+    }
+    for l in lines {
+        let (pts, color) = (l.pts, l.color);
+        if bars {
+            let w = ((right - left) as f64 / xmax).max(1.0);
+            for &(x, y) in pts {
+                let (bx, by) = (sx(x), sy(y));
+                c.rect(
+                    bx as i64 + 1,
+                    by as i64,
+                    (bx + w) as i64 - 1,
+                    sy(ymin.max(0.0)) as i64,
+                    color,
+                );
+            }
+            continue;
         }
-    } else {
         for w in pts.windows(2) {
             c.line(sx(w[0].0), sy(w[0].1), sx(w[1].0), sy(w[1].1), color, 2);
         }
@@ -243,11 +265,61 @@ fn panel(
     }
 }
 
-/// Title, per-episode (minute, value), corrections per minute (minute, count), minutes.
-pub type Series = (String, Vec<(f64, f64)>, Vec<(f64, f64)>, f64);
+/// What a session log's plot shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curves {
+    /// The run: world, task, seed and settings, from the log's start record.
+    pub heading: String,
+    /// The top panel's title (track % or return).
+    pub title: String,
+    /// Each finished taught episode: (end minute, value).
+    pub taught: Vec<(f64, f64)>,
+    /// The policy without the teacher during the run: (minute, mean value).
+    pub alone: Vec<(f64, f64)>,
+    /// Corrections per minute: (minute, count).
+    pub corrections: Vec<(f64, f64)>,
+    /// Minutes the log covers.
+    pub minutes: f64,
+}
 
-/// The two series of a log: per-episode metric and corrections per minute.
-pub fn series(log: &SessionLog, metric: &str) -> Result<Series, String> {
+/// The run a start record describes, in one line: world (task), seed and
+/// the learner's and teacher's main settings.
+pub fn heading(start: &serde_json::Value) -> String {
+    let world = start["env"]
+        .as_str()
+        .or(start["preset"].as_str())
+        .unwrap_or("?");
+    let mut h = world.to_string();
+    if let Some(t) = start["task"].as_str() {
+        h += &format!(" {t}");
+    }
+    if let Some(s) = start["settings"].as_str() {
+        h += &format!(", {s} settings");
+    }
+    h += &format!(", seed {}", start["seed"]);
+    let l = &start["learner_config"];
+    if let Some(lr) = l["optimizer"]["lr"].as_f64() {
+        let opt = l["optimizer"]["kind"].as_str().unwrap_or("").to_lowercase();
+        h += &format!(", {opt} lr {}", (lr as f32));
+    }
+    if let Some(b) = l["use_buffer"].as_bool() {
+        h += if b { ", buffer on" } else { ", no buffer" };
+    }
+    match l["batch_delay"].as_u64() {
+        Some(0) => h += ", inline",
+        Some(d) => h += &format!(", offload d {d}"),
+        None => {}
+    }
+    if let Some(p) = start["feedback"]["p_err"].as_f64() {
+        h += &format!(", p_err {p}");
+    }
+    h
+}
+
+/// The plot's series of a log: taught episodes (the last one if the run
+/// ended during it is left out: it was cut short, not failed), the policy
+/// alone, corrections per minute.
+pub fn series(log: &SessionLog, metric: &str) -> Result<Curves, String> {
     let episodes: Vec<_> = log
         .entries()
         .filter_map(|e| match e {
@@ -267,6 +339,7 @@ pub fn series(log: &SessionLog, metric: &str) -> Result<Series, String> {
     };
     let top: Vec<(f64, f64)> = episodes
         .iter()
+        .filter(|e| e.end.is_some())
         .map(|e| {
             (
                 e.end_minute,
@@ -288,39 +361,74 @@ pub fn series(log: &SessionLog, metric: &str) -> Result<Series, String> {
             per_min[i] += 1;
         }
     }
-    let minutes = last_min.max(top.last().map(|p| p.0).unwrap_or(0.0));
+    let alone: Vec<(f64, f64)> = log
+        .entries()
+        .filter_map(|e| match e {
+            LogEntry::Score(v) if v["error"].is_null() => {
+                let mean = v["mean"].as_f64()?;
+                // A score's track % is already in per cent; a plot of the
+                // return shows the return.
+                let track = v["metric"] == "track_percent";
+                (track == progress).then_some((v["minute"].as_f64()?, mean))
+            }
+            _ => None,
+        })
+        .collect();
+    let minutes = last_min
+        .max(top.last().map(|p| p.0).unwrap_or(0.0))
+        .max(alone.last().map(|p| p.0).unwrap_or(0.0));
     per_min.resize(minutes.ceil().max(1.0) as usize, 0);
     let bottom = per_min
         .iter()
         .enumerate()
         .map(|(i, n)| (i as f64, *n as f64))
         .collect();
-    let title = if progress {
-        "track % per episode"
-    } else {
-        "return per episode"
-    };
-    Ok((title.into(), top, bottom, minutes))
+    let title = if progress { "track %" } else { "return" };
+    Ok(Curves {
+        heading: log.start().map(heading).unwrap_or_default(),
+        title: title.into(),
+        taught: top,
+        alone,
+        corrections: bottom,
+        minutes,
+    })
 }
 
 /// Runs `dcoach plot`.
 pub fn run(a: Args) -> Result<(), String> {
     let log = SessionLog::open(&a.log)?;
-    let (title, top, bottom, minutes) = series(&log, &a.metric)?;
-    let minutes = minutes.max(bottom.len() as f64);
+    let cv = series(&log, &a.metric)?;
+    let minutes = cv.minutes.max(cv.corrections.len() as f64);
     let (w, h) = (a.width.max(320), a.height.max(240));
     let mut c = Canvas::new(w, h);
-    let ph = (h as i64 - 30) / 2;
-    panel(&mut c, 0, ph, &title, minutes, &top, false, [30, 90, 200]);
+    c.text(10, 8, &cv.heading.replace(", ", "   "), 2, [0, 0, 0]);
+    let (head, ph) = (24, (h as i64 - 54) / 2);
+    let top = [
+        Line {
+            pts: &cv.taught,
+            color: [150, 180, 230],
+            name: "taught episodes",
+        },
+        Line {
+            pts: &cv.alone,
+            color: [200, 40, 40],
+            name: "policy alone",
+        },
+    ];
+    panel(&mut c, head, ph, &cv.title, minutes, &top, false);
+    let bottom = [Line {
+        pts: &cv.corrections,
+        color: [220, 110, 30],
+        name: "",
+    }];
     panel(
         &mut c,
-        ph,
+        head + ph,
         ph,
         "corrections per minute",
         minutes,
         &bottom,
         true,
-        [220, 110, 30],
     );
     let lab = "minutes of teaching";
     c.text(
@@ -340,10 +448,12 @@ pub fn run(a: Args) -> Result<(), String> {
     wr.write_image_data(&c.px)
         .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
     println!(
-        "plot: {} episodes, {} minutes, {} corrections -> {}",
-        top.len(),
-        bottom.len(),
-        bottom.iter().map(|p| p.1).sum::<f64>(),
+        "plot: {}: {} taught episodes, {} scores of the policy alone, {} minutes, {} corrections -> {}",
+        cv.heading,
+        cv.taught.len(),
+        cv.alone.len(),
+        cv.corrections.len(),
+        cv.corrections.iter().map(|p| p.1).sum::<f64>(),
         a.out.display()
     );
     Ok(())

@@ -140,14 +140,28 @@ fn replay_inspect_export_and_plot_a_desk_session() {
     let (ok, out, err) = run(&["plot", log_s, "--out", png.to_str().unwrap()]);
     assert!(ok, "{err}");
     assert!(out.contains("3 minutes"), "{out}");
+    // The run's line, and the policy alone at minutes 0, 1, 2 and 3.
+    assert!(out.contains("cartpole, seed 4"), "{out}");
+    assert!(out.contains("4 scores of the policy alone"), "{out}");
+    let curve = r.summary["alone"]["curve"].as_array().unwrap();
+    let minutes: Vec<f64> = curve
+        .iter()
+        .map(|p| p["minute"].as_f64().unwrap())
+        .collect();
+    assert_eq!(minutes, [0.0, 1.0, 2.0, 3.0]);
+    assert_eq!(kinds.iter().filter(|k| *k == "score").count(), 4);
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
     let mut rd = dec.read_info().unwrap();
     let mut px = vec![0; rd.output_buffer_size().unwrap()];
     rd.next_frame(&mut px).unwrap();
     assert_eq!((rd.info().width, rd.info().height), (960, 640));
-    let blue = px.chunks(3).filter(|p| p == &[30, 90, 200]).count();
+    let blue = px.chunks(3).filter(|p| p == &[150, 180, 230]).count();
+    let red = px.chunks(3).filter(|p| p == &[200, 40, 40]).count();
     let orange = px.chunks(3).filter(|p| p == &[220, 110, 30]).count();
-    assert!(blue > 200 && orange > 200, "blue {blue} orange {orange}");
+    assert!(
+        blue > 200 && red > 200 && orange > 200,
+        "blue {blue} red {red} orange {orange}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -33,6 +33,15 @@ pub struct DeskArgs {
     /// Episodes to score the final policy without teacher.
     #[arg(long, value_name = "N", default_value_t = 10, value_parser = num::<u32>("--eval-episodes", "a whole number"), help_heading = "World")]
     pub eval_episodes: u32,
+    /// Score the policy without the teacher every MINUTES of run time while
+    /// it is taught, and at the start (the curve alone, printed as "alone"
+    /// lines, in the summary and the session log); 0: only at the end.
+    #[arg(long, value_name = "MINUTES", default_value_t = 1.0, value_parser = score_every, help_heading = "World")]
+    pub score_every: f64,
+    /// Episodes per score of the curve alone [default: duckie 3, one per
+    /// layout; cartpole 5; car-racing 2 tracks].
+    #[arg(long, value_name = "N", value_parser = num::<u32>("--score-episodes", "a whole number"), help_heading = "World")]
+    pub score_episodes: Option<u32>,
     /// Car-racing: end an episode after N steps without a new tile (the
     /// authors' experiment option; default off).
     #[arg(long, value_name = "N", value_parser = num::<u32>("--no-progress-steps", "a whole number"), help_heading = "World")]
@@ -360,6 +369,8 @@ impl DeskArgs {
                 sim: self.sim,
                 realtime: self.realtime,
                 eval_episodes: self.eval_episodes,
+                score_every: self.score_every,
+                score_episodes: self.score_episodes,
                 encoder: self.encoder.clone(),
                 refined: self.settings.0,
                 no_progress_steps: self.no_progress_steps,
@@ -471,6 +482,9 @@ pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) 
                 s["final_policy_mean"].as_f64().unwrap_or(0.0),
                 r.final_returns.len()
             );
+            if let Some(line) = curve_line(&s["alone"]) {
+                println!("{line}");
+            }
             println!(
                 "tick work p50 {:.1} us, p99 {:.1} us, max {:.1} us; deadline overruns {}; allocations during ticks {}{}",
                 s["tick_work_us"]["p50"].as_f64().unwrap_or(0.0),
@@ -521,4 +535,40 @@ pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) 
             ExitCode::FAILURE
         }
     }
+}
+
+fn score_every(s: &str) -> Result<f64, String> {
+    let m: f64 = crate::cli::number(s, "--score-every", "a number of minutes")?;
+    if !m.is_finite() || m < 0.0 {
+        return Err(format!(
+            "--score-every: {s} minutes; give 0 (score only at the end) or a positive number"
+        ));
+    }
+    Ok(m)
+}
+
+/// The curve alone in one line: the policy's mean without the teacher at
+/// each scored minute (`None` when the run scored none).
+fn curve_line(alone: &serde_json::Value) -> Option<String> {
+    let curve = alone["curve"].as_array().filter(|c| !c.is_empty())?;
+    let unit = if alone["metric"] == "track_percent" {
+        " %"
+    } else {
+        ""
+    };
+    let points: Vec<String> = curve
+        .iter()
+        .map(|p| {
+            format!(
+                "{:.1}: {:.1}",
+                p["minute"].as_f64().unwrap_or(0.0),
+                p["mean"].as_f64().unwrap_or(0.0)
+            )
+        })
+        .collect();
+    Some(format!(
+        "policy alone during the run (minute: mean{unit} over {} episodes): {}",
+        alone["episodes"],
+        points.join(", ")
+    ))
 }

@@ -20,6 +20,8 @@ const KEYS: &[(&str, &[(&str, &str)])] = &[
             ("track", "--track"),
             ("realtime", "--realtime"),
             ("eval_episodes", "--eval-episodes"),
+            ("score_every", "--score-every"),
+            ("score_episodes", "--score-episodes"),
             ("no_progress_steps", "--no-progress-steps"),
             ("teaching_tracks", "--teaching-tracks"),
         ],
@@ -102,6 +104,12 @@ pub fn to_toml(o: &DeskOptions) -> String {
     }
     put(format!("realtime = {}", o.world.realtime));
     put(format!("eval_episodes = {}", o.world.eval_episodes));
+    put(format!("score_every = {:?}", o.world.score_every));
+    let score_episodes = o
+        .world
+        .score_episodes
+        .unwrap_or_else(|| dcoach_agent::desk::alone::default_episodes(o.world.sim));
+    put(format!("score_episodes = {score_episodes}"));
     if let Some(n) = o.world.no_progress_steps {
         put(format!("no_progress_steps = {n}"));
     }

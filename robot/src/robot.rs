@@ -259,6 +259,7 @@ mod drivers {
                             record,
                             &start,
                             sink,
+                            &mut (),
                         )
                         .map(|(r, _)| r)
                     })?;

@@ -379,82 +379,6 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         learning: true,
         episode_capacity: ticks as usize + 1,
     };
-    // The learner (about 17 MB with room for three heads) is built and run on a
-    // control thread with a large stack.
-    let (learner, (report, session_stats), given, wrong, start) = std::thread::scope(|scope| {
-        let handle = std::thread::Builder::new()
-            .name("dcoach-tick".into())
-            .stack_size(crate::learner::LEARNER_STACK)
-            .spawn_scoped(scope, move || {
-                let mut learner = Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.run.seed));
-                // Checkpoints and the session log; simulated time waits for the I/O thread.
-                let mut dsess = opts.session.clone();
-                dsess.opts.wait_when_full = !opts.world.realtime;
-                let start =
-                    crate::session::prepare(&dsess, "car-racing", &mut learner, opts.run.seed)?;
-                let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
-                let mut run_cfg = run_cfg;
-                run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
-                let mut record = options::start_record(
-                    "car-racing",
-                    [
-                        S,
-                        car_racing::H1,
-                        car_racing::H2,
-                        car_racing::A,
-                        car_racing::K,
-                    ],
-                    opts,
-                    world_seed,
-                    rate,
-                    learner.config(),
-                    &settings,
-                    ticks,
-                )?;
-                record["encoder"] = json!(enc_path.display().to_string());
-                record["mirror"] = json!(mirror);
-                record["motion_frames"] = json!(motion_frames::<S>());
-                record["teaching_tracks"] = json!(teaching_tracks);
-                put_teacher_params(&mut record, &teacher_params);
-                record["encoder_sha256"] = json!(crate::files::params_sha256(weights.params()));
-                let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
-                let mut teacher =
-                    CarRacingTeacher::new(&world, teacher_params, settings, world_seed);
-                teacher.t = start.tick;
-                let mut observer = PixelObserver::new(CarRacingCamera::new(&world), weights)?;
-                observer.mirror = mirror;
-                let mut hal = Hal {
-                    observer,
-                    actuator: CarRacingActuator::new(&world),
-                    input: teacher,
-                    monitor: CarRacingMonitor::new(&world),
-                    clock: options::DeskClock::new(opts.world.realtime),
-                };
-                let (report, st) = crate::console::with_printer(opts.run.print_episodes, |sink| {
-                    crate::session::run_session(
-                        &mut learner,
-                        &mut hal,
-                        &run_cfg,
-                        &dsess,
-                        "car-racing",
-                        record,
-                        &start,
-                        sink,
-                    )
-                })?;
-                let (given, wrong) = (hal.input.model.given, hal.input.model.wrong);
-                Ok::<_, String>((learner, (report, st), given, wrong, start))
-            })
-            .map_err(|e| format!("cannot start the control thread: {e}"))?;
-        handle
-            .join()
-            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
-    })?;
-
-    // The final policy, without teacher, on tracks no run trains on.
-    let seeds: Vec<u64> = (0..opts.world.eval_episodes as u64)
-        .map(|k| EVAL_SEED_BASE + k)
-        .collect();
     // A policy taught with mirror twins is deployed made symmetric: scored
     // so here, and its bundle records it so `dcoach eval` drives it alike.
     let deployment = if mirror {
@@ -462,9 +386,116 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     } else {
         Deployment::Alone
     };
+    let plan = super::alone::schedule(opts, rate);
+    let mut dsess = opts.session.clone();
+    // Simulated time waits for the I/O thread.
+    dsess.opts.wait_when_full = !opts.world.realtime;
+    let scores = super::alone::Report {
+        print: opts.run.print_episodes,
+        inbox: dsess.opts.log_dir.is_some().then(Default::default),
+    };
+    dsess.opts.inbox = scores.inbox.clone();
+    let weights = &weights;
+    // The curve scores the first tracks of the final evaluation, one thread.
+    let score = move |l: &mut car_racing::LearnerOf<S>, k: u32| {
+        let seeds: Vec<u64> = (0..k as u64).map(|i| EVAL_SEED_BASE + i).collect();
+        let heads: Vec<&Mlp<S, 300, 300, 3>> = l.deployed_heads().collect();
+        let scores = score_tracks_with(weights, &heads, &seeds, 1, deployment);
+        Ok(scores.iter().map(|s| s.score).collect())
+    };
+    // The learner (about 17 MB with room for three heads) is built and run on a
+    // control thread with a large stack.
+    let (learner, (report, session_stats), given, wrong, start, curve) =
+        std::thread::scope(|scope| {
+            let (dsess, scores) = (&dsess, &scores);
+            let handle = std::thread::Builder::new()
+                .name("dcoach-tick".into())
+                .stack_size(crate::learner::LEARNER_STACK)
+                .spawn_scoped(scope, move || {
+                    let mut learner =
+                        Box::new(car_racing::LearnerOf::<S>::new(lcfg, opts.run.seed));
+                    let start =
+                        crate::session::prepare(dsess, "car-racing", &mut learner, opts.run.seed)?;
+                    let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
+                    let mut run_cfg = run_cfg;
+                    run_cfg.max_ticks = Some(ticks.saturating_sub(start.tick));
+                    let mut record = options::start_record(
+                        "car-racing",
+                        [
+                            S,
+                            car_racing::H1,
+                            car_racing::H2,
+                            car_racing::A,
+                            car_racing::K,
+                        ],
+                        opts,
+                        world_seed,
+                        rate,
+                        learner.config(),
+                        &settings,
+                        ticks,
+                    )?;
+                    record["encoder"] = json!(enc_path.display().to_string());
+                    record["mirror"] = json!(mirror);
+                    record["motion_frames"] = json!(motion_frames::<S>());
+                    record["teaching_tracks"] = json!(teaching_tracks);
+                    put_teacher_params(&mut record, &teacher_params);
+                    record["encoder_sha256"] = json!(crate::files::params_sha256(weights.params()));
+                    let world = RefCell::new(CarRacing::with_run_seed(wcfg, world_seed));
+                    let mut teacher =
+                        CarRacingTeacher::new(&world, teacher_params, settings, world_seed);
+                    teacher.t = start.tick;
+                    let mut observer = PixelObserver::new(CarRacingCamera::new(&world), *weights)?;
+                    observer.mirror = mirror;
+                    let mut hal = Hal {
+                        observer,
+                        actuator: CarRacingActuator::new(&world),
+                        input: teacher,
+                        monitor: CarRacingMonitor::new(&world),
+                        clock: options::DeskClock::new(opts.world.realtime),
+                    };
+                    let (session, curve) = super::alone::with_scorer(
+                        plan,
+                        &mut learner,
+                        start.tick,
+                        rate,
+                        dsess.opts.wait_when_full,
+                        super::alone::Metric::Return,
+                        scores,
+                        score,
+                        |learner, scorer| {
+                            crate::console::with_printer(opts.run.print_episodes, |sink| {
+                                crate::session::run_session(
+                                    learner,
+                                    &mut hal,
+                                    &run_cfg,
+                                    dsess,
+                                    "car-racing",
+                                    record,
+                                    &start,
+                                    sink,
+                                    scorer,
+                                )
+                            })
+                        },
+                    );
+                    let (report, st) = session?;
+                    let (given, wrong) = (hal.input.model.given, hal.input.model.wrong);
+                    Ok::<_, String>((learner, (report, st), given, wrong, start, curve))
+                })
+                .map_err(|e| format!("cannot start the control thread: {e}"))?;
+            handle
+                .join()
+                .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
+        })?;
+
+    // The final policy, without teacher, on tracks no run trains on.
+    let seeds: Vec<u64> = (0..opts.world.eval_episodes as u64)
+        .map(|k| EVAL_SEED_BASE + k)
+        .collect();
     let heads: Vec<&Mlp<S, 300, 300, 3>> = learner.deployed_heads().collect();
     let scores = score_tracks_with(
-        &weights,
+        weights,
         &heads,
         &seeds,
         opts.world.eval_threads.max(1),
@@ -507,6 +538,7 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         start: &start,
         session: &session_stats,
         track_fraction: false,
+        alone: super::alone::summary_json(&curve, plan, super::alone::Metric::Return),
     });
     summary["config"]["encoder"] = json!(enc_path.display().to_string());
     summary["config"]["no_progress_steps"] = json!(opts.world.no_progress_steps);

@@ -23,6 +23,33 @@ pub fn cartpole_learner_config(opts: &DeskOptions) -> LearnerConfig {
     cfg
 }
 
+/// Returns of the deployed policy without teacher over `episodes` episodes
+/// from random starts, on a world seeded apart from training.
+pub fn evaluate(
+    learner: &mut cartpole::Learner,
+    params: CartPoleParams,
+    seed: u64,
+    episodes: u32,
+) -> Vec<f64> {
+    let mut world = CartPole::new(params, seed ^ 0xE7A1_0000_0000_0000);
+    let mut returns = Vec::with_capacity(episodes as usize);
+    for _ in 0..episodes {
+        world.reset();
+        let mut ret = 0.0;
+        loop {
+            let mut a = [0.0f32; 1];
+            learner.act_deployed(&world.observation(), &mut a);
+            let out = world.step(a[0]);
+            ret += out.reward;
+            if out.end.is_some() {
+                break;
+            }
+        }
+        returns.push(ret);
+    }
+    returns
+}
+
 /// Teaches Cart-Pole for `opts`, scores the policy alone, writes the files asked for.
 pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     check_buffer_capacity(opts, cartpole::K, "cartpole")?;
@@ -61,9 +88,16 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         learning: true,
         episode_capacity: ticks as usize + 1,
     };
-    let (report, session_stats, given, wrong) = std::thread::scope(|scope| {
+    let plan = super::alone::schedule(opts, rate);
+    let scores = super::alone::Report {
+        print: opts.run.print_episodes,
+        inbox: dsess.opts.log_dir.is_some().then(Default::default),
+    };
+    dsess.opts.inbox = scores.inbox.clone();
+    let (report, session_stats, given, wrong, curve) = std::thread::scope(|scope| {
         let learner = &mut learner;
         let start_ref = &start;
+        let (dsess, scores) = (&dsess, &scores);
         let handle = std::thread::Builder::new()
             .name("dcoach-tick".into())
             .stack_size(64 << 20)
@@ -79,12 +113,28 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                     monitor: CartPoleMonitor(&world),
                     clock: DeskClock::new(opts.world.realtime),
                 };
-                let (r, st) = with_printer(opts.run.print_episodes, |sink| {
-                    crate::session::run_session(
-                        learner, &mut hal, &run_cfg, &dsess, "cartpole", record, start_ref, sink,
-                    )
-                })?;
-                Ok::<_, String>((r, st, hal.input.feedback.given, hal.input.feedback.wrong))
+                let seed = opts.run.seed;
+                let (session, curve) = super::alone::with_scorer(
+                    plan,
+                    learner,
+                    start_ref.tick,
+                    rate,
+                    dsess.opts.wait_when_full,
+                    super::alone::Metric::Return,
+                    scores,
+                    |l, k| Ok(evaluate(l, params, seed, k)),
+                    |learner, scorer| {
+                        with_printer(opts.run.print_episodes, |sink| {
+                            crate::session::run_session(
+                                learner, &mut hal, &run_cfg, dsess, "cartpole", record, start_ref,
+                                sink, scorer,
+                            )
+                        })
+                    },
+                );
+                let (r, st) = session?;
+                let fb = &hal.input.feedback;
+                Ok::<_, String>((r, st, fb.given, fb.wrong, curve))
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
         handle
@@ -93,22 +143,12 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
     })?;
 
     // The final policy, without teacher, from fresh random starts.
-    let mut eval_world = CartPole::new(params, opts.run.seed ^ 0xE7A1_0000_0000_0000);
-    let mut final_returns = Vec::with_capacity(opts.world.eval_episodes as usize);
-    for _ in 0..opts.world.eval_episodes {
-        eval_world.reset();
-        let mut ret = 0.0;
-        loop {
-            let mut a = [0.0f32; 1];
-            learner.act_deployed(&eval_world.observation(), &mut a);
-            let out = eval_world.step(a[0]);
-            ret += out.reward;
-            if out.end.is_some() {
-                break;
-            }
-        }
-        final_returns.push(ret);
-    }
+    let final_returns = evaluate(
+        &mut learner,
+        params,
+        opts.run.seed,
+        opts.world.eval_episodes,
+    );
     let sha = params_sha256(learner.policy.params());
     if let Some(path) = &opts.run.save {
         let shape = cartpole::shape();
@@ -132,6 +172,7 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         start: &start,
         session: &session_stats,
         track_fraction: false,
+        alone: super::alone::summary_json(&curve, plan, super::alone::Metric::Return),
     });
     write_summary(opts, &summary)?;
     Ok(DeskResult {

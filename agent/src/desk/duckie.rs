@@ -4,6 +4,7 @@
 //! own actuator code (kinematics → wheels), through the same runtime as on
 //! the robot (feature `desk`).
 
+use super::alone;
 use super::options::{self, DeskOptions};
 use super::summary::{self, DeskResult};
 use crate::duckie as preset;
@@ -132,72 +133,93 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     // Simulated time has no deadline: wait for the I/O thread rather than drop.
     let mut dsess = opts.session.clone();
     dsess.opts.wait_when_full = !opts.world.realtime;
-    let (learner, start, report, session_stats, given, wrong, rt) = std::thread::scope(|scope| {
-        let features = features.clone();
-        let dsess = &dsess;
-        let handle = std::thread::Builder::new()
-            .name("dcoach-tick".into())
-            .stack_size(64 << 20)
-            .spawn_scoped(scope, move || {
-                let mut learner = Box::new(preset::Learner::new(lcfg, opts.run.seed));
-                let start = crate::session::prepare(dsess, "duckie", &mut learner, opts.run.seed)?;
-                let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
-                let mut record = options::start_record(
-                    "duckie",
-                    [preset::S, preset::H1, preset::H2, preset::A, preset::K],
-                    opts,
-                    world_seed,
-                    rate,
-                    learner.config(),
-                    &settings,
-                    ticks,
-                )?;
-                record["task"] = json!(opts.world.task.name());
-                record["encoder"] = json!(enc_name);
-                let run_cfg = RunConfig {
-                    max_ticks: Some(ticks.saturating_sub(start.tick)),
-                    ..run_cfg
-                };
-                let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
-                let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
-                teacher.t = start.tick;
-                // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
-                let rt = opts.world.realtime.then(|| crate::rt::setup(50));
-                if let Some(rt) = &rt {
-                    eprintln!("dcoach-robot: control thread: {}", rt.describe());
-                }
-                let mut hal = Hal {
-                    observer: GrayObserver::new(DuckieCamera::new(&world), features)?,
-                    actuator: duckie::actuator(&world, kin),
-                    input: teacher,
-                    monitor: DuckieMonitor::new(&world),
-                    clock: options::DeskClock::new(opts.world.realtime),
-                };
-                let (report, st) = crate::console::with_printer(opts.run.print_episodes, |sink| {
-                    crate::session::run_session(
-                        &mut learner,
-                        &mut hal,
-                        &run_cfg,
-                        dsess,
-                        "duckie",
-                        record,
-                        &start,
-                        sink,
-                    )
-                })?;
-                let (given, wrong) = (hal.input.feedback.given, hal.input.feedback.wrong);
-                Ok::<_, String>((learner, start, report, st, given, wrong, rt))
-            })
-            .map_err(|e| format!("cannot start the control thread: {e}"))?;
-        handle
-            .join()
-            .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
-    })?;
-    let mut learner = learner;
+    let plan = alone::schedule(opts, rate);
+    let scores = alone::Report {
+        print: opts.run.print_episodes,
+        inbox: dsess.opts.log_dir.is_some().then(Default::default),
+    };
+    dsess.opts.inbox = scores.inbox.clone();
     let eval_cfg = DuckieConfig {
         track: opts.world.track,
         ..wcfg
     };
+    let (learner, start, report, session_stats, given, wrong, rt, curve) =
+        std::thread::scope(|scope| {
+            let features = features.clone();
+            let dsess = &dsess;
+            let scores = &scores;
+            let score_features = features.clone();
+            let handle = std::thread::Builder::new()
+                .name("dcoach-tick".into())
+                .stack_size(64 << 20)
+                .spawn_scoped(scope, move || {
+                    let mut learner = Box::new(preset::Learner::new(lcfg, opts.run.seed));
+                    let start =
+                        crate::session::prepare(dsess, "duckie", &mut learner, opts.run.seed)?;
+                    let world_seed = crate::session::resumed_seed(opts.run.seed, start.tick);
+                    let mut record = options::start_record(
+                        "duckie",
+                        [preset::S, preset::H1, preset::H2, preset::A, preset::K],
+                        opts,
+                        world_seed,
+                        rate,
+                        learner.config(),
+                        &settings,
+                        ticks,
+                    )?;
+                    record["task"] = json!(opts.world.task.name());
+                    record["encoder"] = json!(enc_name);
+                    let run_cfg = RunConfig {
+                        max_ticks: Some(ticks.saturating_sub(start.tick)),
+                        ..run_cfg
+                    };
+                    let world = RefCell::new(DuckieWorld::new(wcfg, world_seed));
+                    let mut teacher = DuckieTeacher::new(&world, kin, settings, world_seed);
+                    teacher.t = start.tick;
+                    // Real time: SCHED_FIFO and locked memory for this control thread, when permitted.
+                    let rt = opts.world.realtime.then(|| crate::rt::setup(50));
+                    if let Some(rt) = &rt {
+                        eprintln!("dcoach-robot: control thread: {}", rt.describe());
+                    }
+                    let mut hal = Hal {
+                        observer: GrayObserver::new(DuckieCamera::new(&world), features)?,
+                        actuator: duckie::actuator(&world, kin),
+                        input: teacher,
+                        monitor: DuckieMonitor::new(&world),
+                        clock: options::DeskClock::new(opts.world.realtime),
+                    };
+                    let score = |l: &mut preset::Learner, k: u32| {
+                        evaluate(l, &score_features, eval_cfg, opts.run.seed, k)
+                            .map(|v| v.iter().map(|f| 100.0 * f).collect())
+                    };
+                    let (session, curve) = alone::with_scorer(
+                        plan,
+                        &mut learner,
+                        start.tick,
+                        rate,
+                        dsess.opts.wait_when_full,
+                        alone::Metric::TrackPercent,
+                        scores,
+                        score,
+                        |learner, scorer| {
+                            crate::console::with_printer(opts.run.print_episodes, |sink| {
+                                crate::session::run_session(
+                                    learner, &mut hal, &run_cfg, dsess, "duckie", record, &start,
+                                    sink, scorer,
+                                )
+                            })
+                        },
+                    );
+                    let (report, st) = session?;
+                    let (given, wrong) = (hal.input.feedback.given, hal.input.feedback.wrong);
+                    Ok::<_, String>((learner, start, report, st, given, wrong, rt, curve))
+                })
+                .map_err(|e| format!("cannot start the control thread: {e}"))?;
+            handle
+                .join()
+                .map_err(|_| "the control thread panicked (motors were stopped)".to_string())?
+        })?;
+    let mut learner = learner;
     let final_fracs = std::thread::scope(|scope| {
         std::thread::Builder::new()
             .stack_size(64 << 20)
@@ -236,6 +258,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         start: &start,
         session: &session_stats,
         track_fraction: true,
+        alone: alone::summary_json(&curve, plan, alone::Metric::TrackPercent),
     });
     summary["task"] = json!(opts.world.task.name());
     summary["track"] = json!(opts

@@ -6,6 +6,7 @@
 //! per world ([`cartpole`], [`car_racing`], [`duckie`]), then [`run`] here,
 //! which dispatches to them.
 
+pub mod alone;
 pub mod car_racing;
 pub mod cartpole;
 pub mod duckie;

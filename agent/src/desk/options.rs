@@ -40,6 +40,12 @@ pub struct WorldOptions {
     pub eval_episodes: u32,
     /// Threads for the final teacher-free evaluation.
     pub eval_threads: usize,
+    /// Score the policy alone every this many minutes of run time while it
+    /// is taught (and at the start); 0: not during the run.
+    pub score_every: f64,
+    /// Episodes (tracks) per score during the run (`None`: the world's
+    /// default, `alone::default_episodes`).
+    pub score_episodes: Option<u32>,
     /// Car Racing: end an episode after this many steps without a new tile
     /// (the authors' experiment option; `None`: Gymnasium's rules).
     pub no_progress_steps: Option<u32>,
@@ -63,6 +69,8 @@ impl Default for WorldOptions {
             realtime: false,
             eval_episodes: 10,
             eval_threads: 1,
+            score_every: 1.0,
+            score_episodes: None,
             no_progress_steps: None,
             teaching_tracks: None,
             task: dcoach_sims::duckie::DuckieTask::RightLane,

@@ -71,6 +71,8 @@ pub struct SummaryParts<'a> {
     pub session: &'a crate::session::SessionStats,
     /// Add each episode's `track_fraction` (worlds that measure progress).
     pub track_fraction: bool,
+    /// The curve of the policy alone during the run (`alone::summary_json`).
+    pub alone: Value,
 }
 
 /// The summary JSON every desk run writes; callers add their world's fields.
@@ -140,6 +142,7 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
         "allocation_counting": r.allocation_counting,
         "final_policy_returns": p.final_returns,
         "final_policy_mean": mean(p.final_returns),
+        "alone": p.alone,
         "weights_sha256": p.sha,
         "session": crate::session::summary_json(p.start, p.session, p.report.ticks, &p.report.stop),
     })

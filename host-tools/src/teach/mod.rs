@@ -339,8 +339,17 @@ fn teach_session<
         run_cfg.learning,
     );
     let record = start_record(preset, seed, env, start);
-    let (report, session) =
-        session::run_session(learner, hal, run_cfg, dsess, preset, record, start, sink)?;
+    let (report, session) = session::run_session(
+        learner,
+        hal,
+        run_cfg,
+        dsess,
+        preset,
+        record,
+        start,
+        sink,
+        &mut (),
+    )?;
     Ok(ControlResult {
         session,
         start: start.json(),
