@@ -35,8 +35,21 @@ pub type Learner = crate::learner::Learner<S, H1, H2, A, K>;
 /// The policy head type of this preset.
 pub type Policy = Mlp<S, H1, H2, A>;
 
+/// Ticks the deployed policy's weight average spans (30 s at 30 Hz).
+///
+/// Under the simulated teacher, which corrects about half the steps with
+/// labels a whole `e` = 1 away, the weights swing from minute to minute: on
+/// seeds 0..9 the last weights alone scored anywhere from 5 % to 100 % of
+/// the track from one minute to the next while every taught episode read
+/// 100 %, and 80 % on average after 10 minutes. Their average over 30 s
+/// drives 100 % alone on all ten (research/notes/duckie-alone.md). A
+/// person's corrections are no quieter, so the fix belongs to the learner.
+pub const AVERAGE_TICKS: u32 = 900;
+
 /// The authors' Duckie head: SGD lr 0.001; N 100, b 10, replay from 20, e 1
-/// (Car Racing's buffer settings).
+/// (Car Racing's buffer settings); the policy deployed, saved and scored is
+/// the weight average over [`AVERAGE_TICKS`] (the learner's own weights
+/// drive while it is taught).
 pub const fn config() -> LearnerConfig {
     let mut low = [0.0; MAX_DIMS];
     let mut high = [0.0; MAX_DIMS];
@@ -55,7 +68,7 @@ pub const fn config() -> LearnerConfig {
         action_low: low,
         action_high: high,
         single_step: 1.0,
-        average_ticks: 0,
+        average_ticks: AVERAGE_TICKS,
         twin_immediate_after: 0,
         label_low_slack: [0.0; MAX_DIMS],
         heads: 1,

@@ -151,9 +151,58 @@ pub fn median_curve(per_run: &[Vec<Option<f64>>], minutes: usize) -> Vec<f64> {
         .collect()
 }
 
+/// A run's curve of the policy alone, from its summary: (minute, mean
+/// result) per scored point, in order.
+pub fn alone_curve(r: &DeskResult) -> Vec<(f64, f64)> {
+    r.summary["alone"]["curve"]
+        .as_array()
+        .map(|c| {
+            c.iter()
+                .filter(|p| p["error"].is_null())
+                .filter_map(|p| Some((p["minute"].as_f64()?, p["mean"].as_f64()?)))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The first scored minute at which a curve alone reaches `threshold`.
+pub fn first_alone_reaching(curve: &[(f64, f64)], threshold: f64) -> Option<f64> {
+    curve.iter().find(|p| p.1 >= threshold).map(|p| p.0)
+}
+
+/// Per scored minute, the median over runs of their curves alone (runs
+/// share the schedule; a minute some runs lack takes the median of the
+/// others).
+pub fn median_alone(curves: &[Vec<(f64, f64)>]) -> Vec<(f64, f64)> {
+    let mut minutes: Vec<f64> = curves.iter().flatten().map(|p| p.0).collect();
+    minutes.sort_by(|a, b| a.total_cmp(b));
+    minutes.dedup();
+    minutes
+        .into_iter()
+        .map(|m| {
+            let v: Vec<Option<f64>> = curves
+                .iter()
+                .filter_map(|c| c.iter().find(|p| p.0 == m).map(|p| Some(p.1)))
+                .collect();
+            (m, median(&v))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_median_curve_alone_is_taken_per_minute_and_the_first_minute_is_found() {
+        let a = vec![(0.0, 0.0), (1.0, 50.0), (2.0, 95.0)];
+        let b = vec![(0.0, 10.0), (1.0, 92.0), (2.0, 99.0)];
+        let c = vec![(0.0, 0.0), (1.0, 20.0)];
+        let m = median_alone(&[a.clone(), b, c]);
+        assert_eq!(m, [(0.0, 0.0), (1.0, 50.0), (2.0, 97.0)]);
+        assert_eq!(first_alone_reaching(&a, 90.0), Some(2.0));
+        assert_eq!(first_alone_reaching(&a, 99.0), None);
+    }
     use dcoach_hw::EpisodeEnd;
 
     fn ep(ret: f64, m: f64, end: Option<EpisodeEnd>) -> EpisodeRecord {

@@ -6,7 +6,7 @@
 
 use clap::Args as ClapArgs;
 use dcoach_agent::session_log::{flags, LogEntry, SessionLog};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `dcoach plot`.
 #[derive(ClapArgs)]
@@ -164,10 +164,59 @@ fn fmt_tick(v: f64, step: f64) -> String {
 }
 
 /// One series of a panel: points, colour, and its name in the legend.
-struct Line<'a> {
-    pts: &'a [(f64, f64)],
-    color: [u8; 3],
-    name: &'a str,
+pub struct Line<'a> {
+    /// (minute, value) points.
+    pub pts: &'a [(f64, f64)],
+    /// RGB colour.
+    pub color: [u8; 3],
+    /// Name in the legend ("" for none).
+    pub name: &'a str,
+}
+
+/// Colour of the taught episodes.
+pub const TAUGHT: [u8; 3] = [150, 180, 230];
+/// Colour of the policy alone.
+pub const ALONE: [u8; 3] = [200, 40, 40];
+/// Colour of the corrections.
+pub const CORRECTIONS: [u8; 3] = [220, 110, 30];
+
+/// A figure of `w` x `h` pixels: the heading line, the top panel (`title`,
+/// lines) and the bottom panel (`bottom_title`, bars) over `minutes`, both
+/// against minutes of teaching, written to `out` as a PNG.
+#[allow(clippy::too_many_arguments)]
+pub fn figure(
+    out: &Path,
+    (w, h): (u32, u32),
+    heading: &str,
+    minutes: f64,
+    title: &str,
+    top: &[Line<'_>],
+    bottom_title: &str,
+    bottom: &[Line<'_>],
+) -> Result<(), String> {
+    let (w, h) = (w.max(320), h.max(240));
+    let mut c = Canvas::new(w, h);
+    c.text(10, 8, &heading.replace(", ", "   "), 2, [0, 0, 0]);
+    let (head, ph) = (24, (h as i64 - 54) / 2);
+    panel(&mut c, head, ph, title, minutes, top, false);
+    panel(&mut c, head + ph, ph, bottom_title, minutes, bottom, true);
+    let lab = "minutes of teaching";
+    c.text(
+        w as i64 / 2 - Canvas::text_width(lab, 2) / 2,
+        h as i64 - 22,
+        lab,
+        2,
+        [0, 0, 0],
+    );
+    let f = std::fs::File::create(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut wr = enc
+        .write_header()
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    wr.write_image_data(&c.px)
+        .map_err(|e| format!("{}: {e}", out.display()))
 }
 
 /// One panel: axes, ticks, title, legend and the series (points joined by
@@ -399,54 +448,34 @@ pub fn run(a: Args) -> Result<(), String> {
     let log = SessionLog::open(&a.log)?;
     let cv = series(&log, &a.metric)?;
     let minutes = cv.minutes.max(cv.corrections.len() as f64);
-    let (w, h) = (a.width.max(320), a.height.max(240));
-    let mut c = Canvas::new(w, h);
-    c.text(10, 8, &cv.heading.replace(", ", "   "), 2, [0, 0, 0]);
-    let (head, ph) = (24, (h as i64 - 54) / 2);
     let top = [
         Line {
             pts: &cv.taught,
-            color: [150, 180, 230],
+            color: TAUGHT,
             name: "taught episodes",
         },
         Line {
             pts: &cv.alone,
-            color: [200, 40, 40],
+            color: ALONE,
             name: "policy alone",
         },
     ];
-    panel(&mut c, head, ph, &cv.title, minutes, &top, false);
     let bottom = [Line {
         pts: &cv.corrections,
-        color: [220, 110, 30],
+        color: CORRECTIONS,
         name: "",
     }];
-    panel(
-        &mut c,
-        head + ph,
-        ph,
-        "corrections per minute",
+    figure(
+        &a.out,
+        (a.width, a.height),
+        &cv.heading,
         minutes,
+        &cv.title,
+        &top,
+        "corrections per minute",
         &bottom,
-        true,
-    );
-    let lab = "minutes of teaching";
-    c.text(
-        w as i64 / 2 - Canvas::text_width(lab, 2) / 2,
-        h as i64 - 22,
-        lab,
-        2,
-        [0, 0, 0],
-    );
-    let f = std::fs::File::create(&a.out).map_err(|e| format!("--out {}: {e}", a.out.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(f), w, h);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut wr = enc
-        .write_header()
-        .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
-    wr.write_image_data(&c.px)
-        .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
+    )
+    .map_err(|e| format!("--out {e}"))?;
     println!(
         "plot: {}: {} taught episodes, {} scores of the policy alone, {} minutes, {} corrections -> {}",
         cv.heading,

@@ -1,6 +1,8 @@
 //! Duckie Racing learns from the simulated teacher through the shipped
-//! encoder: after half a simulated minute the episodes keep the right lane;
-//! without feedback the same network does not. Same seed, same weights.
+//! encoder: after half a simulated minute the taught episodes keep the right
+//! lane, and after three minutes the policy keeps it alone, without the
+//! teacher; without feedback the same network does not. Same seed, same
+//! weights.
 
 use dcoach_agent::alloc_count::CountingAllocator;
 use dcoach_agent::desk::{self, DeskOptions, World};
@@ -12,11 +14,12 @@ fn opts(seed: u64, alpha: f64) -> DeskOptions {
     DeskOptions {
         world: dcoach_agent::desk::WorldOptions {
             sim: World::Duckie,
-            eval_episodes: 0,
+            // One episode per layout, alone, at the end and each minute.
+            eval_episodes: 3,
             ..Default::default()
         },
         run: dcoach_agent::desk::RunOptions {
-            minutes: 1.0,
+            minutes: 3.0,
             seed,
             print_episodes: false,
             ..Default::default()
@@ -43,7 +46,7 @@ fn mean_fraction(r: &desk::DeskResult, after: f64) -> f64 {
 }
 
 #[test]
-fn one_minute_of_corrections_keeps_the_right_lane() {
+fn three_minutes_of_corrections_keep_the_right_lane_taught_and_alone() {
     let taught = desk::run(&opts(5, 0.6)).unwrap();
     // The first episodes start from random weights; after half a minute
     // every episode must keep the lane for (nearly) a whole lap.
@@ -58,11 +61,26 @@ fn one_minute_of_corrections_keeps_the_right_lane() {
         !late.is_empty() && late.iter().all(|f| *f >= 0.9),
         "taught: track fractions after 0.5 min {late:?}"
     );
+    // The policy alone: the deployed weight average after three minutes
+    // drives every layout (seed 5 scores 100 %; the margin is one layout's
+    // lap short by 30 %), and it did not at the start.
+    let alone = taught.summary["final_policy_mean"].as_f64().unwrap();
+    assert!(
+        alone >= 90.0,
+        "alone after 3 minutes: {:?}",
+        taught.final_returns
+    );
+    let curve = &taught.summary["alone"]["curve"];
+    let first = curve[0]["mean"].as_f64().unwrap();
+    assert!(first < 50.0, "the untrained policy alone: {first}");
+    assert_eq!(curve.as_array().unwrap().len(), 4, "{curve}");
     assert_eq!(taught.report.allocations_during_ticks, 0);
     assert!(taught.summary["corrections"].as_u64().unwrap() > 500);
     let untaught = desk::run(&opts(5, 0.0)).unwrap();
     let g = mean_fraction(&untaught, 0.0);
     assert!(g < 0.5, "without feedback: mean track fraction {g}");
+    let g = untaught.summary["final_policy_mean"].as_f64().unwrap();
+    assert!(g < 50.0, "without feedback, alone: {g} %");
     assert_eq!(untaught.summary["corrections"], 0);
     let again = desk::run(&opts(5, 0.6)).unwrap();
     assert_eq!(
