@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 /// Arguments of `dcoach plot`.
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A session log directory (its newest session) or one segment file.
+    /// A session log directory (its newest session) or one segment file; or
+    /// a desk run's folder or its summary.json (then each episode's
+    /// corrections count in the minute it ended).
     log: PathBuf,
     /// Output PNG.
     #[arg(long, short)]
@@ -354,6 +356,9 @@ pub fn heading(start: &serde_json::Value) -> String {
     if let Some(b) = l["use_buffer"].as_bool() {
         h += if b { ", buffer on" } else { ", no buffer" };
     }
+    if let Some(n) = l["average_ticks"].as_u64().filter(|n| *n > 0) {
+        h += &format!(", average {n} ticks");
+    }
     match l["batch_delay"].as_u64() {
         Some(0) => h += ", inline",
         Some(d) => h += &format!(", offload d {d}"),
@@ -443,10 +448,100 @@ pub fn series(log: &SessionLog, metric: &str) -> Result<Curves, String> {
     })
 }
 
+/// The summary a path names: a `.json` file, or a run folder holding
+/// `summary.json` (`None`: the path is a session log).
+fn summary_path(p: &Path) -> Option<PathBuf> {
+    if p.is_dir() && p.join("summary.json").is_file() {
+        return Some(p.join("summary.json"));
+    }
+    (p.extension().is_some_and(|e| e == "json")).then(|| p.to_path_buf())
+}
+
+/// The plot's series of a desk run's summary (taught episodes, the curve
+/// alone, each episode's corrections in the minute it ended).
+pub fn series_from_summary(v: &serde_json::Value, metric: &str) -> Result<Curves, String> {
+    let episodes = v["episodes"]
+        .as_array()
+        .ok_or("the summary has no episodes (is it a dcoach-robot --summary file?)")?;
+    let has_track = !episodes.is_empty() && episodes.iter().all(|e| e["track_fraction"].is_f64());
+    let progress = match metric {
+        "progress" => true,
+        "return" => false,
+        "auto" => has_track,
+        other => {
+            return Err(format!(
+                "--metric: \"{other}\" is not one of return, progress, auto"
+            ))
+        }
+    };
+    let mut taught = Vec::new();
+    let mut per_min: Vec<f64> = Vec::new();
+    for e in episodes {
+        let m = e["end_minute"].as_f64().unwrap_or(0.0);
+        let i = m as usize;
+        if per_min.len() <= i {
+            per_min.resize(i + 1, 0.0);
+        }
+        per_min[i] += e["corrections"].as_f64().unwrap_or(0.0);
+        if e["end"] == "run_end" {
+            continue;
+        }
+        let y = if progress {
+            100.0 * e["track_fraction"].as_f64().unwrap_or(0.0)
+        } else {
+            e["return"].as_f64().unwrap_or(0.0)
+        };
+        taught.push((m, y));
+    }
+    let track = v["alone"]["metric"] == "track_percent";
+    let alone: Vec<(f64, f64)> = v["alone"]["curve"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter(|p| p["error"].is_null() && track == progress)
+        .filter_map(|p| Some((p["minute"].as_f64()?, p["mean"].as_f64()?)))
+        .collect();
+    let minutes = v["sim_minutes"].as_f64().unwrap_or(0.0);
+    per_min.resize(minutes.ceil().max(1.0) as usize, 0.0);
+    let corrections = per_min
+        .into_iter()
+        .enumerate()
+        .map(|(i, n)| (i as f64, n))
+        .collect();
+    // The summary holds what the start record holds, under other keys.
+    let c = &v["config"];
+    let start = serde_json::json!({
+        "env": v["env"], "task": v["task"], "seed": v["seed"],
+        "settings": c["settings"],
+        "learner_config": {
+            "optimizer": {"kind": c["optimizer"], "lr": c["lr"]},
+            "use_buffer": c["use_buffer"],
+            "batch_delay": c["batch_delay"],
+            "average_ticks": c["average_ticks"],
+        },
+        "feedback": {"p_err": c["p_err"]},
+    });
+    Ok(Curves {
+        heading: heading(&start),
+        title: if progress { "track %" } else { "return" }.into(),
+        taught,
+        alone,
+        corrections,
+        minutes,
+    })
+}
+
 /// Runs `dcoach plot`.
 pub fn run(a: Args) -> Result<(), String> {
-    let log = SessionLog::open(&a.log)?;
-    let cv = series(&log, &a.metric)?;
+    let cv = match summary_path(&a.log) {
+        Some(p) => {
+            let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .map_err(|e| format!("{}: not a JSON summary ({e})", p.display()))?;
+            series_from_summary(&v, &a.metric).map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => series(&SessionLog::open(&a.log)?, &a.metric)?,
+    };
     let minutes = cv.minutes.max(cv.corrections.len() as f64);
     let top = [
         Line {

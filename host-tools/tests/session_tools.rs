@@ -165,6 +165,47 @@ fn replay_inspect_export_and_plot_a_desk_session() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+#[test]
+fn plot_draws_a_run_folder_from_its_summary() {
+    let d = tmp("runfolder");
+    let mut o = DeskOptions {
+        run: dcoach_agent::desk::RunOptions {
+            minutes: 2.0,
+            seed: 6,
+            print_episodes: false,
+            summary: Some(d.join("summary.json")),
+            ..Default::default()
+        },
+        ..DeskOptions::default()
+    };
+    o.world.eval_episodes = 1;
+    let r = desk::run(&o).unwrap();
+    let finished = r.report.episodes.iter().filter(|e| e.end.is_some()).count();
+    let png = d.join("c.png");
+    let (ok, out, err) = run(&["plot", d.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("cartpole, seed 6"), "{out}");
+    assert!(
+        out.contains(&format!("{finished} taught episodes")),
+        "{out}"
+    );
+    assert!(out.contains("3 scores of the policy alone"), "{out}");
+    assert!(png.is_file());
+    // Not a summary: said so, by name.
+    std::fs::write(d.join("x.json"), "[1, 2]").unwrap();
+    let (ok, _, err) = run(&[
+        "plot",
+        d.join("x.json").to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && err.contains("x.json") && err.contains("episodes"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 fn sh(cmd: &str, root: &Path) -> (bool, String) {
     let o = Command::new("sh")
         .arg("-c")

@@ -222,7 +222,7 @@ fn spawn_teach(x: &Xvfb, env: &str, dir: &Path, extra: &[&Path]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_dcoach"))
         .args(["teach", "--env", env, "--seed", "3"])
         .arg("--save")
-        .arg(dir.join("policy.model"))
+        .arg(dir.join("policy.dcm"))
         .arg("--checkpoint-dir")
         .arg(dir.join("checkpoints"))
         .arg("--log")
@@ -352,7 +352,7 @@ fn car_racing_in_a_window_learns_from_held_arrows() {
     // preset: it loads with the robot's loader, encoder included.
     let mut p = vec![0.0f32; car_racing::Policy::PARAMS];
     let (enc, deployment) =
-        load_pixel_policy(&dir.join("policy.model"), &car_racing::shape(), &mut p)
+        load_pixel_policy(&dir.join("policy.dcm"), &car_racing::shape(), &mut p)
             .expect("checkpoint loads as a pixel policy");
     assert_eq!(deployment, dcoach_agent::model::Deployment::Alone);
     assert_eq!(enc.params(), &w[..], "the bundle carries the encoder");
@@ -412,7 +412,7 @@ fn cart_pole_in_a_window() {
         all >= learner + 3,
         "corrections while paused must not reach the learner: {all} held, {learner} learned"
     );
-    load(&dir.join("policy.model"), &[4, 64, 64, 1]);
+    load(&dir.join("policy.dcm"), &[4, 64, 64, 1]);
 
     assert_eq!((img.0, img.1), (WIN_W, WIN_H));
     assert_eq!(px(&img, 5, 5), [255, 255, 255], "white background");
@@ -457,7 +457,7 @@ fn duckie_in_a_window() {
     // The robot's Duckie pixel policy: its built-in encoder + the head.
     let mut p = vec![0.0f32; dcoach_agent::duckie::Policy::PARAMS];
     let (enc, _) = load_pixel_policy(
-        &dir.join("policy.model"),
+        &dir.join("policy.dcm"),
         &dcoach_agent::duckie::shape(),
         &mut p,
     )

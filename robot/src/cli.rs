@@ -18,8 +18,9 @@ dcoach-robot: teach a D-COACH policy from corrective feedback.
   dcoach-robot bench [--json FILE] [--quick]   time each preset's steps on this CPU
 
 With no arguments: Duckie Racing on the lane simulator (right lane, the
-shipped encoder), the simulated teacher, 10 simulated minutes; the policy is
-saved to runs/duckie-policy.dcm and the summary to runs/duckie-summary.json.";
+shipped encoder), the simulated teacher, 10 simulated minutes; the policy
+and the summary are written to a fresh folder runs/duckie-YYYYMMDD-HHMMSS/
+(policy.dcm, summary.json; --out DIR for another).";
 
 /// What `--help` shows below the flags.
 const AFTER: &str = "\

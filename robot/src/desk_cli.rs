@@ -7,7 +7,7 @@ use clap::Args;
 use dcoach_agent::desk::{self, DeskOptions, World};
 use dcoach_agent::optim::OptimizerKind;
 use dcoach_sims::duckie::DuckieTask;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The desk flags.
@@ -33,6 +33,11 @@ pub struct DeskArgs {
     /// Episodes to score the final policy without teacher.
     #[arg(long, value_name = "N", default_value_t = 10, value_parser = num::<u32>("--eval-episodes", "a whole number"), help_heading = "World")]
     pub eval_episodes: u32,
+    /// The folder the run writes its policy (policy.dcm) and summary
+    /// (summary.json) into, unless --save / --summary name other files
+    /// [default: a fresh runs/WORLD-YYYYMMDD-HHMMSS/, UTC].
+    #[arg(long, value_name = "DIR", help_heading = "Run")]
+    pub out: Option<PathBuf>,
     /// Score the policy without the teacher every MINUTES of run time while
     /// it is taught, and at the start (the curve alone, printed as "alone"
     /// lines, in the summary and the session log); 0: only at the end.
@@ -444,20 +449,80 @@ impl DeskArgs {
     }
 }
 
-/// Runs the desk world `opts` names and prints its closing lines.
-pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) -> ExitCode {
-    if opts.world.sim == World::Duckie {
-        // The main job keeps what it learned.
-        if opts.run.save.is_none() {
-            opts.run.save = Some(PathBuf::from("runs/duckie-policy.dcm"));
+/// A folder name under `root` no earlier run used: `WORLD-YYYYMMDD-HHMMSS`
+/// (UTC), with `-2`, `-3`, ... when a run of the same second has it.
+pub fn fresh_run_dir(root: &Path, world: World, unix_s: u64) -> PathBuf {
+    let (days, secs) = (unix_s / 86_400, unix_s % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let base = format!(
+        "{}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        world.name(),
+        secs / 3600,
+        secs / 60 % 60,
+        secs % 60
+    );
+    let mut dir = root.join(&base);
+    let mut k = 2;
+    while dir.exists() {
+        dir = root.join(format!("{base}-{k}"));
+        k += 1;
+    }
+    dir
+}
+
+/// Puts the run's policy and summary into `out`, or into a fresh folder
+/// under `runs/` when the flags do not name both files; returns the folder.
+fn place_files(opts: &mut DeskOptions, out: Option<PathBuf>) -> Result<Option<PathBuf>, String> {
+    let both = opts.run.save.is_some() && opts.run.summary.is_some();
+    let dir = match out {
+        Some(d) => d,
+        None if both => return Ok(None),
+        None => {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            fresh_run_dir(Path::new("runs"), opts.world.sim, now)
         }
-        if opts.run.summary.is_none() {
-            opts.run.summary = Some(PathBuf::from("runs/duckie-summary.json"));
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| {
+        format!(
+            "--out {}: {e}; give a folder this user can write, or --save FILE and --summary FILE",
+            dir.display()
+        )
+    })?;
+    opts.run.save.get_or_insert_with(|| dir.join("policy.dcm"));
+    opts.run
+        .summary
+        .get_or_insert_with(|| dir.join("summary.json"));
+    Ok(Some(dir))
+}
+
+/// Runs the desk world `opts` names and prints its closing lines; the files
+/// go into `out` (or a fresh run folder, [`fresh_run_dir`]).
+pub fn run(
+    mut opts: DeskOptions,
+    out: Option<PathBuf>,
+    stop: &'static std::sync::atomic::AtomicBool,
+) -> ExitCode {
+    let folder = match place_files(&mut opts, out) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("dcoach-robot: {e}");
+            return ExitCode::FAILURE;
         }
-        for p in [&opts.run.save, &opts.run.summary].into_iter().flatten() {
-            if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-                let _ = std::fs::create_dir_all(d);
-            }
+    };
+    for p in [&opts.run.save, &opts.run.summary].into_iter().flatten() {
+        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            let _ = std::fs::create_dir_all(d);
         }
     }
     eprintln!(
@@ -516,6 +581,13 @@ pub fn run(mut opts: DeskOptions, stop: &'static std::sync::atomic::AtomicBool) 
             if let Some(p) = &opts.run.summary {
                 println!("summary written to {}", p.display());
             }
+            if let Some(d) = &folder {
+                println!(
+                    "run folder {}: draw the curves with `dcoach plot {} --out curve.png`",
+                    d.display(),
+                    d.display()
+                );
+            }
             let ss = &s["session"];
             if ss["stop"] == "Stopped" {
                 println!("stopped by a signal; motors stopped");
@@ -571,4 +643,23 @@ fn curve_line(alone: &serde_json::Value) -> Option<String> {
         alone["episodes"],
         points.join(", ")
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_run_folder_is_named_by_world_and_utc_time_and_never_reused() {
+        let root = std::env::temp_dir().join(format!("dcoach-runs-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let a = fresh_run_dir(&root, World::Duckie, 1_797_613_932);
+        assert_eq!(a, root.join("duckie-20261218-171212"));
+        std::fs::create_dir_all(&a).unwrap();
+        let b = fresh_run_dir(&root, World::Duckie, 1_797_613_932);
+        assert_eq!(b, root.join("duckie-20261218-171212-2"));
+        let leap = fresh_run_dir(&root, World::CartPole, 951_868_799);
+        assert_eq!(leap, root.join("cartpole-20000229-235959"));
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

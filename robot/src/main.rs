@@ -154,7 +154,7 @@ fn desk_main(cli: &Cli) -> ExitCode {
             print!("{}", recipe::to_toml(&dcoach_agent::desk::resolved(&opts)));
             ExitCode::SUCCESS
         }
-        Ok(opts) => desk_cli::run(opts, install_signals()),
+        Ok(opts) => desk_cli::run(opts, cli.desk.out.clone(), install_signals()),
         Err(e) => {
             eprintln!("dcoach-robot: {e}");
             ExitCode::from(2)

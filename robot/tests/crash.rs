@@ -32,6 +32,8 @@ fn newest_valid(dir: &Path) -> Option<(PathBuf, u64)> {
 
 fn robot(dir: &Path, extra: &[&str]) -> Command {
     let mut c = Command::new(BIN);
+    // Outside the checkout: the run folder goes under the working directory.
+    c.current_dir(dir);
     c.args([
         "--sim",
         "cartpole",

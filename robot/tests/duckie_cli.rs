@@ -24,6 +24,7 @@ fn a_duckie_desk_run_reports_track_fractions_and_saves_the_policy() {
     let d = tmp("run");
     let (summary, policy) = (d.join("s.json"), d.join("p.dcm"));
     let out = Command::new(BIN)
+        .current_dir(std::env::temp_dir())
         .args([
             "--sim",
             "duckie",
@@ -84,6 +85,7 @@ fn a_duckie_desk_run_reports_track_fractions_and_saves_the_policy() {
 fn sigterm_stops_a_duckie_run_and_writes_a_checkpoint() {
     let d = tmp("term");
     let child = Command::new(BIN)
+        .current_dir(std::env::temp_dir())
         .args([
             "--sim",
             "duckie",
@@ -142,6 +144,7 @@ fn record_frames_writes_the_encoder_database() {
     let d = tmp("rec");
     let p = d.join("frames.npy");
     let out = Command::new(BIN)
+        .current_dir(std::env::temp_dir())
         .arg("--record-frames")
         .arg(&p)
         .args(["--frames", "40"])
@@ -165,6 +168,7 @@ fn record_frames_writes_the_encoder_database() {
 fn config_without_drivers_or_with_a_bad_file_is_refused_clearly() {
     let d = tmp("cfg");
     let out = Command::new(BIN)
+        .current_dir(std::env::temp_dir())
         .arg("--config")
         .arg(d.join("missing.toml"))
         .output()

@@ -3,8 +3,12 @@
 
 use std::process::Command;
 
+/// The binary, run outside the checkout (a desk run without --save and
+/// --summary writes a run folder under the working directory).
 fn robot() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dcoach-robot"))
+    let mut c = Command::new(env!("CARGO_BIN_EXE_dcoach-robot"));
+    c.current_dir(std::env::temp_dir());
+    c
 }
 
 #[test]
@@ -270,4 +274,55 @@ fn a_robot_run_refuses_desk_flags_and_a_typo_gets_a_suggestion() {
         err.contains("--minutes"),
         "a typo names the flag meant: {err}"
     );
+}
+
+#[test]
+fn each_desk_run_writes_into_a_fresh_run_folder_unless_out_names_one() {
+    let cwd = std::env::temp_dir().join(format!("dcoach-runfolder-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&cwd);
+    std::fs::create_dir_all(&cwd).unwrap();
+    let args = [
+        "--sim",
+        "cartpole",
+        "--minutes",
+        "0.2",
+        "--quiet",
+        "--eval-episodes",
+        "1",
+    ];
+    for _ in 0..2 {
+        let out = robot().current_dir(&cwd).args(args).output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(String::from_utf8_lossy(&out.stdout).contains("run folder runs/cartpole-"));
+    }
+    let mut runs: Vec<_> = std::fs::read_dir(cwd.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    runs.sort();
+    assert_eq!(runs.len(), 2, "two runs, two folders: {runs:?}");
+    for r in &runs {
+        assert!(
+            r.join("policy.dcm").is_file() && r.join("summary.json").is_file(),
+            "{r:?}"
+        );
+    }
+    // --out names the folder; a folder that cannot be made is refused by name.
+    let mine = cwd.join("mine");
+    let out = robot().args(args).arg("--out").arg(&mine).output().unwrap();
+    assert!(out.status.success());
+    assert!(mine.join("summary.json").is_file());
+    let bad = mine.join("summary.json").join("sub");
+    let out = robot().args(args).arg("--out").arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--out") && err.contains("give a folder"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&cwd);
 }

@@ -7,8 +7,12 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The binary, run outside the checkout (a desk run without --save and
+/// --summary writes a run folder under the working directory).
 fn robot() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dcoach-robot"))
+    let mut c = Command::new(env!("CARGO_BIN_EXE_dcoach-robot"));
+    c.current_dir(std::env::temp_dir());
+    c
 }
 
 fn tmp(name: &str) -> PathBuf {

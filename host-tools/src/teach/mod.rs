@@ -76,7 +76,7 @@ pub struct Args {
     /// Session log directory, every tick (default teach-ENV/log).
     #[arg(long, value_name = "DIR")]
     log: Option<PathBuf>,
-    /// The deployable policy file S and Esc also write (default teach-ENV/policy.model).
+    /// The deployable policy file S and Esc also write (default teach-ENV/policy.dcm).
     #[arg(long, value_name = "PATH")]
     save: Option<PathBuf>,
     /// Seed of the weights, the mini-batches and the world's episodes.
@@ -425,7 +425,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let env = World::parse(&a.env).map_err(|e| format!("--env: {e}"))?;
     let layout = layout(env);
     let base = PathBuf::from(format!("teach-{}", env.name()));
-    let checkpoint = a.save.clone().unwrap_or_else(|| base.join("policy.model"));
+    let checkpoint = a.save.clone().unwrap_or_else(|| base.join("policy.dcm"));
     if let Some(d) = checkpoint.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(d).map_err(|e| format!("--save {}: {e}", checkpoint.display()))?;
     }
