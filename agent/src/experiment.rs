@@ -46,6 +46,18 @@ pub fn run_seeds(
     seeds: &[u64],
     threads: usize,
 ) -> Result<Vec<DeskResult>, String> {
+    run_seeds_with(base, seeds, threads, &|_| {})
+}
+
+/// [`run_seeds`], calling `done(n)` as the `n`-th run finishes (from the
+/// worker that ran it: a progress bar).
+pub fn run_seeds_with(
+    base: &DeskOptions,
+    seeds: &[u64],
+    threads: usize,
+    done: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<DeskResult>, String> {
+    let finished = AtomicUsize::new(0);
     let next = AtomicUsize::new(0);
     let out: Mutex<Vec<Option<Result<DeskResult, String>>>> =
         Mutex::new((0..seeds.len()).map(|_| None).collect());
@@ -63,6 +75,7 @@ pub fn run_seeds(
                 o.run.save = None;
                 let r = desk::run(&o);
                 out.lock().unwrap()[i] = Some(r);
+                done(finished.fetch_add(1, Ordering::AcqRel) + 1);
             });
         }
     });

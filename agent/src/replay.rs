@@ -63,6 +63,25 @@ pub fn replay<
     from: Option<&[u8]>,
     check: Option<&[u8]>,
 ) -> Result<ReplayOutcome, String> {
+    replay_with::<S, H1, H2, A, K, X>(log, preset, from, check, &|_| {})
+}
+
+/// [`replay`], calling `progress(ticks)` every 1,000 ticks replayed (a
+/// progress bar).
+pub fn replay_with<
+    const S: usize,
+    const H1: usize,
+    const H2: usize,
+    const A: usize,
+    const K: usize,
+    const X: usize,
+>(
+    log: &SessionLog,
+    preset: &str,
+    from: Option<&[u8]>,
+    check: Option<&[u8]>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ReplayOutcome, String> {
     // Large learners are built on the stack first: give them room, as the
     // runtime's control thread does.
     std::thread::scope(|scope| {
@@ -70,7 +89,7 @@ pub fn replay<
             .name("dcoach-replay".into())
             .stack_size(crate::learner::LEARNER_STACK)
             .spawn_scoped(scope, || {
-                replay_on_this_thread::<S, H1, H2, A, K, X>(log, preset, from, check)
+                replay_on_this_thread::<S, H1, H2, A, K, X>(log, preset, from, check, progress)
             })
             .map_err(|e| format!("cannot start the replay thread: {e}"))?
             .join()
@@ -90,7 +109,9 @@ fn replay_on_this_thread<
     preset: &str,
     from: Option<&[u8]>,
     check: Option<&[u8]>,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ReplayOutcome, String> {
+    let mut replayed = 0u64;
     let first = log.segments.first().ok_or("the log holds no segments")?;
     if first.index != 0 {
         return Err(format!(
@@ -191,6 +212,10 @@ fn replay_on_this_thread<
                 ))
             }
             LogEntry::Tick(tk) => {
+                replayed += 1;
+                if replayed.is_multiple_of(1000) {
+                    progress(replayed);
+                }
                 if tk.t != expect_t {
                     return Err(format!("the log jumps from tick {expect_t} to {}", tk.t));
                 }

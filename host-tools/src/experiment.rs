@@ -4,7 +4,7 @@ use dcoach_agent::desk::DeskResult;
 use dcoach_agent::desk::{DeskOptions, LearnerMode, World};
 use dcoach_agent::experiment::{
     alone_curve, curve, first_alone_reaching, first_minute_reaching, median, median_alone,
-    median_curve, minute_means, minute_track_fraction, run_seeds, settle_minute,
+    median_curve, minute_means, minute_track_fraction, run_seeds_with, settle_minute,
 };
 use serde_json::json;
 use std::path::PathBuf;
@@ -141,7 +141,16 @@ pub fn run(a: Args) -> Result<(), String> {
         threads
     );
     let t0 = std::time::Instant::now();
-    let results = run_seeds(&base, &seeds, threads)?;
+    let bar = indicatif::ProgressBar::new(seeds.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs  {elapsed} elapsed, eta {eta}",
+        )
+        .map_err(|e| e.to_string())?,
+    );
+    bar.tick();
+    let results = run_seeds_with(&base, &seeds, threads, &|n| bar.set_position(n as u64))?;
+    bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
     if sim == World::Duckie {
         return print_track_curve(&a, &results, &seeds, mode, wall);

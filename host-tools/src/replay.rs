@@ -3,7 +3,7 @@
 
 use clap::Args as ClapArgs;
 use dcoach_agent::preset::cartpole;
-use dcoach_agent::replay::{replay, ReplayOutcome};
+use dcoach_agent::replay::{replay_with, ReplayOutcome};
 use dcoach_agent::session_log::SessionLog;
 use std::path::PathBuf;
 
@@ -34,27 +34,37 @@ pub fn replay_any(
 ) -> Result<ReplayOutcome, String> {
     let start = log.start().ok_or("the log has no start record")?;
     let preset = start["preset"].as_str().unwrap_or("");
+    let bar = indicatif::ProgressBar::new(log.ticks().count() as u64);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("replay {bar:40} {pos}/{len} ticks, eta {eta}")
+    {
+        bar.set_style(style);
+    }
+    let progress = |n: u64| bar.set_position(n);
+    let progress: &(dyn Fn(u64) + Sync) = &progress;
     use cartpole as c;
     use dcoach_agent::duckie as d;
     use dcoach_agent::preset::car_racing as r;
-    match preset {
+    let outcome = match preset {
         "cartpole" => {
-            replay::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(log, preset, from, check)
+            replay_with::<{ c::S }, { c::H1 }, { c::H2 }, { c::A }, { c::K }, 0>(log, preset, from, check, progress)
         }
         // Heads of the latent alone, or of the latent and its motion.
         "car-racing" if start["shape"][0].as_u64() == Some(r::MOTION_S as u64) => {
-            replay::<{ r::MOTION_S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check)
+            replay_with::<{ r::MOTION_S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check, progress)
         }
         "car-racing" => {
-            replay::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check)
+            replay_with::<{ r::S }, { r::H1 }, { r::H2 }, { r::A }, { r::K }, { r::EXTRA_HEADS }>(log, preset, from, check, progress)
         }
         "duckie" => {
-            replay::<{ d::S }, { d::H1 }, { d::H2 }, { d::A }, { d::K }, 0>(log, preset, from, check)
+            replay_with::<{ d::S }, { d::H1 }, { d::H2 }, { d::A }, { d::K }, 0>(log, preset, from, check, progress)
         }
         other => Err(format!(
             "the log is of preset \"{other}\", which this build cannot replay (known: cartpole, car-racing, duckie)"
         )),
-    }
+    };
+    bar.finish_and_clear();
+    outcome
 }
 
 /// Runs `dcoach replay`.

@@ -538,6 +538,13 @@ pub fn run(
     match desk::run(&opts) {
         Ok(r) => {
             let s = &r.summary;
+            let resumed_at = s["session"]["start"]["tick"].as_u64().unwrap_or(0);
+            if r.report.ticks == 0 && resumed_at > 0 {
+                eprintln!(
+                    "dcoach-robot: nothing taught: the session resumed at tick {resumed_at}, which already reaches --minutes {} (a total over the session's runs, not more minutes); give a larger --minutes, or --fresh for a new session",
+                    opts.run.minutes
+                );
+            }
             println!(
                 "done: {} steps, {:.2} minutes, {} episodes, {} corrections; final policy {:.1} mean over {} episodes without teacher",
                 s["steps"],

@@ -246,3 +246,21 @@ fn a_checkpoint_of_another_preset_is_refused_naming_both_shapes() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn resuming_a_finished_session_says_nothing_was_taught_and_how_to_go_on() {
+    let d = tmp("finished");
+    let first = robot(&d, &["--minutes", "0.2"]).output().unwrap();
+    assert!(first.status.success());
+    assert!(!String::from_utf8_lossy(&first.stderr).contains("nothing taught"));
+    // --minutes is a total: the resumed session has already reached it.
+    let again = robot(&d, &["--minutes", "0.2"]).output().unwrap();
+    assert!(again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("nothing taught") && err.contains("larger --minutes"),
+        "{err}"
+    );
+    let more = robot(&d, &["--minutes", "0.4"]).output().unwrap();
+    assert!(!String::from_utf8_lossy(&more.stderr).contains("nothing taught"));
+}
