@@ -308,7 +308,10 @@ fn car_racing_in_a_window_learns_from_held_arrows() {
         &dir,
         &[Path::new("--encoder"), enc_path.as_path()],
     );
-    std::thread::sleep(Duration::from_secs(3));
+    std::thread::sleep(Duration::from_secs(2));
+    // The world waits for Enter, as the robot for START.
+    xdotool(&x.display, &["key", "Return"]);
+    std::thread::sleep(Duration::from_secs(1));
     // Hold Right (steer right under the coupled mapping) for 3 s.
     xdotool(&x.display, &["keydown", "Right"]);
     std::thread::sleep(Duration::from_millis(1500));
@@ -391,7 +394,8 @@ fn cart_pole_in_a_window() {
     let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let x = start_xvfb();
     let dir = out_dir("teach-cartpole");
-    let mut s = start_teach(&x, "cartpole", &dir, &[]);
+    // Untrained Cart-Pole episodes end within a second: start each at once.
+    let mut s = start_teach(&x, "cartpole", &dir, &[Path::new("--no-wait")]);
     std::thread::sleep(Duration::from_secs(2));
     xdotool(&x.display, &["keydown", "Left"]);
     std::thread::sleep(Duration::from_millis(1000));
@@ -446,12 +450,41 @@ fn duckie_in_a_window() {
     let dir = out_dir("teach-duckie");
     let mut s = start_teach(&x, "duckie", &dir, &[]);
     std::thread::sleep(Duration::from_secs(2));
-    // Up = speed + (decoupled over speed, steer).
+    // Held still until Enter: the panel says so, and Up held now teaches nothing.
     xdotool(&x.display, &["keydown", "Up"]);
+    std::thread::sleep(Duration::from_millis(700));
+    let waiting = screenshot(&x.display, &s.id, &dir.join("duckie-waiting.png"));
+    xdotool(&x.display, &["key", "Return"]);
+    // Up = speed + (decoupled over speed, steer).
     std::thread::sleep(Duration::from_millis(1000));
     let img = screenshot(&x.display, &s.id, &dir.join("duckie.png"));
     xdotool(&x.display, &["keyup", "Up"]);
     let sum = quit(&x, &mut s);
+    // The log: the ticks before Enter held the motors and taught nothing;
+    // then the robot drove and learnt.
+    let log = dcoach_agent::session_log::SessionLog::open(&dir.join("log")).unwrap();
+    let ticks: Vec<_> = log.ticks().collect();
+    let held = ticks
+        .iter()
+        .take_while(|t| t.flags & dcoach_agent::session_log::flags::ESTOPPED != 0)
+        .count();
+    assert!(held >= 20, "{held} ticks held before Enter");
+    assert!(ticks[..held].iter().all(|t| !t.learned()));
+    assert!(
+        ticks[held..].iter().any(|t| t.learned()),
+        "nothing learnt after Enter"
+    );
+    // "WAITING ... ENTER" in yellow on the learning row (y 146, scale 2).
+    let mut yellow = 0;
+    for y in 146..162 {
+        for x in PANEL_X + 120..PANEL_X + 230 {
+            yellow += usize::from(px(&waiting, x, y) == ARROW_ON);
+        }
+    }
+    assert!(
+        yellow > 20,
+        "ENTER on the panel while waiting: {yellow} yellow pixels"
+    );
     let corr = sum["learner"]["corrections"].as_u64().unwrap();
     assert!((5..=80).contains(&corr), "learner corrections {corr}");
     // The robot's Duckie pixel policy: its built-in encoder + the head.

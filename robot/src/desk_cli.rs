@@ -546,13 +546,19 @@ pub fn run(
                 );
             }
             println!(
-                "done: {} steps, {:.2} minutes, {} episodes, {} corrections; final policy {:.1} mean over {} episodes without teacher",
+                "done: {} steps, {:.2} minutes, {} episodes, {} corrections; final policy {} mean over {} {} without teacher",
                 s["steps"],
                 r.report.run_seconds / 60.0,
                 r.report.episodes.len(),
                 s["corrections"],
-                s["final_policy_mean"].as_f64().unwrap_or(0.0),
-                r.final_returns.len()
+                // Duckie scores track %, the others the return (Car Racing's
+                // episode lines show track % too, its score is the return).
+                match s["final_track_fraction_mean"].is_f64() {
+                    true => format!("{:.1} % of the track", s["final_policy_mean"].as_f64().unwrap_or(0.0)),
+                    false => format!("return {:.1}", s["final_policy_mean"].as_f64().unwrap_or(0.0)),
+                },
+                r.final_returns.len(),
+                if opts.world.sim == World::CarRacing { "tracks" } else { "episodes" }
             );
             if let Some(line) = curve_line(&s["alone"]) {
                 println!("{line}");

@@ -35,7 +35,9 @@ use dcoach_agent::session::{
 use dcoach_agent::session_log::end_name;
 use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
 use dcoach_hw::joystick::{defaults, AxisMap, GamepadMapping};
-use dcoach_hw::{Camera, ControlEvents, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp};
+use dcoach_hw::{
+    Camera, ControlEvents, EpisodeMonitor, ErrorKind, ErrorType, FrameFormat, Kinematics, Stamp,
+};
 use dcoach_sims::car_racing::{
     CarRacing, CarRacingActuator, CarRacingCamera, CarRacingConfig, CarRacingMonitor,
 };
@@ -91,6 +93,10 @@ pub struct Args {
     /// Start with learning paused (P toggles).
     #[arg(long)]
     paused: bool,
+    /// Start each episode at once instead of holding the world still until
+    /// Enter (or the gamepad's A, START), as the robot does.
+    #[arg(long)]
+    no_wait: bool,
     /// Car Racing / Duckie: the frozen encoder (`dcoach train-encoder`;
     /// Duckie defaults to the robot's built-in one, Car Racing to
     /// models/encoder-car-racing.dcm when it exists); the policy file is then
@@ -518,11 +524,13 @@ pub fn run(a: Args) -> Result<(), String> {
         episode_capacity: 100_000,
     };
     eprintln!(
-        "teach: {} at {} Hz; arrows correct, Space ends the episode, P pauses learning, S saves to {}, Esc quits (saving)",
+        "teach: {} at {} Hz; {}arrows correct, Space ends the episode, P pauses learning, S saves to {}, Esc quits (saving)",
         env.name(),
         layout.rate_hz,
+        if a.no_wait { "" } else { "Enter (or the pad's A) starts each episode, " },
         checkpoint.display()
     );
+    let wait = !a.no_wait;
 
     let seed = a.seed;
     let mut shown = Shown::default();
@@ -569,7 +577,9 @@ pub fn run(a: Args) -> Result<(), String> {
                 // Real-time priority where permitted, as on the robot.
                 let rt = dcoach_agent::rt::setup(50);
                 eprintln!("teach: control thread: {}", rt.describe());
-                teach_world(env, seed, encoder, gray_len, input, &run_cfg, dsess, ends)
+                teach_world(
+                    env, seed, encoder, gray_len, input, wait, &run_cfg, dsess, ends,
+                )
             })
             .map_err(|e| format!("cannot start the control thread: {e}"))?;
 
@@ -664,6 +674,30 @@ fn frozen_encoder(a: &Args, env: World) -> Result<Option<EncoderWeights>, String
     })
 }
 
+/// A world's episode monitor that, with `wait`, holds the world still until
+/// the teacher's START before each episode (Enter, or the pad's A), as the
+/// robot's does; without, episodes follow each other at once.
+struct StartGate<M> {
+    monitor: M,
+    wait: bool,
+}
+
+impl<M: ErrorType> ErrorType for StartGate<M> {
+    type Error = M::Error;
+}
+
+impl<M: EpisodeMonitor> EpisodeMonitor for StartGate<M> {
+    fn outcome(&mut self) -> dcoach_hw::StepOutcome {
+        self.monitor.outcome()
+    }
+    fn reset(&mut self) -> Result<(), Self::Error> {
+        self.monitor.reset()
+    }
+    fn waits_for_start(&self) -> bool {
+        self.wait
+    }
+}
+
 /// Builds the world `env` names, its HAL and learner, and teaches it on this
 /// (the control) thread until Esc or the time limit.
 #[allow(clippy::too_many_arguments)]
@@ -673,6 +707,7 @@ fn teach_world(
     encoder: Option<EncoderWeights>,
     gray_len: usize,
     input: KeyboardInput,
+    wait: bool,
     run_cfg: &RunConfig,
     dsess: &DeskSession,
     ends: SinkEnds<'_>,
@@ -686,7 +721,10 @@ fn teach_world(
                 observer: StateObserver(CartPoleSensor(&world)),
                 actuator: CartPoleActuator(&world),
                 input,
-                monitor: CartPoleMonitor(&world),
+                monitor: StartGate {
+                    monitor: CartPoleMonitor(&world),
+                    wait,
+                },
                 clock: RealClock,
             };
             teach_session(
@@ -720,7 +758,10 @@ fn teach_world(
                 observer,
                 actuator: duckie_actuator(&world, Kinematics::DUCKIETOWN_DEFAULT),
                 input,
-                monitor: DuckieMonitor::new(&world),
+                monitor: StartGate {
+                    monitor: DuckieMonitor::new(&world),
+                    wait,
+                },
                 clock: RealClock,
             };
             teach_session(
@@ -749,7 +790,10 @@ fn teach_world(
                 observer,
                 actuator: CarRacingActuator::new(&world),
                 input,
-                monitor: CarRacingMonitor::new(&world),
+                monitor: StartGate {
+                    monitor: CarRacingMonitor::new(&world),
+                    wait,
+                },
                 clock: RealClock,
             };
             teach_session(
@@ -777,7 +821,10 @@ fn teach_world(
                 observer: GrayBlocks { camera, frame },
                 actuator: CarRacingActuator::new(&world),
                 input,
-                monitor: CarRacingMonitor::new(&world),
+                monitor: StartGate {
+                    monitor: CarRacingMonitor::new(&world),
+                    wait,
+                },
                 clock: RealClock,
             };
             teach_session(
@@ -835,6 +882,8 @@ fn show(
             window.is_key_down(Key::Right),
         ));
         for (k, e) in [
+            (Key::Enter, ControlEvents::START),
+            (Key::NumPadEnter, ControlEvents::START),
             (Key::Space, ControlEvents::END_EPISODE),
             (Key::P, ControlEvents::TOGGLE_PAUSE),
             (Key::S, ControlEvents::SAVE_CHECKPOINT),

@@ -112,8 +112,11 @@ impl<W: Capture> TickSink for TeachSink<'_, W> {
             self.bins[(sec % 60) as usize] += 1;
             self.corrections += 1;
         }
-        self.ret += rec.reward;
-        self.steps += 1;
+        // A tick held still before an episode belongs to none.
+        if !rec.estopped {
+            self.ret += rec.reward;
+            self.steps += 1;
+        }
         if rec.events.contains(ControlEvents::SAVE_CHECKPOINT) {
             self.saves += 1;
             let p = self.policy.slot();
@@ -139,6 +142,7 @@ impl<W: Capture> TickSink for TeachSink<'_, W> {
         }
         s.held = rec.held;
         s.learning = self.learning;
+        s.waiting = rec.estopped;
         s.corrections_minute = self.bins.iter().sum();
         s.corrections_total = self.corrections;
         s.saves = self.saves;

@@ -59,6 +59,8 @@ pub struct Snapshot {
     pub held: u32,
     /// Learning running (false: paused).
     pub learning: bool,
+    /// The world is held still until the teacher's START (Enter).
+    pub waiting: bool,
     /// Ticks with a correction in the last 60 s.
     pub corrections_minute: u32,
     /// Ticks with a correction since the start.
@@ -84,6 +86,7 @@ impl Snapshot {
             h: [0.0; MAX_DIMS],
             held: 0,
             learning: true,
+            waiting: false,
             corrections_minute: 0,
             corrections_total: 0,
             saves: 0,
@@ -216,12 +219,13 @@ fn hud(c: &mut Canvas<'_>, layout: &Layout, s: &Snapshot, fps: f64) {
         c.text(PANEL_X + 224 - text_width(&v, 2), y, 2, &v, WHITE);
         y += 24;
     }
-    c.text(x, y, 2, "LEARNING", GREY);
-    let (st, col) = if s.learning {
-        ("ON", GREEN)
-    } else {
-        ("PAUSED", RED)
+    // Held still before an episode: the row says which key starts it.
+    let (label, st, col) = match (s.waiting, s.learning) {
+        (true, _) => ("WAITING", "ENTER", ARROW_ON),
+        (false, true) => ("LEARNING", "ON", GREEN),
+        (false, false) => ("LEARNING", "PAUSED", RED),
     };
+    c.text(x, y, 2, label, GREY);
     c.text(PANEL_X + 224 - text_width(st, 2), y, 2, st, col);
     y += 36;
     c.text(x, y, 2, "ACTION", WHITE);
@@ -254,7 +258,8 @@ fn hud(c: &mut Canvas<'_>, layout: &Layout, s: &Snapshot, fps: f64) {
     c.text(x, 556, 1, &rate, GREY);
     let saves = format!("TICK {}  SAVES {}", s.tick, s.saves);
     c.text(x, 568, 1, &saves, GREY);
-    c.text(x, 580, 1, "SPACE END P PAUSE S SAVE ESC QUIT", GREY);
+    c.text(x, 580, 1, "ENTER GO  SPACE END  P PAUSE", GREY);
+    c.text(x, 590, 1, "S SAVE  ESC QUIT", GREY);
 }
 
 /// A horizontal bar for `v` in [lo, hi], filled from 0 (or lo) to v.
