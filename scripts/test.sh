@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Each stage prints the time since the start; on the 2-core development
-# machine the whole suite took 23 minutes cold (a fresh clone, CI) and 11.6
+# machine the whole suite took 22.3 minutes from a fresh clone and 9.5-11.5
 # after a change to the agent (README).
 stage() { printf '== [%d:%02d] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1"; }
 trap 'printf "== [%d:%02d] the suite ends\n" $((SECONDS / 60)) $((SECONDS % 60))' EXIT
