@@ -89,8 +89,9 @@ pub struct TickRecord<'a> {
     pub learning: bool,
     /// Work time of the previous tick, nanoseconds.
     pub prev_work_ns: u64,
-    /// The policy's parameters after this tick's learning (a sink copies
-    /// them into a preallocated buffer to save a checkpoint on
+    /// The deployed policy's parameters after this tick's learning (the
+    /// weight average when the learner keeps one, as `--save` writes; a sink
+    /// copies them into a preallocated buffer to save the policy on
     /// `SAVE_CHECKPOINT`).
     pub policy: &'a [f32],
 }
@@ -707,7 +708,7 @@ where
             estopped: held_stopped && !sense_failed,
             learning,
             prev_work_ns: prev_work,
-            policy: learner.policy.params(),
+            policy: learner.deployed().params(),
         });
         // 7. episode end (reset, wait for START) and the hook (checkpoints)
         if let Some(end) = out.end {

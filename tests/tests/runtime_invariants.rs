@@ -168,3 +168,39 @@ fn a_panic_during_a_tick_stops_the_motors_before_unwinding() {
         "the motors must be stopped exactly once on the way out"
     );
 }
+
+/// Keeps the last tick's policy parameters.
+struct LastPolicy(Vec<f32>);
+
+impl TickSink for LastPolicy {
+    fn record(&mut self, rec: &TickRecord<'_>) {
+        // Sized before the run: copying does not allocate.
+        self.0.copy_from_slice(rec.policy);
+    }
+}
+
+#[test]
+fn the_tick_record_carries_the_deployed_policy_the_weight_average_when_kept() {
+    let world = RefCell::new(CartPole::new(CartPoleParams::default(), 1));
+    let mut cfg_l = cartpole::config();
+    cfg_l.average_ticks = 50;
+    let mut learner = Box::new(cartpole::Learner::new(cfg_l, 1));
+    let mut hal = Hal {
+        observer: StateObserver(CartPoleSensor(&world)),
+        actuator: dcoach_sims::cartpole::CartPoleActuator(&world),
+        input: CartPoleTeacher::new(&world, FeedbackSettings::CART_POLE, 1),
+        monitor: CartPoleMonitor(&world),
+        clock: SimClock::new(),
+    };
+    let cfg = RunConfig {
+        rate_hz: dcoach_sims::World::CartPole.tick_rate_hz(),
+        max_ticks: Some(300),
+        mapping: FeedbackMapping::decoupled(1),
+        learning: true,
+        episode_capacity: 301,
+    };
+    let mut sink = LastPolicy(vec![0.0; cartpole::Policy::PARAMS]);
+    runtime::run(&mut learner, &mut hal, &cfg, &mut sink);
+    assert_eq!(sink.0.as_slice(), learner.average.params());
+    assert_ne!(sink.0.as_slice(), learner.policy.params());
+}
