@@ -239,6 +239,38 @@ pub struct Plan {
     /// The control rates the tick fits are judged against (a preset
     /// without one gets no fit).
     pub rates: ControlRates,
+    /// Told each measure's name as it starts timing (a progress bar).
+    pub on_measure: OnMeasure,
+}
+
+/// A hook [`run`] calls with each measure's name as it starts timing, from
+/// the thread timing it (`dcoach bench` moves a progress bar with it).
+#[derive(Clone, Default)]
+pub struct OnMeasure(pub Option<MeasureHook>);
+
+/// The function an [`OnMeasure`] calls with a measure's name.
+pub type MeasureHook = std::sync::Arc<dyn Fn(&str) + Send + Sync>;
+
+impl core::fmt::Debug for OnMeasure {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "OnMeasure(set)"
+        } else {
+            "OnMeasure(none)"
+        })
+    }
+}
+
+impl OnMeasure {
+    /// A hook printing `bench: N/13 NAME` lines on stderr (`dcoach-robot
+    /// bench`, which has no progress bar).
+    pub fn stderr_lines() -> Self {
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        OnMeasure(Some(std::sync::Arc::new(move |name: &str| {
+            let n = count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            eprintln!("bench: {n}/{} {name}", NAMES.len());
+        })))
+    }
 }
 
 /// Control ticks per second of each preset's world, for the tick fits:
@@ -273,6 +305,9 @@ impl Plan {
     fn rounds(&self, name: &str, iters: u32) -> Option<(u32, usize)> {
         if self.only.as_deref().is_some_and(|o| o != name) {
             return None;
+        }
+        if let Some(f) = &self.on_measure.0 {
+            f(name);
         }
         Some(match (self.calls, self.quick) {
             (Some(n), _) => (n, 1),
@@ -799,6 +834,16 @@ impl Report {
 /// Runs the measures, prints the text report, and writes the JSON one to
 /// `json` when given (`dcoach bench`, `dcoach-robot bench`).
 pub fn report(json: Option<&std::path::Path>, plan: &Plan) -> Result<(), String> {
+    report_with(json, plan, || {})
+}
+
+/// [`report`], calling `done` after the measures and before printing (to
+/// clear a progress bar).
+pub fn report_with(
+    json: Option<&std::path::Path>,
+    plan: &Plan,
+    done: impl FnOnce(),
+) -> Result<(), String> {
     if let Some(o) = plan.only.as_deref().filter(|o| !NAMES.contains(o)) {
         return Err(format!(
             "bench --only {o:?}: no such measure; the measures are {}",
@@ -806,6 +851,7 @@ pub fn report(json: Option<&std::path::Path>, plan: &Plan) -> Result<(), String>
         ));
     }
     let r = run(plan);
+    done();
     print!("{}", r.text());
     if let Some(path) = json {
         let text = serde_json::to_string_pretty(&r.to_json()).expect("a JSON value");
@@ -822,6 +868,7 @@ pub fn main_with(args: &[String], rates: ControlRates) -> Result<(), String> {
     let mut json = None;
     let mut plan = Plan {
         rates,
+        on_measure: OnMeasure::stderr_lines(),
         ..Plan::default()
     };
     let mut i = 0;
@@ -872,8 +919,13 @@ mod tests {
 
     #[test]
     fn a_quick_run_names_every_measure_and_times_each() {
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<String>::new()));
+        let log = seen.clone();
         let r = run(&Plan {
             quick: true,
+            on_measure: OnMeasure(Some(std::sync::Arc::new(move |n: &str| {
+                log.lock().unwrap().push(n.to_string())
+            }))),
             rates: ControlRates {
                 cartpole_hz: Some(22.5),
                 car_racing_hz: Some(20.5),
@@ -883,6 +935,11 @@ mod tests {
         });
         let names: Vec<&str> = r.measures.iter().map(|m| m.name).collect();
         assert_eq!(names, NAMES);
+        assert_eq!(
+            *seen.lock().unwrap(),
+            NAMES,
+            "the hook hears each measure as it starts"
+        );
         assert!(r.measures.iter().all(|m| m.us.is_finite() && m.us > 0.0));
         assert!(r.fma_peak_gflops > 0.1);
         let j = r.to_json();

@@ -21,10 +21,43 @@ impl TickSink for EpisodeQueue<'_> {
     }
 }
 
-/// Prints the episode line `dcoach-robot` and `dcoach teach` print: track %
-/// for a world that measures progress, the return for the others.
-pub fn print_episode(ep: &EpisodeRecord) {
-    if ep.progress >= 0.0 {
+/// What a score's results measure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    /// Per cent of the track driven (Duckie).
+    TrackPercent,
+    /// The episode's return (Cart-Pole, Car Racing).
+    Return,
+}
+
+impl Metric {
+    /// The name the summary and the log use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::TrackPercent => "track_percent",
+            Metric::Return => "return",
+        }
+    }
+}
+
+/// Prints the episode line `dcoach-robot` and `dcoach teach` print, led by
+/// the world's `metric`: track % (Duckie), or the return, followed by the
+/// track % where the world measures it too (Car Racing's tiles).
+pub fn print_episode(ep: &EpisodeRecord, metric: Metric) {
+    if metric == Metric::Return && ep.progress >= 0.0 {
+        println!(
+            "episode {:4}  minute {:6.2}  return {:8.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",
+            ep.index,
+            ep.end_minute,
+            ep.ret,
+            100.0 * ep.progress,
+            ep.steps,
+            ep.corrections,
+            end_name(ep.end)
+        );
+        return;
+    }
+    if metric == Metric::TrackPercent && ep.progress >= 0.0 {
         println!(
             "episode {:4}  minute {:6.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",
             ep.index,
@@ -47,9 +80,9 @@ pub fn print_episode(ep: &EpisodeRecord) {
     );
 }
 
-/// Runs `f` with an episode sink that prints on a separate thread (or a
-/// silent one).
-pub fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> R) -> R {
+/// Runs `f` with an episode sink that prints on a separate thread, lines led
+/// by `metric` (or a silent one).
+pub fn with_printer<R>(print: bool, metric: Metric, f: impl FnOnce(&mut dyn TickSink) -> R) -> R {
     if !print {
         return f(&mut ());
     }
@@ -60,7 +93,7 @@ pub fn with_printer<R>(print: bool, f: impl FnOnce(&mut dyn TickSink) -> R) -> R
         scope.spawn(|| loop {
             let finished = done.load(Ordering::Acquire);
             while let Some(ep) = consumer.dequeue() {
-                print_episode(&ep);
+                print_episode(&ep, metric);
             }
             if finished {
                 break;

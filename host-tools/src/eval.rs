@@ -106,7 +106,13 @@ pub fn run(a: Args) -> Result<(), String> {
     let seeds: Vec<u64> = (a.seed_start..a.seed_start + a.tracks).collect();
     let mut scores = Vec::with_capacity(seeds.len());
     let mut laps = 0;
+    let bar = if a.verbose {
+        indicatif::ProgressBar::hidden()
+    } else {
+        crate::progress::bar(a.tracks, "tracks")
+    };
     for &s in &seeds {
+        bar.inc(1);
         let (score, steps, vis, tot, lap) = match a.driver {
             Driver::Teacher => {
                 let r = run_teacher_episode(&mut world, &mut follower, s);
@@ -145,6 +151,7 @@ pub fn run(a: Args) -> Result<(), String> {
         }
         scores.push(score);
     }
+    bar.finish_and_clear();
     if scores.is_empty() {
         return Err("no tracks".into());
     }

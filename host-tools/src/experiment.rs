@@ -141,14 +141,7 @@ pub fn run(a: Args) -> Result<(), String> {
         threads
     );
     let t0 = std::time::Instant::now();
-    let bar = indicatif::ProgressBar::new(seeds.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs  {elapsed} elapsed, eta {eta}",
-        )
-        .map_err(|e| e.to_string())?,
-    );
-    bar.tick();
+    let bar = crate::progress::bar(seeds.len() as u64, "runs");
     let results = run_seeds_with(&base, &seeds, threads, &|n| bar.set_position(n as u64))?;
     bar.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();

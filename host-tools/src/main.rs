@@ -15,6 +15,7 @@ mod log_cmd;
 mod plot;
 mod png_io;
 mod policy_eval;
+mod progress;
 mod render;
 mod replay;
 mod teach;
@@ -94,15 +95,31 @@ fn main() -> ExitCode {
         Command::Track(a) => track::run(a),
         Command::Render(a) => render::run(a),
         Command::Teach(a) => teach::run(a),
-        Command::Bench(a) => dcoach_agent::bench::report(
-            a.json.as_deref(),
-            &dcoach_agent::bench::Plan {
-                quick: a.quick,
-                only: a.only,
-                calls: a.calls,
-                rates: dcoach_agent::bench::ControlRates::of_worlds(),
-            },
-        ),
+        Command::Bench(a) => {
+            let total = if a.only.is_some() {
+                1
+            } else {
+                dcoach_agent::bench::NAMES.len()
+            };
+            let bar = progress::bar(total as u64, "measures");
+            let moved = bar.clone();
+            dcoach_agent::bench::report_with(
+                a.json.as_deref(),
+                &dcoach_agent::bench::Plan {
+                    quick: a.quick,
+                    only: a.only,
+                    calls: a.calls,
+                    rates: dcoach_agent::bench::ControlRates::of_worlds(),
+                    on_measure: dcoach_agent::bench::OnMeasure(Some(std::sync::Arc::new(
+                        move |name: &str| {
+                            moved.set_message(name.to_string());
+                            moved.inc(1);
+                        },
+                    ))),
+                },
+                || bar.finish_and_clear(),
+            )
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

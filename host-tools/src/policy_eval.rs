@@ -1,7 +1,9 @@
 //! `dcoach eval --policy FILE`: scores a learned pixel policy (encoder +
 //! head, as `dcoach-robot --save` writes it) over tracks, without a teacher.
 
-use dcoach_agent::desk::car_racing::{load_policy_as, mean_std, policy_input, score_tracks_with};
+use dcoach_agent::desk::car_racing::{
+    load_policy_as, mean_std, policy_input, score_tracks_counted,
+};
 use dcoach_agent::encoder::LATENT;
 use dcoach_agent::model::Deployment;
 use dcoach_agent::preset::car_racing::MOTION_S;
@@ -27,6 +29,11 @@ pub fn run(
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let t0 = std::time::Instant::now();
     let seeds2 = seeds.clone();
+    let bar = crate::progress::bar(tracks, "tracks");
+    let done = {
+        let bar = bar.clone();
+        move || bar.inc(1)
+    };
     // The head is 672 KB: load and run it on a thread with a large stack.
     let (scores, deployment, recorded, heads, motion) = std::thread::Builder::new()
         .stack_size(64 << 20)
@@ -36,7 +43,7 @@ pub fn run(
                 let (enc, policy, recorded) = load_policy_as::<MOTION_S>(&path)?;
                 let deployment = drive.unwrap_or(recorded);
                 return Ok((
-                    score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
+                    score_tracks_counted(&enc, &policy, &seeds2, threads, deployment, &done),
                     deployment,
                     recorded,
                     policy.len(),
@@ -46,7 +53,7 @@ pub fn run(
             let (enc, policy, recorded) = load_policy_as::<LATENT>(&path)?;
             let deployment = drive.unwrap_or(recorded);
             Ok((
-                score_tracks_with(&enc, &policy, &seeds2, threads, deployment),
+                score_tracks_counted(&enc, &policy, &seeds2, threads, deployment, &done),
                 deployment,
                 recorded,
                 policy.len(),
@@ -56,6 +63,7 @@ pub fn run(
         .map_err(|e| e.to_string())?
         .join()
         .map_err(|_| "evaluation thread panicked".to_string())??;
+    bar.finish_and_clear();
     let v: Vec<f64> = scores.iter().map(|s| s.score).collect();
     if verbose {
         for s in &scores {

@@ -249,7 +249,7 @@ mod drivers {
                         "arch": std::env::consts::ARCH,
                         "version": env!("CARGO_PKG_VERSION"),
                     });
-                    let report = dcoach_agent::console::with_printer(true, |sink| {
+                    let report = dcoach_agent::console::with_printer(true, dcoach_agent::console::Metric::Return, |sink| {
                         dcoach_agent::session::run_session(
                             &mut *learner,
                             &mut hal,

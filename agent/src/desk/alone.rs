@@ -102,24 +102,7 @@ impl AloneScore {
     }
 }
 
-/// What a score's results measure.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Metric {
-    /// Per cent of the track driven (Duckie).
-    TrackPercent,
-    /// The episode's return (Cart-Pole, Car Racing).
-    Return,
-}
-
-impl Metric {
-    /// The name the summary and the log use.
-    pub fn name(self) -> &'static str {
-        match self {
-            Metric::TrackPercent => "track_percent",
-            Metric::Return => "return",
-        }
-    }
-}
+pub use crate::console::Metric;
 
 /// Episodes (tracks) per score of the curve unless `--score-episodes`
 /// says: one per Duckie layout, Cart-Pole 5, Car Racing 2 tracks (a Car

@@ -285,6 +285,19 @@ pub fn score_tracks_with<const S: usize, P: Borrow<Mlp<S, 300, 300, 3>> + Sync>(
     threads: usize,
     deployment: Deployment,
 ) -> Vec<TrackScore> {
+    score_tracks_counted(encoder, heads, seeds, threads, deployment, &|| {})
+}
+
+/// [`score_tracks_with`], calling `track_done` (from the scoring threads)
+/// after each track, e.g. to move a progress bar.
+pub fn score_tracks_counted<const S: usize, P: Borrow<Mlp<S, 300, 300, 3>> + Sync>(
+    encoder: &EncoderWeights,
+    heads: &[P],
+    seeds: &[u64],
+    threads: usize,
+    deployment: Deployment,
+    track_done: &(dyn Fn() + Sync),
+) -> Vec<TrackScore> {
     let next = std::sync::atomic::AtomicUsize::new(0);
     let out = std::sync::Mutex::new(vec![None; seeds.len()]);
     std::thread::scope(|scope| {
@@ -314,6 +327,7 @@ pub fn score_tracks_with<const S: usize, P: Borrow<Mlp<S, 300, 300, 3>> + Sync>(
                         steps: world.steps,
                         progress: world.visited_count as f64 / world.n_tiles().max(1) as f64,
                     });
+                    track_done();
                 }
             });
         }
@@ -464,19 +478,23 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
                         scores,
                         score,
                         |learner, scorer| {
-                            crate::console::with_printer(opts.run.print_episodes, |sink| {
-                                crate::session::run_session(
-                                    learner,
-                                    &mut hal,
-                                    &run_cfg,
-                                    dsess,
-                                    "car-racing",
-                                    record,
-                                    &start,
-                                    sink,
-                                    scorer,
-                                )
-                            })
+                            crate::console::with_printer(
+                                opts.run.print_episodes,
+                                super::alone::Metric::Return,
+                                |sink| {
+                                    crate::session::run_session(
+                                        learner,
+                                        &mut hal,
+                                        &run_cfg,
+                                        dsess,
+                                        "car-racing",
+                                        record,
+                                        &start,
+                                        sink,
+                                        scorer,
+                                    )
+                                },
+                            )
                         },
                     );
                     let (report, st) = session?;

@@ -124,12 +124,16 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
                     scores,
                     |l, k| Ok(evaluate(l, params, seed, k)),
                     |learner, scorer| {
-                        with_printer(opts.run.print_episodes, |sink| {
-                            crate::session::run_session(
-                                learner, &mut hal, &run_cfg, dsess, "cartpole", record, start_ref,
-                                sink, scorer,
-                            )
-                        })
+                        with_printer(
+                            opts.run.print_episodes,
+                            super::alone::Metric::Return,
+                            |sink| {
+                                crate::session::run_session(
+                                    learner, &mut hal, &run_cfg, dsess, "cartpole", record,
+                                    start_ref, sink, scorer,
+                                )
+                            },
+                        )
                     },
                 );
                 let (r, st) = session?;

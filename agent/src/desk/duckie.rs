@@ -202,12 +202,16 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
                         scores,
                         score,
                         |learner, scorer| {
-                            crate::console::with_printer(opts.run.print_episodes, |sink| {
-                                crate::session::run_session(
-                                    learner, &mut hal, &run_cfg, dsess, "duckie", record, &start,
-                                    sink, scorer,
-                                )
-                            })
+                            crate::console::with_printer(
+                                opts.run.print_episodes,
+                                alone::Metric::TrackPercent,
+                                |sink| {
+                                    crate::session::run_session(
+                                        learner, &mut hal, &run_cfg, dsess, "duckie", record,
+                                        &start, sink, scorer,
+                                    )
+                                },
+                            )
                         },
                     );
                     let (report, st) = session?;

@@ -533,6 +533,12 @@ pub fn run(a: Args) -> Result<(), String> {
     let wait = !a.no_wait;
 
     let seed = a.seed;
+    // Episode lines as the desk runs print them.
+    let metric = if env == World::Duckie {
+        dcoach_agent::console::Metric::TrackPercent
+    } else {
+        dcoach_agent::console::Metric::Return
+    };
     let mut shown = Shown::default();
     let mut save_errors = Vec::new();
     let result: Result<ControlResult, String> = std::thread::scope(|scope| {
@@ -546,7 +552,7 @@ pub fn run(a: Args) -> Result<(), String> {
             loop {
                 let finished = plumbing.done.load(Ordering::Acquire);
                 while let Some(ep) = consumer.dequeue() {
-                    dcoach_agent::console::print_episode(&ep);
+                    dcoach_agent::console::print_episode(&ep, metric);
                 }
                 if policy_r.update() {
                     let p = policy_r.get();
