@@ -5,13 +5,56 @@ use dcoach_agent::checkpoint;
 use dcoach_agent::files::params_sha256;
 use dcoach_agent::model;
 use dcoach_agent::session_log::{self, LogEntry};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `dcoach inspect`.
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A model (.dcm), checkpoint (.dck) or session log (.dlog) file, or a log directory.
+    /// A model (.dcm), checkpoint (.dck) or session log (.dlog) file, a log
+    /// directory, or a checkpoint directory (its newest valid checkpoint).
     file: PathBuf,
+}
+
+/// The newest checkpoint in `dir` whose CRC and header check out
+/// (`--checkpoint-dir`'s `ckpt-<sequence>.dck` files), saying on stderr which
+/// newer ones it passed over; an error names the folder and what is wrong.
+pub fn newest_checkpoint(dir: &Path) -> Result<PathBuf, String> {
+    let files = dcoach_agent::session::list_checkpoints(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    if files.is_empty() {
+        return Err(format!(
+            "{}: no ckpt-<sequence>.dck files: name a checkpoint file, or the folder a run's --checkpoint-dir wrote",
+            dir.display()
+        ));
+    }
+    for (_, path) in &files {
+        let ok = std::fs::read(path)
+            .map_err(|e| e.to_string())
+            .and_then(|b| {
+                checkpoint::inspect(&b)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            });
+        match ok {
+            Ok(()) => return Ok(path.clone()),
+            Err(e) => eprintln!("note: {} passed over: {e}", path.display()),
+        }
+    }
+    Err(format!(
+        "{}: every checkpoint is damaged (each named above)",
+        dir.display()
+    ))
+}
+
+/// Whether `dir` holds checkpoints and no session log.
+pub fn is_checkpoint_dir(dir: &Path) -> bool {
+    let has = |ext: &str| {
+        std::fs::read_dir(dir).is_ok_and(|rd| {
+            rd.flatten()
+                .any(|e| e.path().extension().is_some_and(|x| x == ext))
+        })
+    };
+    has("dck") && !has("dlog")
 }
 
 /// One model file, or each part of a pixel-policy bundle (encoder, head,
@@ -184,6 +227,12 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
 /// Runs `dcoach inspect`.
 pub fn run(a: Args) -> Result<(), String> {
     let name = a.file.display().to_string();
+    if a.file.is_dir() && is_checkpoint_dir(&a.file) {
+        let newest = newest_checkpoint(&a.file)?;
+        println!("{}", newest.display());
+        let bytes = std::fs::read(&newest).map_err(|e| format!("{}: {e}", newest.display()))?;
+        return inspect_checkpoint(&bytes).map_err(|e| format!("{}: {e}", newest.display()));
+    }
     if a.file.is_dir() {
         return inspect_log(&a.file).map_err(|e| format!("{name}: {e}"));
     }

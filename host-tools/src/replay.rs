@@ -12,7 +12,8 @@ use std::path::PathBuf;
 pub struct Args {
     /// A session log directory (its newest session) or one segment file.
     log: PathBuf,
-    /// A checkpoint of the session to compare with at its tick (e.g. the robot's last).
+    /// A checkpoint of the session to compare with at its tick (e.g. the
+    /// robot's last), or a checkpoint folder: its newest valid one.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// The checkpoint the session resumed from (needed when it resumed).
@@ -20,9 +21,19 @@ pub struct Args {
     from: Option<PathBuf>,
 }
 
+/// The bytes of the file `p` names (a folder: its newest valid checkpoint).
 fn read(p: &Option<PathBuf>, flag: &str) -> Result<Option<Vec<u8>>, String> {
     p.as_ref()
-        .map(|p| std::fs::read(p).map_err(|e| format!("{flag} {}: {e}", p.display())))
+        .map(|p| {
+            let file = if p.is_dir() {
+                let f = crate::inspect::newest_checkpoint(p).map_err(|e| format!("{flag} {e}"))?;
+                println!("{flag}: {}", f.display());
+                f
+            } else {
+                p.clone()
+            };
+            std::fs::read(&file).map_err(|e| format!("{flag} {}: {e}", file.display()))
+        })
         .transpose()
 }
 
