@@ -3,29 +3,38 @@
 # every check CI runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# Each stage prints the time since the start; on the 2-core development
-# machine the whole suite took 22.3 minutes from a fresh clone and 9.5-11.5
-# after a change to the agent (README).
-stage() { printf '== [%d:%02d] %s\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1"; }
+# --long adds the long tier: the shipped learning results re-measured
+# (tests/tests/long_results.rs; about 12 more minutes). CI runs without it.
+long=0
+case ${1:-} in
+  --long) long=1 ;;
+  "") ;;
+  *) echo "usage: bash scripts/test.sh [--long]" >&2; exit 2 ;;
+esac
+# Each stage prints the time since the start and how long it took from a
+# fresh checkout on the 2-core development machine (crates downloaded,
+# nothing built: 17.9 minutes in all; README), most of it compiling; after a
+# change to the agent, stages take about half as long.
+stage() { printf '== [%d:%02d] %s (cold: %s)\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1" "$2"; }
 trap 'printf "== [%d:%02d] the suite ends\n" $((SECONDS / 60)) $((SECONDS % 60))' EXIT
 bash scripts/setup.sh
 
-stage "no_std core for a microcontroller target (thumbv7em-none-eabihf)"
+stage "no_std core for a microcontroller target (thumbv7em-none-eabihf)" 0:45
 cargo build -p dcoach-agent --no-default-features --target thumbv7em-none-eabihf
 
-stage "workspace tests"
+stage "workspace tests" 8:40
 cargo test --workspace
 
-stage "hardware drivers (dcoach-hw, every driver feature): pty, FIFO, I2C mock, generated frames"
+stage "hardware drivers (dcoach-hw, every driver feature): pty, FIFO, I2C mock, generated frames" 1:20
 cargo test -p dcoach-hw --all-features
 
-stage "the robot app's robot build (every driver, no simulator): robot.toml files, hw-check against this machine"
+stage "the robot app's robot build (every driver, no simulator): robot.toml files, hw-check against this machine" 0:45
 cargo test -p dcoach-robot --no-default-features --features drivers
 robot_tree=$(cargo tree -p dcoach-robot --no-default-features --features drivers -e normal --target aarch64-unknown-linux-musl)
 if grep -q "dcoach-sims" <<<"$robot_tree"; then echo "the robot build links dcoach-sims" >&2; exit 1; fi
 echo "cargo tree: the robot build depends on $(grep -o 'dcoach-[a-z]*' <<<"$robot_tree" | sort -u | tr '\n' ' ')(no dcoach-sims)"
 
-stage "the robot build, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi): dcoach-robot and hw-check"
+stage "the robot build, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi): dcoach-robot and hw-check" 0:45
 cargo build --release -p dcoach-robot --no-default-features --features drivers --target aarch64-unknown-linux-musl
 xdir=$(mktemp -d)
 for b in dcoach-robot hw-check; do
@@ -41,12 +50,12 @@ fi
 grep -q "robot build" "$xdir/refused" || { cat "$xdir/refused" >&2; exit 1; }
 echo "robot build: static, refuses --sim with: $(cat "$xdir/refused")"
 
-stage "the desk build for aarch64 (the simulated worlds, for the exactness checks below)"
+stage "the desk build for aarch64 (the simulated worlds, for the exactness checks below)" 0:15
 cargo build --release -p dcoach-robot --bin dcoach-robot --target aarch64-unknown-linux-musl
 robot_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/dcoach-robot"
 file "$robot_bin" | grep -q "statically linked" || { echo "dcoach-robot (desk) is not statically linked" >&2; exit 1; }
 
-stage "cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu"
+stage "cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu" 2:35
 # (debug builds: the workspace tests built them; the numeric crates are optimised in dev too)
 cargo build -p dcoach-robot --bin dcoach-robot -p dcoach-host --bin dcoach
 native_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach-robot"
@@ -65,7 +74,7 @@ done
 [[ "$(field "$xdir/x86_64.json" weights_sha256)" == "$(field "$xdir/aarch64.json" weights_sha256)" ]] \
   || { echo "weights differ between x86-64 and aarch64" >&2; exit 1; }
 echo "identical weights_sha256 on x86-64 and aarch64 (qemu)"
-stage "the same Cart-Pole run with the mini-batch steps on a worker thread (--learner offload), replayed here from the aarch64 log"
+stage "the same Cart-Pole run with the mini-batch steps on a worker thread (--learner offload), replayed here from the aarch64 log" 0:05
 off_args=("${desk_args[@]}" --learner offload)
 "$native_bin" "${off_args[@]}" --summary "$xdir/off-x86_64.json"
 qemu-aarch64-static "$robot_bin" "${off_args[@]}" --summary "$xdir/off-aarch64.json" --checkpoint-dir "$xdir/off-ck" --log "$xdir/off-log"
@@ -80,7 +89,7 @@ done
   || { echo "the offload run learnt the inline run's weights: not deferred?" >&2; exit 1; }
 "$dcoach_bin" replay "$xdir/off-log" --checkpoint "$(ls "$xdir"/off-ck/ckpt-*.dck | tail -1)"
 echo "identical offload weights_sha256 on x86-64 and aarch64 (qemu), replayed exactly"
-stage "the same for short Car Racing (pixels, refined settings: two heads, motion, mirror twins) and Duckie runs"
+stage "the same for short Car Racing (pixels, refined settings: two heads, motion, mirror twins) and Duckie runs" 2:15
 # Short, because every float operation is emulated: 0.1 simulated minutes of
 # Car Racing take about a minute under qemu.
 short_run() { # short_run NAME SIM MINUTES [FLAGS...]
@@ -105,11 +114,11 @@ for w in car-racing duckie; do
     || { echo "$w: inline and offload learnt the same weights: not deferred?" >&2; exit 1; }
 done
 echo "identical weights_sha256 on x86-64 and aarch64 (qemu) for Car Racing and Duckie, inline and offload"
-stage "replay of the aarch64 run's session log on this x86-64 workstation"
+stage "replay of the aarch64 run's session log on this x86-64 workstation" 0:01
 "$dcoach_bin" replay "$xdir/aarch64-log" --checkpoint "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
 "$dcoach_bin" inspect "$(ls "$xdir"/aarch64-ck/ckpt-*.dck | tail -1)"
 if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; then
-  stage "the same desk run as the armv7 build under qemu (DB18/DB19)"
+  stage "the same desk run as the armv7 build under qemu (DB18/DB19)" "not measured"
   cargo build --release -p dcoach-robot --bin dcoach-robot --target armv7-unknown-linux-musleabihf
   arm_bin="${CARGO_TARGET_DIR:-target}/armv7-unknown-linux-musleabihf/release/dcoach-robot"
   file "$arm_bin" | grep -q "statically linked" || { echo "armv7 dcoach-robot is not statically linked" >&2; exit 1; }
@@ -119,5 +128,11 @@ if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; the
   echo "identical weights_sha256 on armv7 (qemu)"
 else
   echo "(armv7-unknown-linux-musleabihf not installed: armv7 run skipped)"
+fi
+stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:30
+bash scripts/doc_commands.sh
+if (( long )); then
+  stage "long tier: Cart-Pole's paper curve over seeds 0..29 and Duckie alone on fresh seeds 100..109, 10 minutes each (release)" "not measured"
+  cargo test --release -p dcoach-tests --test long_results -- --ignored --nocapture --test-threads 1
 fi
 rm -rf "$xdir"

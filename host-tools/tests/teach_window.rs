@@ -289,7 +289,7 @@ fn car_racing_in_a_window_learns_from_held_arrows() {
     let dir = out_dir("teach-car-racing");
     // A frozen encoder file with fixed pseudo-random weights (a trained one
     // comes from `dcoach train-encoder`; any weights exercise the pipeline).
-    let enc_path = dir.join("encoder.model");
+    let enc_path = dir.join("encoder.dcm");
     let mut w = vec![0.0f32; EncoderWeights::PARAMS];
     let mut state = 0x9E37_79B9_7F4A_7C15u64;
     for v in w.iter_mut() {
