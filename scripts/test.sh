@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # --long adds the long tier: the shipped learning results re-measured
-# (tests/tests/long_results.rs; about 12 more minutes). CI runs without it.
+# (tests/tests/long_results.rs; about 7 more minutes). CI runs without it.
 long=0
 case ${1:-} in
   --long) long=1 ;;
@@ -132,7 +132,7 @@ fi
 stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:30
 bash scripts/doc_commands.sh
 if (( long )); then
-  stage "long tier: Cart-Pole's paper curve over seeds 0..29 and Duckie alone on fresh seeds 100..109, 10 minutes each (release)" "not measured"
+  stage "long tier: Cart-Pole's paper curve over seeds 0..29 and Duckie alone on fresh seeds 100..109, 10 minutes each (release)" "7:00 after the rest"
   cargo test --release -p dcoach-tests --test long_results -- --ignored --nocapture --test-threads 1
 fi
 rm -rf "$xdir"

@@ -52,16 +52,18 @@ fn cartpole_meets_the_papers_curve_over_thirty_seeds() {
 }
 
 /// Duckie, the main job's settings, fresh seeds 100..109, 10 minutes: the
-/// policy alone after the run reaches 90 % of the track on at least nine of
-/// ten seeds (docs/results.md: nine; seed 102 fails one start), and the
-/// median curve alone crosses 90 % by minute 5.
+/// policy alone after the run, scored on 150 episodes (50 starts per
+/// layout), drives at least 90 % of the track on every seed
+/// (docs/results.md: seed 102 the lowest, 91.4), and the median curve alone
+/// crosses 90 % by minute 5. The runs are deterministic: this fails only
+/// when what is learnt changes.
 #[test]
-#[ignore = "long: 10 ten-minute Duckie runs (scripts/test.sh --long)"]
+#[ignore = "long: 10 ten-minute Duckie runs scored on 150 episodes (scripts/test.sh --long)"]
 fn duckie_drives_alone_on_fresh_seeds_after_ten_minutes() {
     let base = DeskOptions {
         world: desk::WorldOptions {
             sim: World::Duckie,
-            eval_episodes: 6,
+            eval_episodes: 150,
             ..Default::default()
         },
         run: desk::RunOptions {
@@ -90,7 +92,7 @@ fn duckie_drives_alone_on_fresh_seeds_after_ten_minutes() {
     );
     let good = finals.iter().filter(|f| **f >= 90.0).count();
     assert!(
-        good >= 9,
+        good == 10,
         "{good} of 10 seeds drive >= 90 % alone: {finals:?}"
     );
     let crossed = first_alone_reaching(&med, 90.0);
