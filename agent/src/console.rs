@@ -40,44 +40,29 @@ impl Metric {
     }
 }
 
-/// Prints the episode line `dcoach-robot` and `dcoach teach` print, led by
-/// the world's `metric`: track % (Duckie), or the return, followed by the
-/// track % where the world measures it too (Car Racing's tiles).
-pub fn print_episode(ep: &EpisodeRecord, metric: Metric) {
-    if metric == Metric::Return && ep.progress >= 0.0 {
-        println!(
-            "episode {:4}  minute {:6.2}  return {:8.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",
-            ep.index,
-            ep.end_minute,
-            ep.ret,
-            100.0 * ep.progress,
-            ep.steps,
-            ep.corrections,
-            end_name(ep.end)
-        );
-        return;
-    }
-    if metric == Metric::TrackPercent && ep.progress >= 0.0 {
-        println!(
-            "episode {:4}  minute {:6.2}  track {:5.1} %  steps {:4}  corrections {:4}  end {}",
-            ep.index,
-            ep.end_minute,
-            100.0 * ep.progress,
-            ep.steps,
-            ep.corrections,
-            end_name(ep.end)
-        );
-        return;
-    }
-    println!(
-        "episode {:4}  minute {:6.2}  return {:8.2}  steps {:4}  corrections {:4}  end {}",
+/// The episode line `dcoach-robot` and `dcoach teach` print, led by the
+/// world's `metric`: track % (Duckie), or the return, followed by the track
+/// % where the world measures it too (Car Racing's tiles).
+pub fn episode_line(ep: &EpisodeRecord, metric: Metric) -> String {
+    let track = format!("track {:5.1} %", 100.0 * ep.progress);
+    let score = match (metric, ep.progress >= 0.0) {
+        (Metric::TrackPercent, true) => track,
+        (Metric::Return, true) => format!("return {:8.2}  {track}", ep.ret),
+        (_, false) => format!("return {:8.2}", ep.ret),
+    };
+    format!(
+        "episode {:4}  minute {:6.2}  {score}  steps {:4}  corrections {:4}  end {}",
         ep.index,
         ep.end_minute,
-        ep.ret,
         ep.steps,
         ep.corrections,
         end_name(ep.end)
-    );
+    )
+}
+
+/// Prints [`episode_line`] (on the printer thread, never the control thread).
+pub fn print_episode(ep: &EpisodeRecord, metric: Metric) {
+    println!("{}", episode_line(ep, metric));
 }
 
 /// Runs `f` with an episode sink that prints on a separate thread, lines led
@@ -114,4 +99,42 @@ pub fn with_printer<R>(print: bool, metric: Metric, f: impl FnOnce(&mut dyn Tick
         }
         r
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_episode_line_leads_with_the_worlds_metric() {
+        let ep = EpisodeRecord {
+            index: 3,
+            ret: 812.5,
+            steps: 900,
+            corrections: 40,
+            end_minute: 1.5,
+            end: None,
+            progress: 0.931,
+        };
+        let car = episode_line(&ep, Metric::Return);
+        assert!(
+            car.contains("return   812.50  track  93.1 %  steps  900"),
+            "{car}"
+        );
+        let duckie = episode_line(&ep, Metric::TrackPercent);
+        assert!(
+            duckie.contains("minute   1.50  track  93.1 %  steps"),
+            "{duckie}"
+        );
+        assert!(!duckie.contains("return"), "{duckie}");
+        let cartpole = episode_line(
+            &EpisodeRecord {
+                progress: -1.0,
+                ..ep
+            },
+            Metric::Return,
+        );
+        assert!(cartpole.contains("return   812.50  steps"), "{cartpole}");
+        assert!(!cartpole.contains("track"), "{cartpole}");
+    }
 }

@@ -112,7 +112,6 @@ pub fn run(a: Args) -> Result<(), String> {
         crate::progress::bar(a.tracks, "tracks")
     };
     for &s in &seeds {
-        bar.inc(1);
         let (score, steps, vis, tot, lap) = match a.driver {
             Driver::Teacher => {
                 let r = run_teacher_episode(&mut world, &mut follower, s);
@@ -150,6 +149,7 @@ pub fn run(a: Args) -> Result<(), String> {
             );
         }
         scores.push(score);
+        bar.inc(1);
     }
     bar.finish_and_clear();
     if scores.is_empty() {

@@ -16,9 +16,10 @@ pub struct Args {
 }
 
 /// The newest checkpoint in `dir` whose CRC and header check out
-/// (`--checkpoint-dir`'s `ckpt-<sequence>.dck` files), saying on stderr which
-/// newer ones it passed over; an error names the folder and what is wrong.
-pub fn newest_checkpoint(dir: &Path) -> Result<PathBuf, String> {
+/// (`--checkpoint-dir`'s `ckpt-<sequence>.dck` files), with the bytes read
+/// to check it, saying on stderr which newer ones it passed over; an error
+/// names the folder and what is wrong.
+pub fn newest_checkpoint(dir: &Path) -> Result<(PathBuf, Vec<u8>), String> {
     let files = dcoach_agent::session::list_checkpoints(dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?;
     if files.is_empty() {
@@ -27,16 +28,16 @@ pub fn newest_checkpoint(dir: &Path) -> Result<PathBuf, String> {
             dir.display()
         ));
     }
-    for (_, path) in &files {
-        let ok = std::fs::read(path)
+    for (_, path) in files {
+        let checked = std::fs::read(&path)
             .map_err(|e| e.to_string())
             .and_then(|b| {
                 checkpoint::inspect(&b)
-                    .map(|_| ())
+                    .map(|_| b)
                     .map_err(|e| e.to_string())
             });
-        match ok {
-            Ok(()) => return Ok(path.clone()),
+        match checked {
+            Ok(bytes) => return Ok((path, bytes)),
             Err(e) => eprintln!("note: {} passed over: {e}", path.display()),
         }
     }
@@ -47,14 +48,19 @@ pub fn newest_checkpoint(dir: &Path) -> Result<PathBuf, String> {
 }
 
 /// Whether `dir` holds checkpoints and no session log.
-pub fn is_checkpoint_dir(dir: &Path) -> bool {
-    let has = |ext: &str| {
-        std::fs::read_dir(dir).is_ok_and(|rd| {
-            rd.flatten()
-                .any(|e| e.path().extension().is_some_and(|x| x == ext))
-        })
+fn is_checkpoint_dir(dir: &Path) -> bool {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return false;
     };
-    has("dck") && !has("dlog")
+    let (mut dck, mut dlog) = (false, false);
+    for e in rd.flatten() {
+        match e.path().extension().and_then(|x| x.to_str()) {
+            Some("dck") => dck = true,
+            Some("dlog") => dlog = true,
+            _ => {}
+        }
+    }
+    dck && !dlog
 }
 
 /// One model file, or each part of a pixel-policy bundle (encoder, head,
@@ -228,9 +234,8 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
 pub fn run(a: Args) -> Result<(), String> {
     let name = a.file.display().to_string();
     if a.file.is_dir() && is_checkpoint_dir(&a.file) {
-        let newest = newest_checkpoint(&a.file)?;
+        let (newest, bytes) = newest_checkpoint(&a.file)?;
         println!("{}", newest.display());
-        let bytes = std::fs::read(&newest).map_err(|e| format!("{}: {e}", newest.display()))?;
         return inspect_checkpoint(&bytes).map_err(|e| format!("{}: {e}", newest.display()));
     }
     if a.file.is_dir() {

@@ -25,14 +25,13 @@ pub struct Args {
 fn read(p: &Option<PathBuf>, flag: &str) -> Result<Option<Vec<u8>>, String> {
     p.as_ref()
         .map(|p| {
-            let file = if p.is_dir() {
-                let f = crate::inspect::newest_checkpoint(p).map_err(|e| format!("{flag} {e}"))?;
+            if p.is_dir() {
+                let (f, bytes) =
+                    crate::inspect::newest_checkpoint(p).map_err(|e| format!("{flag} {e}"))?;
                 println!("{flag}: {}", f.display());
-                f
-            } else {
-                p.clone()
-            };
-            std::fs::read(&file).map_err(|e| format!("{flag} {}: {e}", file.display()))
+                return Ok(bytes);
+            }
+            std::fs::read(p).map_err(|e| format!("{flag} {}: {e}", p.display()))
         })
         .transpose()
 }

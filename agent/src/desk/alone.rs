@@ -104,6 +104,15 @@ impl AloneScore {
 
 pub use crate::console::Metric;
 
+/// What `world`'s episodes and scores measure: track % for Duckie, the
+/// return for Cart-Pole and Car Racing.
+pub fn metric(world: dcoach_sims::World) -> Metric {
+    match world {
+        dcoach_sims::World::Duckie => Metric::TrackPercent,
+        dcoach_sims::World::CartPole | dcoach_sims::World::CarRacing => Metric::Return,
+    }
+}
+
 /// Episodes (tracks) per score of the curve unless `--score-episodes`
 /// says: one per Duckie layout, Cart-Pole 5, Car Racing 2 tracks (a Car
 /// Racing episode is 1,000 rendered steps).

@@ -74,6 +74,13 @@ pub fn features_for(opts: &DeskOptions) -> Result<(Features, String), String> {
     ))
 }
 
+/// The world [`evaluate`] scores run `seed`'s policy on: seeded apart from
+/// training, its episode `k` on layout `k % 3` when `cfg.track` is `None`
+/// (`set_track(k)` then draws the start).
+pub fn scoring_world(cfg: DuckieConfig, seed: u64) -> DuckieWorld {
+    DuckieWorld::new(cfg, seed ^ 0xE7A1_D0C4_0000_0000)
+}
+
 /// Track fractions of the deployed policy (what `--save` writes and the
 /// robot drives; with `--average-ticks` the weight average) without
 /// teacher: `episodes` episodes cycling through the layouts, on a world
@@ -85,7 +92,7 @@ pub fn evaluate(
     seed: u64,
     episodes: u32,
 ) -> Result<Vec<f64>, String> {
-    let world = RefCell::new(DuckieWorld::new(cfg, seed ^ 0xE7A1_D0C4_0000_0000));
+    let world = RefCell::new(scoring_world(cfg, seed));
     let kin = Kinematics::DUCKIETOWN_DEFAULT;
     let mut obs = GrayObserver::new(DuckieCamera::new(&world), features.clone())?;
     let mut act = duckie::actuator(&world, kin);

@@ -534,11 +534,7 @@ pub fn run(a: Args) -> Result<(), String> {
 
     let seed = a.seed;
     // Episode lines as the desk runs print them.
-    let metric = if env == World::Duckie {
-        dcoach_agent::console::Metric::TrackPercent
-    } else {
-        dcoach_agent::console::Metric::Return
-    };
+    let metric = dcoach_agent::desk::alone::metric(env);
     let mut shown = Shown::default();
     let mut save_errors = Vec::new();
     let result: Result<ControlResult, String> = std::thread::scope(|scope| {
