@@ -120,7 +120,6 @@ while IFS=$'\t' read -r where doc; do
     case ${words[i]} in
       --out|--save|--summary|--json|-o|">")
         f=${words[i + 1]}
-        # shellcheck disable=SC2086
         (cd "$scratch" && compgen -G "$f" >/dev/null) \
           || { echo "doc_commands: $where: \"$doc\" did not write $f" >&2; exit 1; } ;;
     esac

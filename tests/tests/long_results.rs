@@ -13,15 +13,13 @@ fn threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// Cart-Pole, the paper's settings, seeds 0..29, 10 minutes: the goals of
-/// docs/results.md's table (mean return over seeds of the episodes ending
-/// in minutes 2, 5 and 10; the final policy alone).
-#[test]
-#[ignore = "long: 30 ten-minute Cart-Pole runs (scripts/test.sh --long)"]
-fn cartpole_meets_the_papers_curve_over_thirty_seeds() {
-    let base = DeskOptions {
+/// The world's default settings taught for 10 minutes, the final policy
+/// scored alone over `eval_episodes`.
+fn ten_minutes(sim: World, eval_episodes: u32) -> DeskOptions {
+    DeskOptions {
         world: desk::WorldOptions {
-            sim: World::CartPole,
+            sim,
+            eval_episodes,
             ..Default::default()
         },
         run: desk::RunOptions {
@@ -29,7 +27,16 @@ fn cartpole_meets_the_papers_curve_over_thirty_seeds() {
             ..Default::default()
         },
         ..DeskOptions::default()
-    };
+    }
+}
+
+/// Cart-Pole, the paper's settings, seeds 0..29, 10 minutes: the goals of
+/// docs/results.md's table (mean return over seeds of the episodes ending
+/// in minutes 2, 5 and 10; the final policy alone).
+#[test]
+#[ignore = "long: 30 ten-minute Cart-Pole runs (scripts/test.sh --long)"]
+fn cartpole_meets_the_papers_curve_over_thirty_seeds() {
+    let base = ten_minutes(World::CartPole, 10);
     let seeds: Vec<u64> = (0..30).collect();
     let results = run_seeds(&base, &seeds, threads()).unwrap();
     let c = curve(&results, 10);
@@ -60,18 +67,7 @@ fn cartpole_meets_the_papers_curve_over_thirty_seeds() {
 #[test]
 #[ignore = "long: 10 ten-minute Duckie runs scored on 150 episodes (scripts/test.sh --long)"]
 fn duckie_drives_alone_on_fresh_seeds_after_ten_minutes() {
-    let base = DeskOptions {
-        world: desk::WorldOptions {
-            sim: World::Duckie,
-            eval_episodes: 150,
-            ..Default::default()
-        },
-        run: desk::RunOptions {
-            minutes: 10.0,
-            ..Default::default()
-        },
-        ..DeskOptions::default()
-    };
+    let base = ten_minutes(World::Duckie, 150);
     let seeds: Vec<u64> = (100..110).collect();
     let results = run_seeds(&base, &seeds, threads()).unwrap();
     let finals: Vec<f64> = results
