@@ -180,6 +180,12 @@ pub trait LearnerHook<
     /// Called once when the run has ended, before the session writes its end
     /// record (off the tick: it may wait, e.g. for work it handed off).
     fn run_ended(&mut self) {}
+
+    /// True to hold the motors stopped and learn nothing this tick (the
+    /// session cannot keep its teaching: a full disk).
+    fn hold(&self) -> bool {
+        false
+    }
 }
 
 /// Two hooks called in order.
@@ -218,6 +224,10 @@ impl<
     fn run_ended(&mut self) {
         self.0.run_ended();
         self.1.run_ended();
+    }
+
+    fn hold(&self) -> bool {
+        self.0.hold() || self.1.hold()
     }
 }
 
@@ -579,6 +589,8 @@ where
     // A robot's monitor holds the motors until the teacher's START, at the
     // start and after every episode; ticks spent waiting belong to no episode.
     let mut waiting = hal.monitor.waits_for_start();
+    // Held while the session cannot keep its teaching (the hook says so).
+    let mut unsaved = false;
     let mut ep_return = 0.0f64;
     let mut ep_steps = 0u32;
     let mut ep_corrections = 0u32;
@@ -614,7 +626,13 @@ where
         // 2. act
         // Held stopped this tick (emergency stop, or waiting for START): no
         // action computed, nothing learned, whatever the teacher does now.
-        let held = estopped || waiting;
+        let was_unsaved = unsaved;
+        unsaved = hook.hold();
+        if was_unsaved && !unsaved && hal.monitor.waits_for_start() {
+            // Saving works again: the robot moves on the teacher's START.
+            waiting = true;
+        }
+        let held = estopped || waiting || unsaved;
         let waited = waiting;
         if sense_failed || held {
             if sense_failed {

@@ -54,6 +54,62 @@ pub struct SessionOptions {
     /// Records other threads hand the log (the teacher-free scores of a desk
     /// run), written as they come.
     pub inbox: Option<std::sync::Arc<LogInbox>>,
+    /// While checkpoints fail to be written (a full disk), hold the motors
+    /// stopped and learn nothing until one is written again or the teacher
+    /// ends the session (the robot, a person teaching); desk runs with a
+    /// simulated teacher go on and report it.
+    pub hold_when_unsaved: bool,
+    /// Seconds of run time between retries while checkpoints fail.
+    pub retry_every_s: f64,
+    /// Whether the teaching is being kept, shared with whoever shows it (the
+    /// teaching window's HUD).
+    pub health: std::sync::Arc<SaveHealth>,
+}
+
+/// Whether the session's checkpoints are being written: set by the I/O
+/// thread, read by the control thread (to hold the motors) and the HUD.
+#[derive(Debug)]
+pub struct SaveHealth {
+    failing: AtomicBool,
+    failures: AtomicU64,
+    saved_tick: AtomicU64,
+}
+
+impl Default for SaveHealth {
+    fn default() -> Self {
+        SaveHealth {
+            failing: AtomicBool::new(false),
+            failures: AtomicU64::new(0),
+            saved_tick: AtomicU64::new(u64::MAX),
+        }
+    }
+}
+
+impl SaveHealth {
+    /// True while the newest checkpoint write failed (teaching since
+    /// [`SaveHealth::saved_tick`] would be lost).
+    pub fn failing(&self) -> bool {
+        self.failing.load(Ordering::Acquire)
+    }
+    /// Checkpoint writes failed so far.
+    pub fn failures(&self) -> u64 {
+        self.failures.load(Ordering::Relaxed)
+    }
+    /// The tick the newest written checkpoint resumes at (`None`: none yet).
+    pub fn saved_tick(&self) -> Option<u64> {
+        match self.saved_tick.load(Ordering::Acquire) {
+            u64::MAX => None,
+            t => Some(t),
+        }
+    }
+    fn written(&self, tick: u64) {
+        self.saved_tick.store(tick, Ordering::Release);
+        self.failing.store(false, Ordering::Release);
+    }
+    fn failed(&self) {
+        self.failures.fetch_add(1, Ordering::Relaxed);
+        self.failing.store(true, Ordering::Release);
+    }
 }
 
 /// Records for the session log from threads other than the control thread
@@ -89,6 +145,9 @@ impl Default for SessionOptions {
             log_keep_segments: 16,
             wait_when_full: false,
             inbox: None,
+            hold_when_unsaved: false,
+            retry_every_s: 5.0,
+            health: Default::default(),
         }
     }
 }
@@ -104,6 +163,8 @@ pub enum SaveReason {
     Final,
     /// A signal (SIGTERM, SIGINT) stopped the session.
     Signal,
+    /// The previous write failed (a full disk): trying again.
+    Retry,
 }
 
 impl SaveReason {
@@ -114,6 +175,7 @@ impl SaveReason {
             SaveReason::Button => "button",
             SaveReason::Final => "final",
             SaveReason::Signal => "signal",
+            SaveReason::Retry => "retry",
         }
     }
 }
@@ -146,12 +208,23 @@ pub struct SessionStats {
     pub checkpoints_written: u64,
     /// The newest checkpoint written.
     pub last_checkpoint: Option<PathBuf>,
+    /// The tick the newest checkpoint written resumes at.
+    pub last_checkpoint_tick: Option<u64>,
+    /// Checkpoint writes that failed (each retried at the next due one).
+    pub checkpoint_failures: u64,
+    /// The last checkpoint asked for (the session's final one) failed: the
+    /// teaching after [`SessionStats::last_checkpoint_tick`] is not kept.
+    pub final_checkpoint_failed: bool,
+    /// The newest checkpoint write's error, if it failed.
+    pub last_checkpoint_error: Option<String>,
     /// Log records written.
     pub log_records: u64,
     /// Log records dropped because the queue was full.
     pub log_dropped: u64,
     /// Log segment files written.
     pub log_segments: u32,
+    /// Log writes that failed (a full disk).
+    pub log_failures: u64,
     /// I/O errors (the first few), e.g. a full disk.
     pub errors: Vec<String>,
 }
@@ -223,6 +296,10 @@ pub struct CheckpointHook<
     pending: Option<SaveReason>,
     wait: bool,
     meta: CheckpointMeta,
+    health: std::sync::Arc<SaveHealth>,
+    hold: bool,
+    retry_ns: u64,
+    next_retry_ns: u64,
     /// Snapshot statistics (control thread side).
     pub stats: SessionStats,
 }
@@ -329,10 +406,20 @@ impl<
             self.pending.get_or_insert(SaveReason::Interval);
             self.next_due_ns = end.run_ns + self.every_ns;
         }
+        // While writes fail, retry sooner than the interval (and with an
+        // interval of 0 too): space may have been freed.
+        if self.health.failing() && end.run_ns >= self.next_retry_ns {
+            self.pending.get_or_insert(SaveReason::Retry);
+            self.next_retry_ns = end.run_ns + self.retry_ns;
+        }
         if self.pending.is_some() {
             let wait = self.wait;
             self.take(end, learner, deferred, wait);
         }
+    }
+
+    fn hold(&self) -> bool {
+        self.hold && self.health.failing()
     }
 }
 
@@ -555,10 +642,17 @@ impl LogWriter {
     }
 }
 
+/// Counts a failed log write; prints the first and every 1,000th, keeps the first 8.
 fn note_err(stats: &mut SessionStats, what: &str, e: impl std::fmt::Display) {
+    stats.log_failures += 1;
+    let msg = format!("{what}: {e}");
+    if stats.log_failures == 1 || stats.log_failures.is_multiple_of(1000) {
+        eprintln!(
+            "dcoach session: {msg} ({} log writes failed so far)",
+            stats.log_failures
+        );
+    }
     if stats.errors.len() < 8 {
-        let msg = format!("{what}: {e}");
-        eprintln!("dcoach session: {msg}");
         stats.errors.push(msg);
     }
 }
@@ -671,8 +765,13 @@ pub fn with_session<
         pending: None,
         wait: opts.wait_when_full,
         meta,
+        health: opts.health.clone(),
+        hold: opts.hold_when_unsaved,
+        retry_ns: (opts.retry_every_s.max(0.1) * 1e9) as u64,
+        next_retry_ns: 0,
         stats: SessionStats::default(),
     };
+    let health = &*opts.health;
     let (r, io_stats) = std::thread::scope(|scope| {
         let io = std::thread::Builder::new()
             .name("dcoach-io".into())
@@ -730,8 +829,20 @@ pub fn with_session<
                                 });
                             match res {
                                 Ok(n) => {
+                                    if health.failing() {
+                                        eprintln!(
+                                            "dcoach session: checkpoint {} written: teaching is kept again (tick {}, after {} failed writes)",
+                                            path.display(),
+                                            job.meta.tick,
+                                            health.failures()
+                                        );
+                                    }
+                                    health.written(job.meta.tick);
                                     st.checkpoints_written += 1;
                                     st.last_checkpoint = Some(path.clone());
+                                    st.last_checkpoint_tick = Some(job.meta.tick);
+                                    st.final_checkpoint_failed = false;
+                                    st.last_checkpoint_error = None;
                                     if job.meta.sequence >= keep {
                                         for (seq, p) in list_checkpoints(dir).unwrap_or_default() {
                                             if seq + keep <= job.meta.sequence {
@@ -763,7 +874,30 @@ pub fn with_session<
                                     }
                                 }
                                 Err(e) => {
-                                    note_err(&mut st, &format!("checkpoint {}", path.display()), e)
+                                    let first = !health.failing();
+                                    health.failed();
+                                    st.checkpoint_failures += 1;
+                                    st.final_checkpoint_failed = true;
+                                    let msg = format!("checkpoint {}: {e}", path.display());
+                                    if first {
+                                        // Each run of failures is reported at once.
+                                        eprintln!(
+                                            "dcoach session: TEACHING NOT SAVED: {msg}; {}; retrying{}",
+                                            match health.saved_tick() {
+                                                Some(t) => format!("the newest checkpoint holds tick {t}"),
+                                                None => "no checkpoint written yet".into(),
+                                            },
+                                            if opts.hold_when_unsaved {
+                                                "; motors held stopped until a checkpoint is written (free space) or the session is ended"
+                                            } else {
+                                                ""
+                                            }
+                                        );
+                                    }
+                                    if st.errors.len() < 8 {
+                                        st.errors.push(msg.clone());
+                                    }
+                                    st.last_checkpoint_error = Some(msg);
                                 }
                             }
                         }
@@ -1080,6 +1214,11 @@ pub fn summary_json(
         "stop": format!("{stop:?}"),
         "checkpoints_written": st.checkpoints_written,
         "last_checkpoint": st.last_checkpoint.as_ref().map(|p| p.display().to_string()),
+        "last_checkpoint_tick": st.last_checkpoint_tick,
+        "checkpoint_failures": st.checkpoint_failures,
+        "final_checkpoint_failed": st.final_checkpoint_failed,
+        "last_checkpoint_error": st.last_checkpoint_error,
+        "log_failures": st.log_failures,
         "checkpoint_deferred_ticks": st.checkpoint_deferred,
         "snapshot_us": {
             "count": st.snapshots,

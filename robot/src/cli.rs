@@ -25,7 +25,9 @@ and the summary are written to a fresh folder runs/duckie-YYYYMMDD-HHMMSS/
 /// What `--help` shows below the flags.
 const AFTER: &str = "\
 SIGTERM or SIGINT stops the motors, writes a checkpoint and exits; a second
-signal exits at once. docs/usage.md describes every command.";
+signal exits at once. Exit status 3: the run could not keep all of its
+teaching (a checkpoint, --save or --summary not written: a full disk).
+docs/usage.md describes every command.";
 
 /// `dcoach-robot`'s command line.
 #[derive(Parser)]

@@ -479,6 +479,10 @@ pub fn fresh_run_dir(root: &Path, world: World, unix_s: u64) -> PathBuf {
     dir
 }
 
+/// Exit status of a run that could not keep all of its teaching (a full
+/// disk): its final checkpoint, `--save` or `--summary` was not written.
+pub const EXIT_UNSAVED: u8 = 3;
+
 /// Puts the run's policy and summary into `out`, or into a fresh folder
 /// under `runs/` when the flags do not name both files; returns the folder.
 fn place_files(opts: &mut DeskOptions, out: Option<PathBuf>) -> Result<Option<PathBuf>, String> {
@@ -588,10 +592,11 @@ pub fn run(
                 }
             );
             println!("weights sha256 {}", r.weights_sha256);
-            if let Some(p) = &opts.run.save {
+            let kept = |flag: &str| !r.unsaved.iter().any(|u| u.starts_with(flag));
+            if let Some(p) = opts.run.save.as_ref().filter(|_| kept("--save")) {
                 println!("policy saved to {}", p.display());
             }
-            if let Some(p) = &opts.run.summary {
+            if let Some(p) = opts.run.summary.as_ref().filter(|_| kept("--summary")) {
                 println!("summary written to {}", p.display());
             }
             if let Some(d) = &folder {
@@ -606,14 +611,25 @@ pub fn run(
                 println!("stopped by a signal; motors stopped");
             }
             if let Some(p) = ss["last_checkpoint"].as_str() {
+                // The tick the file itself holds, not the run's last.
                 println!(
-                    "checkpoint {p} at tick {} ({} written, snapshot max {:.1} us)",
-                    ss["final_tick"],
+                    "checkpoint {p} at tick {} ({} written, {} failed, snapshot max {:.1} us)",
+                    ss["last_checkpoint_tick"],
                     ss["checkpoints_written"],
+                    ss["checkpoint_failures"],
                     ss["snapshot_us"]["max"].as_f64().unwrap_or(0.0)
                 );
             }
-            ExitCode::SUCCESS
+            if r.unsaved.is_empty() {
+                return ExitCode::SUCCESS;
+            }
+            for u in &r.unsaved {
+                eprintln!("dcoach-robot: NOT KEPT: {u}");
+            }
+            eprintln!(
+                "dcoach-robot: the run did not keep all of its teaching; free space (or fix the path) and resume from the newest checkpoint, which the lines above name"
+            );
+            ExitCode::from(EXIT_UNSAVED)
         }
         Err(e) => {
             eprintln!("dcoach-robot: {e}");

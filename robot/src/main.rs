@@ -54,7 +54,11 @@ fn robot_main(r: &RunArgs) -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("dcoach-robot: {e}");
-            ExitCode::FAILURE
+            if e.starts_with(dcoach_robot::robot::NOT_KEPT) {
+                ExitCode::from(3)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -61,6 +61,10 @@ impl EpisodeMonitor for RobotMonitor {
 #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
 pub use drivers::{robot_session, run_robot, RobotOptions};
 
+/// How a robot run's error begins when it could not keep all of its
+/// teaching (`dcoach-robot` then exits with status 3, as a desk run does).
+pub const NOT_KEPT: &str = "the session did not keep all of its teaching";
+
 #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
 mod drivers {
     use super::*;
@@ -126,6 +130,8 @@ mod drivers {
         }
         sess.stop = sess.stop.or(opts.stop);
         sess.opts.wait_when_full = false;
+        // A robot that cannot keep its teaching stops and waits (full disk).
+        sess.opts.hold_when_unsaved = true;
         sess
     }
 
@@ -194,7 +200,7 @@ mod drivers {
         let kin = cfg.kinematics;
         let gp_cfg = cfg.gamepad.clone();
         let policy = cfg.paths.policy.clone();
-        let (learner, report) = std::thread::scope(|scope| {
+        let (learner, (report, saved)) = std::thread::scope(|scope| {
             std::thread::Builder::new()
                 .name("dcoach-tick".into())
                 .stack_size(64 << 20)
@@ -261,7 +267,6 @@ mod drivers {
                             sink,
                             &mut (),
                         )
-                        .map(|(r, _)| r)
                     })?;
                     Ok::<_, String>((learner, report))
                 })
@@ -289,10 +294,32 @@ mod drivers {
             let _ = std::fs::create_dir_all(dir);
         }
         let bytes = dcoach_agent::gray_observer::policy_bytes(weights.as_ref(), &learner)?;
-        dcoach_agent::files::write_atomic(&path, &bytes)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        eprintln!("dcoach-robot: policy saved to {}", path.display());
-        Ok(())
+        let policy_saved = dcoach_agent::files::write_atomic(&path, &bytes);
+        if policy_saved.is_ok() {
+            eprintln!("dcoach-robot: policy saved to {}", path.display());
+        }
+        if saved.checkpoint_failures > 0 {
+            eprintln!(
+                "dcoach-robot: {} checkpoint writes failed this session; the newest checkpoint written holds tick {}",
+                saved.checkpoint_failures,
+                saved.last_checkpoint_tick.map_or("none".into(), |t| t.to_string())
+            );
+        }
+        match (policy_saved, saved.final_checkpoint_failed) {
+            (Ok(()), false) => Ok(()),
+            (p, _) => Err(format!(
+                "{}:{}{}; free space and restart: it resumes from the newest checkpoint",
+                super::NOT_KEPT,
+                match p {
+                    Err(e) => format!(" policy {}: {e};", path.display()),
+                    Ok(()) => String::new(),
+                },
+                match (&saved.last_checkpoint_error, saved.final_checkpoint_failed) {
+                    (Some(e), true) => format!(" the final checkpoint was not written ({e})"),
+                    _ => String::new(),
+                }
+            )),
+        }
     }
 }
 
@@ -315,6 +342,10 @@ mod tests {
             Some(std::path::Path::new("/data/ck"))
         );
         assert!(!s.opts.wait_when_full);
+        assert!(
+            s.opts.hold_when_unsaved,
+            "a robot that cannot save must stop"
+        );
         let mut o = RobotOptions::default();
         o.session.opts.log_dir = Some("elsewhere".into());
         assert_eq!(

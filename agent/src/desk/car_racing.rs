@@ -521,7 +521,7 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     );
     let final_returns: Vec<f64> = scores.iter().map(|s| s.score).collect();
     let sha = crate::files::learner_sha256(&learner);
-    if let Some(path) = &opts.run.save {
+    let policy = || {
         let es = EncoderWeights::shape();
         let ps = car_racing::shape_of::<S>();
         let mut buf = vec![
@@ -538,9 +538,9 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         let params: Vec<&[f32]> = heads.iter().map(|h| h.params()).collect();
         let n = model::write_bundle(&es, weights.params(), &ps, &params, deployment, &mut buf)
             .map_err(|e| e.to_string())?;
-        crate::files::write_atomic(path, &buf[..n])
-            .map_err(|e| format!("--save {}: {e}", path.display()))?;
-    }
+        buf.truncate(n);
+        Ok(buf)
+    };
     let mut summary = summary::summary_json(&summary::SummaryParts {
         opts,
         rate_hz: rate,
@@ -570,13 +570,14 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     summary["config"]["motion_frames"] = json!(motion_frames::<S>());
     summary["config"]["teaching_tracks"] = json!(teaching_tracks);
     summary["deployed_symmetric"] = json!(deployment == Deployment::Symmetric);
-    summary::write_summary(opts, &summary)?;
-    Ok(DeskResult {
+    Ok(summary::finish(
+        opts,
+        policy,
         summary,
         report,
         final_returns,
-        weights_sha256: sha,
-    })
+        sha,
+    ))
 }
 
 #[cfg(test)]

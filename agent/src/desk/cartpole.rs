@@ -4,7 +4,7 @@
 use super::options::*;
 use super::summary::*;
 use crate::console::with_printer;
-use crate::files::{params_sha256, write_atomic};
+use crate::files::params_sha256;
 use crate::learner::LearnerConfig;
 use crate::mapping::FeedbackMapping;
 use crate::model;
@@ -154,13 +154,14 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         opts.world.eval_episodes,
     );
     let sha = params_sha256(learner.policy.params());
-    if let Some(path) = &opts.run.save {
+    let policy = || {
         let shape = cartpole::shape();
         let mut buf = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
         let n = model::write_model(&shape, learner.deployed().params(), &mut buf)
             .map_err(|e| e.to_string())?;
-        write_atomic(path, &buf[..n]).map_err(|e| format!("--save {}: {e}", path.display()))?;
-    }
+        buf.truncate(n);
+        Ok(buf)
+    };
     let summary = summary_json(&SummaryParts {
         opts,
         rate_hz: rate,
@@ -178,11 +179,12 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         track_fraction: false,
         alone: super::alone::summary_json(&curve, plan, super::alone::Metric::Return),
     });
-    write_summary(opts, &summary)?;
-    Ok(DeskResult {
+    Ok(super::summary::finish(
+        opts,
+        policy,
         summary,
         report,
         final_returns,
-        weights_sha256: sha,
-    })
+        sha,
+    ))
 }

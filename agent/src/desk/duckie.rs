@@ -249,11 +249,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     })?;
     let final_returns: Vec<f64> = final_fracs.iter().map(|f| 100.0 * f).collect();
     let sha = crate::files::params_sha256(learner.policy.params());
-    if let Some(path) = &opts.run.save {
-        let bytes = policy_bytes(features.weights(), &learner)?;
-        crate::files::write_atomic(path, &bytes)
-            .map_err(|e| format!("--save {}: {e}", path.display()))?;
-    }
+    let policy = || policy_bytes(features.weights(), &learner);
     let mut summary = summary::summary_json(&summary::SummaryParts {
         opts,
         rate_hz: rate,
@@ -281,13 +277,14 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
     summary["final_track_fraction"] = json!(final_fracs);
     summary["final_track_fraction_mean"] = json!(summary::mean(&final_fracs));
     summary["realtime_setup"] = json!(rt.map(|r| r.describe()));
-    summary::write_summary(opts, &summary)?;
-    Ok(DeskResult {
+    Ok(summary::finish(
+        opts,
+        policy,
         summary,
         report,
         final_returns,
-        weights_sha256: sha,
-    })
+        sha,
+    ))
 }
 
 /// The task names `--task` accepts.

@@ -20,6 +20,9 @@ pub struct DeskResult {
     pub final_returns: Vec<f64>,
     /// SHA-256 of the final policy parameters (little-endian f32).
     pub weights_sha256: String,
+    /// What the run could not keep, each naming the file and the error
+    /// (`--save`, `--summary`, the final checkpoint); empty when all was kept.
+    pub unsaved: Vec<String>,
 }
 
 /// p50, p99, max and mean of `w`, microseconds.
@@ -148,12 +151,53 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
     })
 }
 
-/// Writes the summary to `--summary` when asked.
-pub fn write_summary(opts: &DeskOptions, summary: &Value) -> Result<(), String> {
-    if let Some(path) = &opts.run.summary {
-        let text = serde_json::to_string_pretty(summary).map_err(|e| e.to_string())?;
-        write_atomic(path, text.as_bytes())
-            .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+/// Writes `--save` (the policy file's bytes, or why they could not be made)
+/// when asked, then the summary, each whatever became of the other (a full
+/// disk must not cost the summary or the policy); the summary's `unsaved`
+/// lists what was not kept, with the final checkpoint when it failed.
+pub fn finish(
+    opts: &DeskOptions,
+    policy: impl FnOnce() -> Result<Vec<u8>, String>,
+    mut summary: Value,
+    report: RunReport,
+    final_returns: Vec<f64>,
+    weights_sha256: String,
+) -> DeskResult {
+    let mut unsaved = Vec::new();
+    if let Some(path) = &opts.run.save {
+        if let Err(e) = policy().and_then(|b| write_atomic(path, &b).map_err(|e| e.to_string())) {
+            unsaved.push(format!("--save {}: {e}", path.display()));
+        }
     }
-    Ok(())
+    let ss = &summary["session"];
+    if ss["final_checkpoint_failed"] == true {
+        unsaved.push(format!(
+            "the final checkpoint: {}; {}",
+            ss["last_checkpoint_error"]
+                .as_str()
+                .unwrap_or("write failed"),
+            match ss["last_checkpoint_tick"].as_u64() {
+                Some(t) => format!(
+                    "the newest checkpoint written ({}) holds tick {t} of {}",
+                    ss["last_checkpoint"].as_str().unwrap_or("?"),
+                    ss["final_tick"]
+                ),
+                None => "no checkpoint of this run was written".into(),
+            }
+        ));
+    }
+    summary["unsaved"] = json!(unsaved);
+    if let Some(path) = &opts.run.summary {
+        let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
+        if let Err(e) = write_atomic(path, text.as_bytes()) {
+            unsaved.push(format!("--summary {}: {e}", path.display()));
+        }
+    }
+    DeskResult {
+        summary,
+        report,
+        final_returns,
+        weights_sha256,
+        unsaved,
+    }
 }

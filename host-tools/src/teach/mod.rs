@@ -343,7 +343,8 @@ fn teach_session<
         ends.episodes,
         run_cfg.rate_hz,
         run_cfg.learning,
-    );
+    )
+    .with_health(dsess.opts.health.clone());
     let record = start_record(preset, seed, env, start);
     let (report, session) = session::run_session(
         learner,
@@ -444,6 +445,8 @@ pub fn run(a: Args) -> Result<(), String> {
             ),
             // Only on S and at the end, as a person decides.
             checkpoint_every_s: 0.0,
+            // A person teaching is told at once and the world waits.
+            hold_when_unsaved: true,
             log_dir: Some(a.log.clone().unwrap_or_else(|| base.join("log"))),
             ..SessionOptions::default()
         },

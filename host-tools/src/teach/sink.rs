@@ -43,6 +43,7 @@ pub struct TeachSink<'q, W> {
     corrections: u64,
     saves: u32,
     last_wake: u64,
+    health: Option<std::sync::Arc<dcoach_agent::session::SaveHealth>>,
     /// Intervals between consecutive ticks' records, nanoseconds.
     pub tick_interval: WorkStats,
 }
@@ -73,8 +74,15 @@ impl<'q, W: Capture> TeachSink<'q, W> {
             corrections: 0,
             saves: 0,
             last_wake: 0,
+            health: None,
             tick_interval: WorkStats::default(),
         }
+    }
+
+    /// Shows whether the session's checkpoints are being written.
+    pub fn with_health(mut self, h: std::sync::Arc<dcoach_agent::session::SaveHealth>) -> Self {
+        self.health = Some(h);
+        self
     }
 
     /// Ticks that carried a correction.
@@ -146,6 +154,10 @@ impl<W: Capture> TickSink for TeachSink<'_, W> {
         s.corrections_minute = self.bins.iter().sum();
         s.corrections_total = self.corrections;
         s.saves = self.saves;
+        if let Some(h) = &self.health {
+            s.not_saving = h.failing();
+            s.saved_tick = h.saved_tick();
+        }
         self.capture.capture(s);
         self.frames.publish();
         if rec.end.is_some() {

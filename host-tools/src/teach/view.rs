@@ -67,6 +67,11 @@ pub struct Snapshot {
     pub corrections_total: u64,
     /// Checkpoints requested with S so far.
     pub saves: u32,
+    /// The newest checkpoint write failed (a full disk): the world is held
+    /// and the teaching since [`Snapshot::saved_tick`] is not kept yet.
+    pub not_saving: bool,
+    /// The tick the newest written checkpoint holds (`None`: none yet).
+    pub saved_tick: Option<u64>,
     /// The world's numbers (Cart-Pole: x, x', theta, theta').
     pub world: [f64; 8],
     /// The world's frame (Car Racing: 96×96×3), sized once at start.
@@ -90,6 +95,8 @@ impl Snapshot {
             corrections_minute: 0,
             corrections_total: 0,
             saves: 0,
+            not_saving: false,
+            saved_tick: None,
             world: [0.0; 8],
             pixels: vec![0; pixels],
         }
@@ -220,10 +227,11 @@ fn hud(c: &mut Canvas<'_>, layout: &Layout, s: &Snapshot, fps: f64) {
         y += 24;
     }
     // Held still before an episode: the row says which key starts it.
-    let (label, st, col) = match (s.waiting, s.learning) {
-        (true, _) => ("WAITING", "ENTER", ARROW_ON),
-        (false, true) => ("LEARNING", "ON", GREEN),
-        (false, false) => ("LEARNING", "PAUSED", RED),
+    let (label, st, col) = match (s.not_saving, s.waiting, s.learning) {
+        (true, _, _) => ("NOT SAVING", "HELD", RED),
+        (_, true, _) => ("WAITING", "ENTER", ARROW_ON),
+        (_, _, true) => ("LEARNING", "ON", GREEN),
+        (_, _, false) => ("LEARNING", "PAUSED", RED),
     };
     c.text(x, y, 2, label, GREY);
     c.text(PANEL_X + 224 - text_width(st, 2), y, 2, st, col);
@@ -258,6 +266,17 @@ fn hud(c: &mut Canvas<'_>, layout: &Layout, s: &Snapshot, fps: f64) {
     c.text(x, 556, 1, &rate, GREY);
     let saves = format!("TICK {}  SAVES {}", s.tick, s.saves);
     c.text(x, 568, 1, &saves, GREY);
+    if s.not_saving {
+        // A full disk: say it where the teacher looks, until a write works.
+        c.rect(PANEL_X, 506, (WIN_W - VIEW) as i32, 40, RED);
+        c.text(x, 512, 1, "CHECKPOINT WRITE FAILED", WHITE);
+        let kept = match s.saved_tick {
+            Some(t) => format!("KEPT UP TO TICK {t}"),
+            None => "NOTHING KEPT YET".into(),
+        };
+        c.text(x, 524, 1, &kept, WHITE);
+        c.text(x, 536, 1, "FREE DISK SPACE  SEE CONSOLE", WHITE);
+    }
     c.text(x, 580, 1, "ENTER GO  SPACE END  P PAUSE", GREY);
     c.text(x, 590, 1, "S SAVE  ESC QUIT", GREY);
 }
@@ -288,4 +307,35 @@ fn arrow(c: &mut Canvas<'_>, dir: u8, col: Rgb) {
     };
     let p = |u: f64, v: f64| [cx + ux * u - uy * v, cy + uy * u + ux * v];
     c.poly(&[p(g, -half), p(g + l, 0.0), p(g, half)], col);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hud_says_when_checkpoints_fail_and_what_is_kept() {
+        let layout = super::super::layout(dcoach_sims::World::CartPole);
+        let mut s = Snapshot::new(0);
+        let red_rows = |s: &Snapshot| {
+            let mut px = vec![0u32; WIN_W * WIN_H];
+            draw(&mut px, &layout, s, 30.0);
+            (500..550)
+                .filter(|y| px[y * WIN_W + PANEL_X as usize + 4] == RED)
+                .count()
+        };
+        assert_eq!(red_rows(&s), 0, "a band while saving works");
+        s.not_saving = true;
+        s.saved_tick = Some(904);
+        assert_eq!(red_rows(&s), 40);
+        // The band's text differs with what is kept.
+        let mut a = vec![0u32; WIN_W * WIN_H];
+        draw(&mut a, &layout, &s, 30.0);
+        s.saved_tick = None;
+        let mut b = vec![0u32; WIN_W * WIN_H];
+        draw(&mut b, &layout, &s, 30.0);
+        let differ =
+            (520..534).any(|y| a[y * WIN_W..(y + 1) * WIN_W] != b[y * WIN_W..(y + 1) * WIN_W]);
+        assert!(differ);
+    }
 }
