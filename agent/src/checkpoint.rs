@@ -71,6 +71,11 @@ pub const FORMAT: Format = Format {
     newest: FORMAT_VERSION,
 };
 
+/// The widest layer (and input) a checkpoint may claim.
+pub const MAX_WIDTH: u32 = 1 << 16;
+/// The largest correction buffer a checkpoint may claim, pairs.
+pub const MAX_BUFFER: u32 = 1 << 24;
+
 /// A preset's identity: name and learner shape.
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct PresetShape {
@@ -109,6 +114,17 @@ impl PresetShape {
     pub fn name(&self) -> &str {
         let end = self.name.iter().position(|b| *b == 0).unwrap_or(NAME_LEN);
         core::str::from_utf8(&self.name[..end]).unwrap_or("?")
+    }
+    /// Whether a learner of this shape can exist: 1 to [`MAX_DIMS`] action
+    /// dimensions, widths 1 to [`MAX_WIDTH`], a buffer up to [`MAX_BUFFER`]
+    /// pairs (a checked header can still hold any numbers).
+    pub fn possible(&self) -> bool {
+        let w = |v: u32| (1..=MAX_WIDTH).contains(&v);
+        (1..=crate::mapping::MAX_DIMS as u32).contains(&self.a)
+            && w(self.s)
+            && w(self.h1)
+            && w(self.h2)
+            && self.k <= MAX_BUFFER
     }
     /// Policy parameter count.
     pub fn params(&self) -> usize {
@@ -192,6 +208,9 @@ pub struct CheckpointInfo {
 pub enum CheckpointError {
     /// The file's frame: its length, magic, version or checksum.
     Frame(FrameError),
+    /// The header claims a learner that cannot exist (e.g. more action
+    /// dimensions than any preset has).
+    ImpossibleShape(PresetShape),
     /// A valid checkpoint of another preset.
     PresetMismatch {
         /// Preset in the file.
@@ -224,6 +243,11 @@ impl fmt::Display for CheckpointError {
             CheckpointError::PresetMismatch { file, expected } => write!(
                 f,
                 "checkpoint is for another preset: the file holds {file} but this run uses {expected}; pick a checkpoint directory of this preset or start fresh"
+            ),
+            CheckpointError::ImpossibleShape(p) => write!(
+                f,
+                "checkpoint header claims {p}, which no learner can have (action dimensions 1..={}, widths 1..={MAX_WIDTH}); the file is damaged or not a dcoach checkpoint",
+                crate::mapping::MAX_DIMS
             ),
             CheckpointError::BadPayload => write!(
                 f,
@@ -630,6 +654,9 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     FORMAT.check_sealed(bytes, expected)?;
     let e = expected - 4;
     let preset = preset_of(bytes);
+    if !preset.possible() {
+        return Err(CheckpointError::ImpossibleShape(preset));
+    }
     let mut r = Reader {
         b: &bytes[..e],
         at: HEADER_LEN,
@@ -637,6 +664,7 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     let n = r.u32()? as usize;
     let blob = r.take(n)?;
     let (meta, config, optimizer, stats, _rng) = decode_blob(version, blob)?;
+
     r.take(n.next_multiple_of(4) - n)?;
     let p = r.u32()? as usize;
     if p != preset.params() {
@@ -1104,6 +1132,34 @@ mod tests {
         assert_eq!(a.policy.params(), b.policy.params());
         assert_eq!(a.deployed().params(), b.deployed().params());
         assert_eq!(a.stats, b.stats);
+    }
+
+    #[test]
+    fn a_sealed_header_claiming_an_impossible_shape_is_refused_not_a_panic() {
+        // Consistent in every length (8-8-248-9 has cartpole's 4545
+        // parameters; the buffer is empty) and resealed: only the action
+        // count (9 > MAX_DIMS) is impossible.
+        let l = taught(1, 0);
+        let mut buf = [0u8; capacity::<4, 64, 64, 1, 200, 0>()];
+        let n = write(&l, "cartpole", &CheckpointMeta::default(), &mut buf).unwrap();
+        for (at, v) in [(36, 8u32), (40, 8), (44, 248), (48, 9)] {
+            buf[at..at + 4].copy_from_slice(&v.to_le_bytes());
+        }
+        crate::frame::seal(&mut buf, n - 4);
+        let e = inspect(&buf[..n]).unwrap_err();
+        assert!(
+            matches!(e, CheckpointError::ImpossibleShape(p) if p.a == 9),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("action dimensions 1..=8"), "{e}");
+        let mut p = vec![0f32; 4545];
+        assert!(read_policy(&buf[..n], &mut p).is_err());
+        // The same file with a possible shape passes.
+        buf[48..52].copy_from_slice(&1u32.to_le_bytes());
+        buf[44..48].copy_from_slice(&64u32.to_le_bytes());
+        buf[36..44].copy_from_slice(&[4, 0, 0, 0, 64, 0, 0, 0]);
+        crate::frame::seal(&mut buf, n - 4);
+        assert!(inspect(&buf[..n]).is_ok());
     }
 
     #[test]

@@ -37,6 +37,42 @@ pub fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()>
     Ok(())
 }
 
+/// The largest model, encoder, policy bundle or checkpoint file dcoach
+/// reads, bytes (the largest it writes is a few tens of MB).
+pub const MAX_MODEL_BYTES: u64 = 256 << 20;
+/// The largest session-log segment dcoach reads, bytes (`--log-max-mb`
+/// is held below it).
+pub const MAX_LOG_SEGMENT_BYTES: u64 = 1 << 30;
+/// The largest text file (settings, calibration, summary) dcoach reads, bytes.
+pub const MAX_TEXT_BYTES: u64 = 16 << 20;
+
+/// Reads the file at `path`, refusing one of more than `max` bytes before
+/// holding more than that in memory: a character device that never ends
+/// (`/dev/zero`) or a wrong file cannot fill the memory.
+pub fn read_bounded(path: &std::path::Path, max: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let f = std::fs::File::open(path)?;
+    let hint = f.metadata().map_or(0, |m| m.len()).min(max);
+    let mut v = Vec::with_capacity(hint as usize);
+    f.take(max + 1).read_to_end(&mut v)?;
+    if v.len() as u64 > max {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "more than {} MiB, the most dcoach reads of such a file (a device or the wrong file?)",
+                max >> 20
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+/// [`read_bounded`] as UTF-8 text.
+pub fn read_text_bounded(path: &std::path::Path, max: u64) -> std::io::Result<String> {
+    String::from_utf8(read_bounded(path, max)?)
+        .map_err(|_| std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text"))
+}
+
 /// SHA-256 of a parameter slice (little-endian f32), hex.
 pub fn params_sha256(params: &[f32]) -> String {
     sha256_hex([params])

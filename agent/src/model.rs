@@ -182,6 +182,17 @@ pub enum ModelError {
         /// Code in the record.
         code: u32,
     },
+    /// A bundle claiming more heads than any dcoach writes.
+    TooManyHeads {
+        /// [`MAX_BUNDLE_HEADS`].
+        max: usize,
+    },
+    /// A whole model file (an encoder alone, a plain policy) given where a
+    /// pixel-policy bundle is read.
+    NotABundle {
+        /// The file's shape.
+        file: Shape,
+    },
     /// A bundle with another number of heads than the reader takes.
     HeadCount {
         /// Policy heads in the bundle.
@@ -209,6 +220,18 @@ impl fmt::Display for ModelError {
             ModelError::UnknownDeployment { code } => write!(
                 f,
                 "the bundle's deployment record has code {code}, which this build does not know (0 network alone, 1 symmetric); use a matching dcoach"
+            ),
+            ModelError::TooManyHeads { max } => write!(
+                f,
+                "the bundle holds more than {max} policy heads, more than any dcoach writes; the file is damaged or not a dcoach bundle"
+            ),
+            ModelError::NotABundle { file } => write!(
+                f,
+                "the file is a whole model of its own ({file}), not a pixel-policy bundle (an encoder followed by policy heads, as a desk run's --save writes); {}",
+                match file.kind {
+                    ModelKind::Encoder => "an encoder goes under paths.encoder / --encoder",
+                    _ => "a plain policy drives a state world (Cart-Pole), not a camera",
+                }
             ),
             ModelError::HeadCount { found, expected } => write!(
                 f,
@@ -371,13 +394,36 @@ pub fn bundle_len(
         + deployment.record_len()
 }
 
+/// The most policy heads a bundle may hold (dcoach writes up to 3).
+pub const MAX_BUNDLE_HEADS: usize = 8;
+
+/// The length of the whole, checksummed model file at the start of `bytes`
+/// (its declared length checked against the bytes there).
+fn whole_part(bytes: &[u8]) -> Result<usize, ModelError> {
+    let n = declared_len(bytes)?;
+    if n > bytes.len() {
+        return Err(ModelError::Frame(FrameError::Truncated {
+            expected: n,
+            found: bytes.len(),
+        }));
+    }
+    read_shape(&bytes[..n])?;
+    Ok(n)
+}
+
 /// Policy heads in a pixel-policy bundle: the policy files after its
-/// encoder (headers checked; contents are checked by [`read_bundle`]).
+/// encoder, each checked whole (length, checksum) before a caller sizes
+/// anything by the count, at most [`MAX_BUNDLE_HEADS`].
 pub fn bundle_heads(bytes: &[u8]) -> Result<usize, ModelError> {
-    let mut at = declared_len(bytes)?.min(bytes.len());
+    let mut at = whole_part(bytes)?;
     let mut heads = 0;
     while at < bytes.len() && check_prelude(&bytes[at..])? == ModelKind::Policy {
-        at += declared_len(&bytes[at..])?.min(bytes.len() - at);
+        if heads == MAX_BUNDLE_HEADS {
+            return Err(ModelError::TooManyHeads {
+                max: MAX_BUNDLE_HEADS,
+            });
+        }
+        at += whole_part(&bytes[at..])?;
         heads += 1;
     }
     Ok(heads)
@@ -397,9 +443,17 @@ pub fn read_bundle(
 ) -> Result<Deployment, ModelError> {
     let found = bundle_heads(bytes)?;
     let n = declared_len(bytes)?.min(bytes.len());
+    let first = read_shape(&bytes[..n])?;
+    if first.kind != ModelKind::Encoder {
+        // A whole model file of its own, not a bundle.
+        return Err(ModelError::NotABundle { file: first });
+    }
     read_model(&bytes[..n], enc_shape, enc_params)?;
     let mut rest = &bytes[n..];
     if found == 0 {
+        if rest.is_empty() {
+            return Err(ModelError::NotABundle { file: first });
+        }
         // No policy file after the encoder: say what is there instead.
         let m = declared_len(rest)?.min(rest.len());
         return Err(ModelError::ShapeMismatch {

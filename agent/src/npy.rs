@@ -95,10 +95,22 @@ impl NpyWriter {
     }
 }
 
+/// The longest `.npy` header read, bytes (numpy writes at most a few hundred).
+pub const MAX_HEADER: usize = 1 << 16;
+
 /// Reads an `.npy` of little-endian `float32` in C order: (shape, values).
 pub fn read_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
     let what = |m: &str| format!("{}: {m}", path.display());
     let mut f = std::fs::File::open(path).map_err(|e| what(&e.to_string()))?;
+    // Every length below is checked against the bytes the file holds
+    // before anything is allocated for it.
+    let meta = f.metadata().map_err(|e| what(&e.to_string()))?;
+    if !meta.is_file() {
+        return Err(what(
+            "not a regular file; pass a .npy file written by `dcoach explore`",
+        ));
+    }
+    let file_len = meta.len();
     let mut pre = [0u8; 10];
     f.read_exact(&mut pre)
         .map_err(|_| what("too short for a .npy file"))?;
@@ -117,6 +129,12 @@ pub fn read_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
         }
         v => return Err(what(&format!(".npy format version {v} is not supported"))),
     };
+    let prefix = if pre[6] == 1 { 10 } else { 12 };
+    if hlen > MAX_HEADER || (prefix + hlen) as u64 > file_len {
+        return Err(what(&format!(
+            "header length {hlen} is impossible for a file of {file_len} bytes (at most {MAX_HEADER}); the file is damaged"
+        )));
+    }
     let mut h = vec![0u8; hlen];
     f.read_exact(&mut h).map_err(|_| what("truncated header"))?;
     let h = String::from_utf8_lossy(&h);
@@ -144,18 +162,22 @@ pub fn read_f32(path: &Path) -> Result<(Vec<usize>, Vec<f32>), String> {
         .filter(|t| !t.is_empty())
         .map(|t| t.parse().map_err(|_| what("header shape is malformed")))
         .collect::<Result<_, _>>()?;
-    let n: usize = shape.iter().product();
-    let mut bytes = Vec::new();
-    f.read_to_end(&mut bytes)
-        .map_err(|e| what(&e.to_string()))?;
-    if bytes.len() != 4 * n {
-        return Err(what(&format!(
-            "holds {} data bytes but its shape {:?} needs {}; the file is truncated or damaged",
-            bytes.len(),
-            shape,
-            4 * n
-        )));
-    }
+    let data = file_len - (prefix + hlen) as u64;
+    let n = shape
+        .iter()
+        .try_fold(1u64, |n, d| n.checked_mul(*d as u64))
+        .filter(|n| n.checked_mul(4) == Some(data))
+        .ok_or_else(|| {
+            what(&format!(
+                "holds {data} data bytes but its shape {shape:?} needs {}; the file is truncated or damaged",
+                shape
+                    .iter()
+                    .try_fold(4u64, |n, d| n.checked_mul(*d as u64))
+                    .map_or("more than 2^64".into(), |b| b.to_string())
+            ))
+        })? as usize;
+    let mut bytes = vec![0u8; 4 * n];
+    f.read_exact(&mut bytes).map_err(|e| what(&e.to_string()))?;
     let vals = bytes
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
@@ -187,6 +209,22 @@ mod tests {
         std::fs::write(&p, &bytes[..bytes.len() - 2]).unwrap();
         let e = read_f32(&p).unwrap_err();
         assert!(e.contains("truncated"), "{e}");
+        // A 12-byte file claiming a 4 GB header allocates nothing for it.
+        let mut tiny = bytes[..12].to_vec();
+        tiny[6] = 2;
+        tiny[8..12].copy_from_slice(&u32::MAX.to_le_bytes());
+        std::fs::write(&p, &tiny).unwrap();
+        let e = read_f32(&p).unwrap_err();
+        assert!(e.contains("header length 4294967295 is impossible"), "{e}");
+        // A shape whose size overflows is refused, not wrapped.
+        let mut big = header(&[1 << 40, 1 << 40]);
+        big.extend_from_slice(&[0; 8]);
+        std::fs::write(&p, &big).unwrap();
+        let e = read_f32(&p).unwrap_err();
+        assert!(e.contains("more than 2^64"), "{e}");
+        // A device is not read at all.
+        let e = read_f32(Path::new("/dev/zero")).unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -32,6 +32,9 @@ pub struct ReplayOutcome {
     pub checkpoint: Option<(u64, bool)>,
     /// Why the log ended early, if it did (a crash cut the last record).
     pub log_cut: Option<String>,
+    /// The damage the replay stopped at (bytes skipped in the middle of the
+    /// log, ticks lost), if any: then it is not exact.
+    pub damaged: Option<String>,
 }
 
 impl ReplayOutcome {
@@ -44,6 +47,7 @@ impl ReplayOutcome {
                 .as_ref()
                 .is_none_or(|s| *s == self.weights_sha256)
             && self.checkpoint.is_none_or(|c| c.1)
+            && self.damaged.is_none()
     }
 }
 
@@ -192,6 +196,7 @@ fn replay_on_this_thread<
         started_from,
         checkpoint: None,
         log_cut: log.segments.iter().find_map(|s| s.stopped_early.clone()),
+        damaged: None,
     };
     let compare =
         |learner: &Learner<S, H1, H2, A, K, X>, tick: u64| -> Result<(u64, bool), String> {
@@ -206,6 +211,12 @@ fn replay_on_this_thread<
         };
     for e in log.entries() {
         match e {
+            LogEntry::Damaged { .. } => {
+                // The ticks in the damage are gone: the learner cannot be
+                // followed past it.
+                out.damaged = Some(log.damage().join("; "));
+                break;
+            }
             LogEntry::Dropped(n) => {
                 return Err(format!(
                     "{n} records were dropped while logging (the I/O thread fell behind); this log cannot be replayed exactly"
@@ -284,7 +295,7 @@ fn replay_on_this_thread<
     if check_at == Some(expect_t) && out.checkpoint.is_none() {
         out.checkpoint = Some(compare(&learner, expect_t)?);
     }
-    if let (Some(at), None) = (check_at, out.checkpoint) {
+    if let (Some(at), None, None) = (check_at, out.checkpoint, &out.damaged) {
         return Err(format!(
             "--checkpoint holds tick {at}, outside this log's ticks {}..{expect_t}",
             start["start"]["tick"]

@@ -188,7 +188,7 @@ impl<C: Camera, const S: usize> Observer<S> for PixelObserver<C> {
 
 /// Reads an encoder model file.
 pub fn load_encoder(path: &std::path::Path) -> Result<EncoderWeights, String> {
-    let bytes = std::fs::read(path).map_err(|e| {
+    let bytes = crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES).map_err(|e| {
         format!(
             "encoder {}: {e}; pass a file written by `dcoach train-encoder`",
             path.display()
@@ -213,7 +213,8 @@ pub fn load_pixel_policy(
 
 /// The bytes of the pixel-policy file at `path`.
 pub fn read_pixel_policy(path: &std::path::Path) -> Result<Vec<u8>, String> {
-    std::fs::read(path).map_err(|e| format!("policy {}: {e}", path.display()))
+    crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES)
+        .map_err(|e| format!("policy {}: {e}", path.display()))
 }
 
 /// Decodes `bytes`, the pixel policy read from `path`, into the encoder and

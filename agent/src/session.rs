@@ -501,7 +501,7 @@ fn newest_valid<
     }
     let mut refused = Vec::new();
     for (_, path) in &files {
-        let bytes = match std::fs::read(path) {
+        let bytes = match crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES) {
             Ok(b) => b,
             Err(e) => {
                 refused.push((path.clone(), e.to_string()));
@@ -1044,7 +1044,8 @@ pub fn prepare<
         (ResumeMode::Fresh, _) | (ResumeMode::Auto, None) => None,
         (ResumeMode::Auto, Some(d)) => newest_valid(d, preset, learner)?,
         (ResumeMode::From(p), _) => {
-            let bytes = std::fs::read(p).map_err(|e| format!("--resume {}: {e}", p.display()))?;
+            let bytes = crate::files::read_bounded(p, crate::files::MAX_MODEL_BYTES)
+                .map_err(|e| format!("--resume {}: {e}", p.display()))?;
             let meta = checkpoint::restore(&bytes, preset, learner)
                 .map_err(|e| format!("--resume {}: {e}", p.display()))?;
             let r = Resumed {

@@ -309,6 +309,14 @@ pub enum LogEntry {
     Dropped(u64),
     /// A teacher-free score of the policy (tick, minute, results).
     Score(Value),
+    /// Damaged bytes skipped (a flipped byte, a torn write): `skipped`
+    /// bytes from byte `at` of the segment; the records after them read.
+    Damaged {
+        /// Segment byte where the damage starts.
+        at: usize,
+        /// Bytes skipped to the next whole record.
+        skipped: usize,
+    },
 }
 
 /// A segment read back.
@@ -415,7 +423,57 @@ fn decode_episode(p: &[u8]) -> Option<EpisodeRecord> {
     (c.at == p.len()).then_some(e)
 }
 
+/// The longest record read, bytes (the largest a session writes is a few KB).
+pub const MAX_RECORD: usize = 1 << 20;
+
+/// Why no record could be read at a position.
+enum NoRecord {
+    /// It runs past the end of the file (a crash or power loss while writing).
+    Cut,
+    /// Its length, checksum or contents are wrong (damage).
+    Bad(&'static str),
+}
+
+/// The record at byte `at` of a segment and the position after it.
+fn record_at(bytes: &[u8], at: usize) -> Result<(LogEntry, usize), NoRecord> {
+    let nb = bytes.get(at..at + 4).ok_or(NoRecord::Cut)?;
+    let n = u32::from_le_bytes(nb.try_into().unwrap_or([0; 4])) as usize;
+    if n == 0 || n > MAX_RECORD {
+        return Err(NoRecord::Bad("impossible length"));
+    }
+    let body = bytes.get(at + 4..at + 4 + n + 4).ok_or(NoRecord::Cut)?;
+    let (content, crc) = body.split_at(n);
+    if !(kind::START..=kind::SCORE).contains(&content[0]) {
+        return Err(NoRecord::Bad("unknown kind"));
+    }
+    let stored = u32::from_le_bytes(crc.try_into().unwrap_or([0; 4]));
+    if CRC32.checksum(content) != stored {
+        return Err(NoRecord::Bad("checksum"));
+    }
+    let payload = &content[1..];
+    let json = |p: &[u8]| serde_json::from_slice::<Value>(p).ok();
+    let entry = match content[0] {
+        kind::START => json(payload).map(LogEntry::Start),
+        kind::TICK => decode_tick(payload).map(LogEntry::Tick),
+        kind::EPISODE => decode_episode(payload).map(LogEntry::Episode),
+        kind::CHECKPOINT => json(payload).map(LogEntry::Checkpoint),
+        kind::END => json(payload).map(LogEntry::End),
+        kind::SCORE => json(payload).map(LogEntry::Score),
+        _ => payload
+            .try_into()
+            .ok()
+            .map(|b| LogEntry::Dropped(u64::from_le_bytes(b))),
+    };
+    entry
+        .map(|e| (e, at + 4 + n + 4))
+        .ok_or(NoRecord::Bad("contents do not parse"))
+}
+
 /// Parses a segment file's bytes; `Err` when it is not a session log at all.
+/// Damage in the middle (a flipped byte, a torn write) is skipped up to the
+/// next record that reads whole and marked by a [`LogEntry::Damaged`]; a
+/// last record cut short, or damage nothing readable follows, ends the
+/// segment ([`Segment::stopped_early`]).
 pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
     FORMAT
         .version(bytes, HEADER_LEN)
@@ -426,51 +484,37 @@ pub fn parse_segment(bytes: &[u8]) -> Result<Segment, String> {
     let mut at = HEADER_LEN;
     let mut stopped_early = None;
     while at < bytes.len() {
-        let Some(nb) = bytes.get(at..at + 4) else {
-            stopped_early = Some(format!(
-                "record at byte {at} cut short (crash while writing)"
-            ));
-            break;
-        };
-        let n = u32::from_le_bytes(nb.try_into().unwrap_or([0; 4])) as usize;
-        let Some(body) = bytes.get(at + 4..at + 4 + n + 4).filter(|_| n >= 1) else {
-            stopped_early = Some(format!(
-                "record at byte {at} cut short (crash while writing)"
-            ));
-            break;
-        };
-        let (content, crc) = body.split_at(n);
-        let stored = u32::from_le_bytes(crc.try_into().unwrap_or([0; 4]));
-        if CRC32.checksum(content) != stored {
-            stopped_early = Some(format!("record at byte {at} is damaged (checksum)"));
-            break;
-        }
-        let payload = &content[1..];
-        let json = |p: &[u8]| serde_json::from_slice::<Value>(p).ok();
-        let entry = match content[0] {
-            kind::START => json(payload).map(LogEntry::Start),
-            kind::TICK => decode_tick(payload).map(LogEntry::Tick),
-            kind::EPISODE => decode_episode(payload).map(LogEntry::Episode),
-            kind::CHECKPOINT => json(payload).map(LogEntry::Checkpoint),
-            kind::END => json(payload).map(LogEntry::End),
-            kind::SCORE => json(payload).map(LogEntry::Score),
-            kind::DROPPED => payload
-                .try_into()
-                .ok()
-                .map(|b| LogEntry::Dropped(u64::from_le_bytes(b))),
-            _ => None,
-        };
-        match entry {
-            Some(e) => entries.push(e),
-            None => {
-                stopped_early = Some(format!(
-                    "record at byte {at} (kind {}) does not parse",
-                    content[0]
-                ));
-                break;
+        match record_at(bytes, at) {
+            Ok((e, next)) => {
+                entries.push(e);
+                at = next;
+            }
+            Err(why) => {
+                // The next position a whole record reads from (a false match
+                // needs a CRC-32 to agree by chance: 1 in 4 billion).
+                match (at + 1..bytes.len()).find(|p| record_at(bytes, *p).is_ok()) {
+                    Some(p) => {
+                        entries.push(LogEntry::Damaged {
+                            at,
+                            skipped: p - at,
+                        });
+                        at = p;
+                    }
+                    None => {
+                        stopped_early = Some(match why {
+                            NoRecord::Cut => format!(
+                                "the record at byte {at} is cut short: the session was writing it when it stopped (crash or power loss)"
+                            ),
+                            NoRecord::Bad(what) => format!(
+                                "the record at byte {at} is damaged ({what}) and none of the {} bytes after it reads",
+                                bytes.len() - at
+                            ),
+                        });
+                        break;
+                    }
+                }
             }
         }
-        at += 4 + n + 4;
     }
     Ok(Segment {
         index,
@@ -533,7 +577,7 @@ impl SessionLog {
                 .unwrap_or(0);
             (path.to_path_buf(), newest, first)
         } else {
-            let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let bytes = read_segment(path)?;
             let seg = parse_segment(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
             let dir = path
                 .parent()
@@ -549,14 +593,13 @@ impl SessionLog {
             if !p.exists() {
                 if segments.is_empty() && path.is_file() {
                     // A renamed single file.
-                    let bytes =
-                        std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+                    let bytes = read_segment(path)?;
                     segments.push(parse_segment(&bytes)?);
                     files.push(path.to_path_buf());
                 }
                 break;
             }
-            let bytes = std::fs::read(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let bytes = read_segment(&p)?;
             segments.push(parse_segment(&bytes).map_err(|e| format!("{}: {e}", p.display()))?);
             files.push(p);
             idx += 1;
@@ -594,6 +637,53 @@ impl SessionLog {
         self.segments.iter().flat_map(|s| s.entries.iter())
     }
 
+    /// Each stretch of damage, in words: the file, where, how many bytes,
+    /// and which ticks it cost; and each segment that ends early.
+    pub fn damage(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut last_tick = None;
+        for (f, seg) in self.files.iter().zip(&self.segments) {
+            let mut pending: Option<(usize, usize)> = None;
+            let mut note = |gap: (usize, usize), before: Option<u64>, after: Option<u64>| {
+                let lost = match (before, after) {
+                    (Some(b), Some(a)) if a > b + 1 => format!("ticks {}..{} lost", b + 1, a - 1),
+                    (_, Some(_)) => "no tick lost".to_string(),
+                    (_, None) => "the ticks after it in this file lost".to_string(),
+                };
+                out.push(format!(
+                    "{}: damaged at byte {}: {} bytes skipped, {lost}",
+                    f.display(),
+                    gap.0,
+                    gap.1
+                ));
+            };
+            for e in &seg.entries {
+                match e {
+                    LogEntry::Damaged { at, skipped } => {
+                        if let Some(g) = pending.take() {
+                            note(g, last_tick, None);
+                        }
+                        pending = Some((*at, *skipped));
+                    }
+                    LogEntry::Tick(t) => {
+                        if let Some(g) = pending.take() {
+                            note(g, last_tick, Some(t.t));
+                        }
+                        last_tick = Some(t.t);
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(g) = pending.take() {
+                note(g, last_tick, None);
+            }
+            if let Some(why) = &seg.stopped_early {
+                out.push(format!("{}: ends early: {why}", f.display()));
+            }
+        }
+        out
+    }
+
     /// Every tick in order.
     pub fn ticks(&self) -> impl Iterator<Item = &LoggedTick> {
         self.entries().filter_map(|e| match e {
@@ -601,6 +691,13 @@ impl SessionLog {
             _ => None,
         })
     }
+}
+
+/// The bytes of the log segment at `path`, at most
+/// [`crate::files::MAX_LOG_SEGMENT_BYTES`].
+fn read_segment(path: &Path) -> Result<Vec<u8>, String> {
+    crate::files::read_bounded(path, crate::files::MAX_LOG_SEGMENT_BYTES)
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 #[cfg(test)]

@@ -241,10 +241,49 @@ fn a_bundle_of_several_heads_reads_back_whole_and_a_one_head_reader_refuses_it()
         ),
         Err(ModelError::Frame(FrameError::Checksum { .. }))
     ));
-    // No policy file at all after the encoder.
+    // No policy file at all after the encoder: an encoder alone, named so.
     let enc_only = &two[..es.file_len(3)];
+    let e = read(enc_only).unwrap_err();
+    assert!(matches!(e, ModelError::NotABundle { .. }), "{e:?}");
+    assert!(e.to_string().contains("paths.encoder"), "{e}");
+    // A plain policy file where a bundle is read: named, not "truncated".
+    let (_, plain) = policy_file();
+    let e = read(&plain).unwrap_err();
+    assert!(matches!(e, ModelError::NotABundle { .. }), "{e:?}");
+    assert!(e.to_string().contains("policy 4-64-64-1"), "{e}");
+    assert!(!e.to_string().contains("truncated"), "{e}");
+}
+
+#[test]
+fn a_bundle_is_sized_by_its_bytes_not_by_what_its_headers_claim() {
+    use dcoach_agent::model::{bundle_heads, MAX_BUNDLE_HEADS};
+    let (_, one) = bundle(dcoach_agent::model::Deployment::Alone);
+    let enc = &one[..Shape::new(ModelKind::Encoder, &[3]).file_len(3)];
+    // Thousands of tiny, valid head files (a 1-wide "policy" of no
+    // parameters) after the encoder: refused by count before anything is
+    // sized by it.
+    let tiny_shape = Shape::new(ModelKind::Policy, &[1]);
+    let mut tiny = vec![0u8; tiny_shape.file_len(0)];
+    write_model(&tiny_shape, &[], &mut tiny).unwrap();
+    let mut many = enc.to_vec();
+    for _ in 0..40_000 {
+        many.extend_from_slice(&tiny);
+    }
+    assert!(many.len() < 1 << 20);
+    let e = bundle_heads(&many).unwrap_err();
+    assert_eq!(
+        e,
+        ModelError::TooManyHeads {
+            max: MAX_BUNDLE_HEADS
+        }
+    );
+    // A head header claiming 2^28 parameters in a file of a few hundred bytes.
+    let mut claim = enc.to_vec();
+    let mut head = tiny.clone();
+    head[16..20].copy_from_slice(&(1u32 << 28).to_le_bytes());
+    claim.extend_from_slice(&head);
     assert!(matches!(
-        read(enc_only),
+        bundle_heads(&claim),
         Err(ModelError::Frame(FrameError::Truncated { .. }))
     ));
 }

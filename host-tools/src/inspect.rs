@@ -2,7 +2,7 @@
 
 use clap::Args as ClapArgs;
 use dcoach_agent::checkpoint;
-use dcoach_agent::files::params_sha256;
+use dcoach_agent::files::{params_sha256, read_bounded, MAX_LOG_SEGMENT_BYTES, MAX_MODEL_BYTES};
 use dcoach_agent::model;
 use dcoach_agent::session_log::{self, LogEntry};
 use std::path::{Path, PathBuf};
@@ -29,7 +29,7 @@ pub fn newest_checkpoint(dir: &Path) -> Result<(PathBuf, Vec<u8>), String> {
         ));
     }
     for (_, path) in files {
-        let checked = std::fs::read(&path)
+        let checked = read_bounded(&path, MAX_MODEL_BYTES)
             .map_err(|e| e.to_string())
             .and_then(|b| {
                 checkpoint::inspect(&b)
@@ -175,16 +175,18 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
     for (f, s) in log.files.iter().zip(&log.segments) {
         let size = std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
         println!(
-            "  segment {} {}: {} records, {} bytes{}",
+            "  segment {} {}: {} records, {} bytes",
             s.index,
             f.display(),
-            s.entries.len(),
+            s.entries
+                .iter()
+                .filter(|e| !matches!(e, LogEntry::Damaged { .. }))
+                .count(),
             size,
-            s.stopped_early
-                .as_ref()
-                .map(|e| format!(" (ends early: {e})"))
-                .unwrap_or_default()
         );
+    }
+    for d in log.damage() {
+        println!("  DAMAGE: {d}");
     }
     println!(
         "  preset {}, seed {}, recorded on {}, starts at tick {}{}",
@@ -225,7 +227,12 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
             "  ended: {} after {} ticks, weights_sha256 {}",
             e["stop"], e["ticks"], e["weights_sha256"]
         ),
-        None => println!("  no end record: the session did not close cleanly (crash, power loss)"),
+        None if log.damage().is_empty() => {
+            println!("  no end record: the session did not close cleanly (crash, power loss)")
+        }
+        None => println!(
+            "  no end record: the session did not close cleanly, or its end is in the damage above"
+        ),
     }
     Ok(())
 }
@@ -241,7 +248,8 @@ pub fn run(a: Args) -> Result<(), String> {
     if a.file.is_dir() {
         return inspect_log(&a.file).map_err(|e| format!("{name}: {e}"));
     }
-    let bytes = std::fs::read(&a.file).map_err(|e| format!("{name}: {e}"))?;
+    // No dcoach file is larger (a log is read segment by segment below).
+    let bytes = read_bounded(&a.file, MAX_LOG_SEGMENT_BYTES).map_err(|e| format!("{name}: {e}"))?;
     let r = if bytes.starts_with(&model::MAGIC) {
         inspect_model(&bytes)
     } else if bytes.starts_with(&checkpoint::MAGIC) {

@@ -128,9 +128,23 @@ pub fn run(a: Args) -> Result<(), String> {
                 LogEntry::End(v) => json!({"kind": "end", "end": v}),
                 LogEntry::Dropped(n) => json!({"kind": "dropped", "count": n}),
                 LogEntry::Score(v) => json!({"kind": "score", "score": v}),
+                LogEntry::Damaged { at, skipped } => {
+                    json!({"kind": "damaged", "at_byte": at, "bytes_skipped": skipped})
+                }
             };
             io(writeln!(out, "{v}"))?;
         }
     }
-    io(out.flush())
+    io(out.flush())?;
+    // Everything readable is out; a damaged log is said, and fails the command.
+    let damage = log.damage();
+    for d in &damage {
+        eprintln!("dcoach log export: {d}");
+    }
+    match damage.len() {
+        0 => Ok(()),
+        n => Err(format!(
+            "the log is damaged in {n} place(s) (above); every record that reads was exported"
+        )),
+    }
 }

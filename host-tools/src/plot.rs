@@ -535,7 +535,9 @@ pub fn series_from_summary(v: &serde_json::Value, metric: &str) -> Result<Curves
 pub fn run(a: Args) -> Result<(), String> {
     let cv = match summary_path(&a.log) {
         Some(p) => {
-            let text = std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+            let text =
+                dcoach_agent::files::read_text_bounded(&p, dcoach_agent::files::MAX_TEXT_BYTES)
+                    .map_err(|e| format!("{}: {e}", p.display()))?;
             let v: serde_json::Value = serde_json::from_str(&text)
                 .map_err(|e| format!("{}: not a JSON summary ({e})", p.display()))?;
             series_from_summary(&v, &a.metric).map_err(|e| format!("{}: {e}", p.display()))?

@@ -31,7 +31,8 @@ fn read(p: &Option<PathBuf>, flag: &str) -> Result<Option<Vec<u8>>, String> {
                 println!("{flag}: {}", f.display());
                 return Ok(bytes);
             }
-            std::fs::read(p).map_err(|e| format!("{flag} {}: {e}", p.display()))
+            dcoach_agent::files::read_bounded(p, dcoach_agent::files::MAX_MODEL_BYTES)
+                .map_err(|e| format!("{flag} {}: {e}", p.display()))
         })
         .transpose()
 }
@@ -100,6 +101,12 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(c) = &out.log_cut {
         println!("note: the log ends early: {c} (replayed up to there)");
     }
+    if let Some(d) = &out.damaged {
+        println!(
+            "DAMAGED: {d}; replayed the {} ticks before the damage, not past it",
+            out.ticks
+        );
+    }
     if out.action_mismatches == 0 && out.report_mismatches == 0 {
         println!("actions: every logged action reproduced bit for bit");
     } else {
@@ -133,6 +140,8 @@ pub fn run(a: Args) -> Result<(), String> {
     if out.exact() {
         println!("replay: EXACT");
         Ok(())
+    } else if out.damaged.is_some() {
+        Err("replay: NOT EXACT: the log is damaged, so the session cannot be followed to its end (the lines above say where)".into())
     } else {
         Err("replay: the replayed learner differs from the session".into())
     }

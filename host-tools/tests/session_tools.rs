@@ -512,3 +512,63 @@ fn eval_drives_a_pixel_policy_as_its_file_records() {
     );
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_log_with_a_flipped_byte_in_the_middle_is_read_past_the_damage_and_said_damaged() {
+    let d = tmp("damaged-log");
+    desk_run(&d, 1.0);
+    let seg = std::fs::read_dir(d.join("log"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "dlog"))
+        .unwrap();
+    let mut bytes = std::fs::read(&seg).unwrap();
+    let whole = dcoach_agent::session_log::parse_segment(&bytes).unwrap();
+    let ticks = |s: &dcoach_agent::session_log::Segment| {
+        s.entries
+            .iter()
+            .filter(|e| matches!(e, dcoach_agent::session_log::LogEntry::Tick(_)))
+            .count()
+    };
+    let total = ticks(&whole);
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0x10;
+    std::fs::write(&seg, &bytes).unwrap();
+    // Every record but the damaged one still reads, the end record too.
+    let back = dcoach_agent::session_log::parse_segment(&bytes).unwrap();
+    assert_eq!(ticks(&back), total - 1);
+    assert!(back.stopped_early.is_none());
+    let log_s = d.join("log").display().to_string();
+    let (ok, out, err) = run(&["inspect", &log_s]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("DAMAGE: ") && out.contains("bytes skipped, ticks "),
+        "{out}"
+    );
+    assert!(
+        out.contains("ended: "),
+        "the end record after the damage: {out}"
+    );
+    assert!(!out.contains("crash"), "{out}");
+    // Export writes every record that reads, warns, and fails.
+    let csv = d.join("ticks.csv");
+    let (ok, _, err) = run(&[
+        "log",
+        "export",
+        &log_s,
+        "--csv",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(!ok, "export of a damaged log exits 0");
+    assert!(err.contains("damaged at byte"), "{err}");
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count();
+    assert_eq!(rows, 1 + total - 1);
+    // Replay stops at the damage and does not say EXACT.
+    let (ok, out, err) = run(&["replay", &log_s]);
+    assert!(!ok, "{out}");
+    assert!(!out.contains("replay: EXACT"), "{out}");
+    assert!(out.contains("DAMAGED: "), "{out}");
+    assert!(err.contains("NOT EXACT"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}

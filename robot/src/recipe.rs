@@ -209,7 +209,7 @@ fn flag_value(v: &toml::Value) -> Result<String, String> {
 /// `given` (the command line's own flags) sets itself.
 pub fn flags(path: &Path, given: &[String]) -> Result<Vec<String>, String> {
     let name = path.display();
-    let text = std::fs::read_to_string(path).map_err(|e| {
+    let text = dcoach_agent::files::read_text_bounded(path, dcoach_agent::files::MAX_TEXT_BYTES).map_err(|e| {
         format!("--settings {name}: cannot read the settings file: {e}; write one with --print-settings > {name}")
     })?;
     let table: toml::Table = text
