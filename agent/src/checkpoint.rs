@@ -208,6 +208,9 @@ pub struct CheckpointInfo {
 pub enum CheckpointError {
     /// The file's frame: its length, magic, version or checksum.
     Frame(FrameError),
+    /// The weights (or their average, or the optimiser's moments) hold NaN
+    /// or infinities.
+    NotFinite,
     /// The header claims a learner that cannot exist (e.g. more action
     /// dimensions than any preset has).
     ImpossibleShape(PresetShape),
@@ -248,6 +251,10 @@ impl fmt::Display for CheckpointError {
                 f,
                 "checkpoint header claims {p}, which no learner can have (action dimensions 1..={}, widths 1..={MAX_WIDTH}); the file is damaged or not a dcoach checkpoint",
                 crate::mapping::MAX_DIMS
+            ),
+            CheckpointError::NotFinite => write!(
+                f,
+                "checkpoint holds NaN or infinite weights (the session's learning diverged); resume from an older checkpoint (--resume FILE)"
             ),
             CheckpointError::BadPayload => write!(
                 f,
@@ -670,7 +677,15 @@ pub fn inspect(bytes: &[u8]) -> Result<CheckpointInfo, CheckpointError> {
     if p != preset.params() {
         return Err(CheckpointError::BadPayload);
     }
-    r.take(16 * p)?;
+    let arrays = r.take(16 * p)?;
+    // Weights, average and optimiser moments: a diverged run's NaN must not
+    // be resumed into motor commands.
+    if arrays
+        .chunks_exact(4)
+        .any(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
+    {
+        return Err(CheckpointError::NotFinite);
+    }
     let buffer_len = r.u32()? as usize;
     let buffer_appended = r.u64()?;
     let pair = 4 * (preset.s as usize + preset.a as usize);
@@ -1160,6 +1175,13 @@ mod tests {
         buf[36..44].copy_from_slice(&[4, 0, 0, 0, 64, 0, 0, 0]);
         crate::frame::seal(&mut buf, n - 4);
         assert!(inspect(&buf[..n]).is_ok());
+        // A NaN weight, resealed: refused.
+        let at = params_at(&buf[..n]) + 4 * 7;
+        buf[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        crate::frame::seal(&mut buf, n - 4);
+        assert_eq!(inspect(&buf[..n]).unwrap_err(), CheckpointError::NotFinite);
+        let mut l2 = cartpole::Learner::new(cartpole::config(), 3);
+        assert!(restore(&buf[..n], "cartpole", &mut l2).is_err());
     }
 
     #[test]

@@ -182,6 +182,15 @@ pub enum ModelError {
         /// Code in the record.
         code: u32,
     },
+    /// A valid file whose weights are NaN or infinite (a diverged training).
+    NotFinite {
+        /// The file's shape.
+        file: Shape,
+        /// The first such weight.
+        index: usize,
+        /// How many there are.
+        count: usize,
+    },
     /// A bundle claiming more heads than any dcoach writes.
     TooManyHeads {
         /// [`MAX_BUNDLE_HEADS`].
@@ -220,6 +229,10 @@ impl fmt::Display for ModelError {
             ModelError::UnknownDeployment { code } => write!(
                 f,
                 "the bundle's deployment record has code {code}, which this build does not know (0 network alone, 1 symmetric); use a matching dcoach"
+            ),
+            ModelError::NotFinite { file, index, count } => write!(
+                f,
+                "the {file} holds {count} NaN or infinite weights (the first is number {index}): its training diverged or its input held NaN; train it again"
             ),
             ModelError::TooManyHeads { max } => write!(
                 f,
@@ -319,6 +332,17 @@ pub fn read_model(bytes: &[u8], expected: &Shape, params: &mut [f32]) -> Result<
                 .try_into()
                 .unwrap_or([0; 4]),
         );
+    }
+    // A sealed file of NaN or infinite weights (a diverged training) would
+    // drive the motors with NaN.
+    if let Some(index) = params.iter().position(|p| !p.is_finite()) {
+        let count = params.iter().filter(|p| !p.is_finite()).count();
+        params.fill(0.0);
+        return Err(ModelError::NotFinite {
+            file: shape,
+            index,
+            count,
+        });
     }
     Ok(())
 }

@@ -619,7 +619,9 @@ where
 
         // 1. sense
         let (stamp, sense_failed) = match hal.observer.observe(&mut s) {
-            Ok(st) => (st, false),
+            // A NaN or infinite input (a broken sensor, an encoder gone
+            // wrong) would act and learn NaN: treated as a failed sensing.
+            Ok(st) => (st, !s.iter().all(|v| v.is_finite())),
             Err(_) => (Stamp::default(), true),
         };
         let sense_ns = work_start.elapsed().as_nanos() as u64;

@@ -287,3 +287,28 @@ fn a_bundle_is_sized_by_its_bytes_not_by_what_its_headers_claim() {
         Err(ModelError::Frame(FrameError::Truncated { .. }))
     ));
 }
+
+#[test]
+fn a_sealed_file_of_nan_weights_is_refused_at_load() {
+    let (mut p, _) = policy_file();
+    p.params_mut()[17] = f32::NAN;
+    p.params_mut()[40] = f32::INFINITY;
+    let shape = cartpole::shape();
+    let mut buf = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
+    write_model(&shape, p.params(), &mut buf).unwrap();
+    let mut q: cartpole::Policy = bytemuck::Zeroable::zeroed();
+    let e = read_model(&buf, &shape, q.params_mut()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ModelError::NotFinite {
+                index: 17,
+                count: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("2 NaN or infinite weights"), "{e}");
+    assert!(q.params().iter().all(|v| *v == 0.0), "nothing half-loaded");
+}

@@ -375,12 +375,37 @@ fn write_png(
 /// Writes the encoder of `ae` as an agent model file at `path` (atomically).
 pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderWeights, String> {
     let w = ae.export().map_err(ce)?;
+    if let Some(i) = w.params().iter().position(|p| !p.is_finite()) {
+        return Err(format!(
+            "{}: not written: training diverged (encoder weight {i} is {}); lower --lr or check the frames",
+            path.display(),
+            w.params()[i]
+        ));
+    }
     let shape = EncoderWeights::shape();
     let mut buf = vec![0u8; shape.file_len(EncoderWeights::PARAMS)];
     let n = model::write_model(&shape, w.params(), &mut buf).map_err(|e| e.to_string())?;
     dcoach_agent::files::write_atomic(path, &buf[..n])
         .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(w)
+}
+
+/// Refuses frames holding NaN, infinities or values outside 0..=1 (gray
+/// levels), naming the first frame and pixel: they would train an encoder
+/// of NaN weights.
+pub fn check_frames(path: &std::path::Path, data: &[f32]) -> Result<(), String> {
+    match data.iter().position(|v| !(0.0..=1.0).contains(v)) {
+        None => Ok(()),
+        Some(i) => Err(format!(
+            "{}: frame {} pixel ({}, {}) is {} ({} such values); gray frames hold 0..1: the recording is damaged, record it again (or --limit to the frames before)",
+            path.display(),
+            i / INPUT,
+            i % INPUT / 64,
+            i % 64,
+            data[i],
+            data.iter().filter(|v| !(0.0..=1.0).contains(*v)).count()
+        )),
+    }
 }
 
 /// Runs `dcoach train-encoder`.
@@ -397,6 +422,7 @@ pub fn run(a: Args) -> Result<(), String> {
     if a.limit > 0 && a.limit < shape[0] {
         data.truncate(a.limit * INPUT);
     }
+    check_frames(&a.data, &data)?;
     let n = data.len() / INPUT;
     if n < a.batch {
         return Err(format!(
@@ -551,6 +577,23 @@ mod tests {
         assert_eq!(a.params(), b.params(), "same seed, same weights");
         assert_eq!(la, lb);
         assert_ne!(a.params(), c.params());
+    }
+
+    #[test]
+    fn frames_with_nan_or_out_of_range_values_are_refused_by_frame_and_pixel() {
+        let p = std::path::Path::new("frames.npy");
+        let mut data = vec![0.5f32; 3 * INPUT];
+        assert!(check_frames(p, &data).is_ok());
+        data[INPUT + 64 * 2 + 5] = f32::NAN;
+        let e = check_frames(p, &data).unwrap_err();
+        assert!(
+            e.contains("frame 1 pixel (2, 5) is NaN (1 such values)"),
+            "{e}"
+        );
+        data[INPUT + 64 * 2 + 5] = 0.5;
+        data[2 * INPUT] = 255.0;
+        let e = check_frames(p, &data).unwrap_err();
+        assert!(e.contains("frame 2 pixel (0, 0) is 255"), "{e}");
     }
 
     #[test]

@@ -204,3 +204,52 @@ fn the_tick_record_carries_the_deployed_policy_the_weight_average_when_kept() {
     assert_eq!(sink.0.as_slice(), learner.average.params());
     assert_ne!(sink.0.as_slice(), learner.policy.params());
 }
+
+/// Every 7th observation NaN (a broken sensor or encoder).
+struct Flaky<'a>(StateObserver<CartPoleSensor<'a>>, u64);
+impl runtime::Observer<4> for Flaky<'_> {
+    fn observe(&mut self, out: &mut [f32; 4]) -> Result<dcoach_hw::Stamp, dcoach_hw::ErrorKind> {
+        let st = self.0.observe(out)?;
+        self.1 += 1;
+        if self.1.is_multiple_of(7) {
+            out[2] = f32::NAN;
+        }
+        Ok(st)
+    }
+}
+
+/// Stops and commands seen, with each command's finiteness.
+struct Seen(Vec<Option<bool>>);
+impl TickSink for Seen {
+    fn record(&mut self, rec: &TickRecord<'_>) {
+        self.0
+            .push((!rec.sense_failed).then(|| rec.action.iter().all(|a| a.is_finite())));
+    }
+}
+
+#[test]
+fn a_nan_observation_stops_the_motors_for_its_tick_and_is_not_learnt() {
+    let world = RefCell::new(CartPole::new(CartPoleParams::default(), 2));
+    let mut learner = Box::new(cartpole::Learner::new(cartpole::config(), 2));
+    let mut hal = Hal {
+        observer: Flaky(StateObserver(CartPoleSensor(&world)), 0),
+        actuator: dcoach_sims::cartpole::CartPoleActuator(&world),
+        input: CartPoleTeacher::new(&world, FeedbackSettings::CART_POLE, 2),
+        monitor: CartPoleMonitor(&world),
+        clock: SimClock::new(),
+    };
+    let cfg = RunConfig {
+        rate_hz: dcoach_sims::World::CartPole.tick_rate_hz(),
+        max_ticks: Some(2100),
+        mapping: FeedbackMapping::decoupled(1),
+        learning: true,
+        episode_capacity: 2101,
+    };
+    let mut seen = Seen(Vec::new());
+    let r = runtime::run(&mut learner, &mut hal, &cfg, &mut seen);
+    assert_eq!(r.sense_failures, 300);
+    assert_eq!(seen.0.iter().filter(|s| s.is_none()).count(), 300);
+    assert!(seen.0.iter().flatten().all(|finite| *finite));
+    assert!(learner.stats.corrections > 100, "it still learns between");
+    assert!(learner.policy.params().iter().all(|p| p.is_finite()));
+}
