@@ -165,3 +165,185 @@ fn missing_device_is_a_clear_error_and_can_start_unplugged() {
     assert!(s.events.contains(ControlEvents::LINK_LOST));
     assert_eq!(s.held, 0);
 }
+
+/// Runs `f` on a thread and waits at most `secs` for it: a poll that never
+/// returns fails the test instead of hanging it.
+fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(Duration::from_secs(secs))
+        .unwrap_or_else(|_| panic!("{what} did not return within {secs} s"))
+}
+
+#[test]
+fn leftover_events_are_read_at_the_next_poll() {
+    use dcoach_hw::gamepad::MAX_EVENTS_PER_POLL;
+    let p = fifo("leftover");
+    let mut w = plug(&p);
+    let mut g = Gamepad::open(cfg(&p)).unwrap();
+    // 99 stick events, then A (start): more than one poll reads.
+    let mut evs = vec![JsEvent::axis(1, -30000); 99];
+    evs.push(JsEvent::button(0, true));
+    send(&mut w, &evs);
+    let mut s = TeacherSignals::NONE;
+    g.poll(&[], &mut s).unwrap();
+    assert_eq!(g.stats().events, MAX_EVENTS_PER_POLL as u64);
+    assert_eq!(s.held, 1 << 0);
+    assert!(s.events.is_empty(), "A is not read yet");
+    g.poll(&[], &mut s).unwrap();
+    assert_eq!(g.stats().events, 100);
+    assert_eq!(s.events, ControlEvents::START);
+    assert_eq!(g.stats().full_polls, 1);
+    g.poll(&[], &mut s).unwrap();
+    assert_eq!(g.stats().events, 100);
+    drop(w);
+    let _ = std::fs::remove_file(&p);
+}
+
+#[test]
+fn a_flooding_device_does_not_hold_the_poll_and_is_reported() {
+    use dcoach_hw::gamepad::{FLOOD_POLLS, MAX_EVENTS_PER_POLL};
+    use std::os::unix::fs::OpenOptionsExt;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let p = fifo("flood");
+    let mut g = Gamepad::open(cfg(&p)).unwrap();
+    // The writer keeps the FIFO full of "left stick up" events.
+    let mut w = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .custom_flags(libc_nonblock())
+        .open(&p)
+        .unwrap();
+    let chunk: Vec<u8> = (0..512)
+        .flat_map(|_| JsEvent::axis(1, -30000).to_bytes())
+        .collect();
+    fill(&mut w, &chunk);
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                fill(&mut w, &chunk);
+                std::thread::yield_now();
+            }
+            w // kept open: no EOF
+        })
+    };
+    let n = FLOOD_POLLS as usize + 5;
+    let (g, results) = within(30, "polling a flooding FIFO", move || {
+        let mut results = Vec::new();
+        let mut s = TeacherSignals::NONE;
+        for _ in 0..n {
+            let before = g.stats().events;
+            let r = g.poll(&[], &mut s).map_err(|e| (e.kind(), e.to_string()));
+            results.push((r, g.stats().events - before, s.held));
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        (g, results)
+    });
+    stop.store(true, Ordering::Relaxed);
+    let w = writer.join().unwrap();
+    for (i, (r, read, held)) in results.iter().enumerate() {
+        assert_eq!(
+            *read, MAX_EVENTS_PER_POLL as u64,
+            "poll {i} reads the bound"
+        );
+        assert_eq!(*held, 1 << 0, "poll {i}: the events read are applied");
+        if i + 1 < FLOOD_POLLS as usize {
+            assert!(r.is_ok(), "poll {i}: {r:?}");
+        } else {
+            let (kind, msg) = r.as_ref().unwrap_err();
+            assert_eq!(*kind, ErrorKind::InvalidData);
+            for want in [
+                p.to_str().unwrap(),
+                "the gamepad device never runs dry",
+                "64 events (the most one poll reads) at every poll for 50 polls",
+                "not a joystick (js) device? set gamepad.device in robot.toml to /dev/input/jsN",
+            ] {
+                assert!(msg.contains(want), "poll {i}: {want:?} not in {msg}");
+            }
+        }
+    }
+    // The writer stopped: once the backlog is read, polls are fine again.
+    let mut g = g;
+    let mut s = TeacherSignals::NONE;
+    let mut errors = 0;
+    while g.poll(&[], &mut s).is_err() {
+        errors += 1;
+        assert!(errors < 10_000, "the flood error never cleared");
+    }
+    assert!(errors > 0);
+    assert!(g.is_connected());
+    assert!(g.stats().full_polls >= FLOOD_POLLS as u64);
+    g.poll(&[], &mut s).unwrap();
+    drop(w);
+    let _ = std::fs::remove_file(&p);
+}
+
+fn libc_nonblock() -> i32 {
+    nix::fcntl::OFlag::O_NONBLOCK.bits()
+}
+
+/// Writes `chunk` to the non-blocking `w` until the FIFO is full.
+fn fill(w: &mut File, chunk: &[u8]) {
+    loop {
+        match w.write(chunk) {
+            Ok(_) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return,
+            Err(e) => panic!("{e}"),
+        }
+    }
+}
+
+/// Polls a gamepad opened on a character device that always has data.
+fn not_a_joystick(path: &'static str) {
+    let c = cfg(std::path::Path::new(path));
+    let (mut g, s, r) = within(10, path, move || {
+        let mut g = Gamepad::open(c).unwrap();
+        let mut s = TeacherSignals::NONE;
+        let r = g.poll(&[], &mut s);
+        (g, s, r)
+    });
+    let e = r.unwrap_err();
+    assert_eq!(e.kind(), ErrorKind::InvalidData);
+    let msg = e.to_string();
+    for want in [
+        format!("{path}: the gamepad device sends data that are not joystick events"),
+        "a joystick's is 0x01 button or 0x02 axis".to_string(),
+        "not a joystick (js) device? set gamepad.device in robot.toml to /dev/input/jsN"
+            .to_string(),
+    ] {
+        assert!(msg.contains(&want), "{want:?} not in {msg}");
+    }
+    // Nothing it sent is applied; the pad is reported lost, once.
+    assert_eq!(s.held, 0);
+    assert_eq!(s.events, ControlEvents::LINK_LOST);
+    assert_eq!(g.stats().events, 0);
+    assert!(g.stats().invalid > 0);
+    assert!(!g.is_connected());
+    // It stays closed (not reopened every reconnect interval), and every
+    // poll says why.
+    std::thread::sleep(Duration::from_millis(30));
+    for _ in 0..3 {
+        let mut s = TeacherSignals::NONE;
+        let e2 = g.poll(&[], &mut s).unwrap_err();
+        assert_eq!(e2.to_string(), msg);
+        assert_eq!(s, TeacherSignals::NONE);
+    }
+    assert!(!g.is_connected());
+    assert_eq!(g.stats().restored, 0);
+    assert_eq!(g.stats().lost, 1);
+}
+
+#[test]
+fn dev_zero_is_not_a_joystick() {
+    not_a_joystick("/dev/zero");
+}
+
+#[test]
+fn dev_urandom_is_not_a_joystick_and_fires_nothing() {
+    not_a_joystick("/dev/urandom");
+}

@@ -108,7 +108,40 @@ fn gamepad_polls_do_not_allocate() {
     let n = allocs() - before;
     assert_eq!(held, 500);
     assert_eq!(n, 0, "gamepad allocated {n} times in 1000 polls");
+    // More events than one poll reads (the bounded read, leftovers at the
+    // next poll): no allocation either.
+    let burst: Vec<u8> = (0..100)
+        .flat_map(|i| JsEvent::axis(1, if i % 2 == 0 { -30000 } else { 0 }).to_bytes())
+        .collect();
+    let before = allocs();
+    for _ in 0..200 {
+        w.write_all(&burst).unwrap();
+        g.poll(&[], &mut s).unwrap();
+        g.poll(&[], &mut s).unwrap();
+    }
+    let n = allocs() - before;
+    assert_eq!(g.stats().full_polls, 200);
+    assert_eq!(n, 0, "gamepad allocated {n} times in 400 bounded polls");
     let _ = std::fs::remove_file(&p);
+}
+
+#[test]
+fn a_gamepad_that_is_not_a_joystick_allocates_only_once() {
+    use dcoach_hw::gamepad::{Gamepad, GamepadConfig};
+    use dcoach_hw::{CorrectionInput, TeacherSignals};
+    let mut g = Gamepad::open(GamepadConfig {
+        device: "/dev/zero".into(),
+        ..Default::default()
+    })
+    .unwrap();
+    let mut s = TeacherSignals::NONE;
+    assert!(g.poll(&[], &mut s).is_err()); // builds the error's text
+    let before = allocs();
+    for _ in 0..100 {
+        assert!(g.poll(&[], &mut s).is_err());
+    }
+    let n = allocs() - before;
+    assert_eq!(n, 0, "a refused gamepad allocated {n} times in 100 polls");
 }
 
 #[test]

@@ -9,7 +9,7 @@
 //! See `config/robot.db21.toml` and `config/robot.db19.toml`.
 
 use dcoach_hw::joystick::{AxisMap, ButtonAction, ButtonMap, GamepadMapping};
-use dcoach_hw::kinematics::Kinematics;
+use dcoach_hw::kinematics::{CalibrationRange, Kinematics, CALIBRATION_RANGES};
 use dcoach_hw::settings::{
     CameraConfig, CaptureFormat, GamepadConfig, GpioDirection, HatVersion, Pca9685Config,
     SerialMotorConfig,
@@ -293,6 +293,28 @@ impl V {
             return default;
         }
         x
+    }
+    /// A kinematics value given in `robot.toml`, checked against its range
+    /// (`dcoach_hw::kinematics::CALIBRATION_RANGES`); the default if refused.
+    fn calibration(&mut self, key: &str, field: &str, x: f64) -> f32 {
+        let r = CalibrationRange::of(field).expect("a calibration key");
+        let y = x as f32;
+        if x.is_finite() && r.allows(y) {
+            return y;
+        }
+        let what = if x.is_finite() {
+            "outside"
+        } else {
+            "not a finite number; allowed"
+        };
+        self.bad(
+            key,
+            format!(
+                "{x:?}: {what} {:?}..={:?} ({}; Duckietown default {:?})",
+                r.min, r.max, r.what, r.default
+            ),
+        );
+        r.default
     }
     fn path(&self, p: &str) -> PathBuf {
         let p = PathBuf::from(p);
@@ -700,7 +722,7 @@ fn calibration(v: &mut V, c: RawCalibration) -> (Kinematics, Option<PathBuf>) {
     let mut kinematics = Kinematics::DUCKIETOWN_DEFAULT;
     let calibration_path = c.kinematics.as_deref().map(|p| v.path(p));
     if let Some(p) = &calibration_path {
-        match std::fs::read_to_string(p) {
+        match dcoach_agent::files::read_text_bounded(p, dcoach_agent::files::MAX_TEXT_BYTES) {
             Ok(text) => match parse_kinematics_yaml(&text) {
                 Ok(k) => kinematics = k,
                 Err(e) => v.bad("calibration.kinematics", format!("{}: {e}", p.display())),
@@ -712,31 +734,49 @@ fn calibration(v: &mut V, c: RawCalibration) -> (Kinematics, Option<PathBuf>) {
         }
     }
     if let Some(x) = c.v_max {
-        kinematics.v_max = v.float(
-            "calibration.v_max",
-            Some(x),
-            1.0,
-            0.0,
-            10.0,
-            "a speed in m/s",
-        ) as f32;
+        kinematics.v_max = v.calibration("calibration.v_max", "v_max", x);
     }
     if let Some(x) = c.omega_max {
-        kinematics.omega_max = v.float(
-            "calibration.omega_max",
-            Some(x),
-            8.0,
-            0.0,
-            100.0,
-            "an angular rate in rad/s",
-        ) as f32;
+        kinematics.omega_max = v.calibration("calibration.omega_max", "omega_max", x);
     }
     (kinematics, calibration_path)
 }
 
+/// The sections `robot.toml` knows at the top level, as `RawFile` has
+/// them (the other top-level keys are plain values: `name`, `tick_rate_hz`,
+/// `preset`).
+pub const SECTIONS: &[&str] = &["camera", "motors", "gamepad", "calibration", "paths"];
+
+/// The dotted name of a table header line (`[motors.serial]`,
+/// `[[gamepad.axes]]`, with spaces, quotes or a comment after it), or
+/// `None` if the line is not a header (e.g. a line of an array value).
+fn header_name(line: &str) -> Option<String> {
+    let l = line.trim_start();
+    let inner = l.strip_prefix("[[").or_else(|| l.strip_prefix('['))?;
+    let (inner, _) = inner.split_once(']')?;
+    let mut parts = Vec::new();
+    for part in inner.split('.') {
+        let p = part.trim();
+        let bare = p.trim_matches(|c| c == '"' || c == '\'');
+        let ok = !bare.is_empty()
+            && (bare.len() + 2 == p.len()
+                || bare
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'));
+        if !ok {
+            return None;
+        }
+        parts.push(bare);
+    }
+    Some(parts.join("."))
+}
+
 /// Turns a TOML/serde error into a problem naming the dotted key (found
 /// from the error's position: the nearest `[table]` above plus the key on
-/// that line) and the line number.
+/// that line) and the line number. An error on a header line is the
+/// header's own: an unknown top-level section is named as such, with the
+/// known ones (`unknown section [lidar]; known sections: [camera], ...`),
+/// an unknown sub-section under its parent.
 fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
     let msg = e
         .message()
@@ -752,12 +792,13 @@ fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
     let line_no = text[..start].matches('\n').count() + 1;
     let line_start = text[..start].rfind('\n').map(|i| i + 1).unwrap_or(0);
     let line = text[line_start..].lines().next().unwrap_or("");
-    let table = text[..line_start]
-        .lines()
-        .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('['))
-        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    if let Some(header) = header_name(line) {
+        return ConfigError {
+            file: None,
+            problems: vec![header_error(&header, msg, line_no)],
+        };
+    }
+    let table = text[..line_start].lines().rev().find_map(header_name);
     let key = line
         .split_once('=')
         .map(|(k, _)| k.trim().to_string())
@@ -774,13 +815,51 @@ fn syntax_error(text: &str, e: &toml::de::Error) -> ConfigError {
     }
 }
 
+/// The problem for an error on the header line of `[header]`.
+fn header_error(header: &str, msg: String, line_no: usize) -> (String, String) {
+    let unknown = msg
+        .strip_prefix("unknown field `")
+        .and_then(|m| m.split_once('`'))
+        .map(|(field, rest)| (field.to_string(), rest.to_string()));
+    let segments: Vec<&str> = header.split('.').collect();
+    let Some((field, rest)) = unknown else {
+        return (header.to_string(), format!("{msg} (line {line_no})"));
+    };
+    let Some(i) = segments.iter().position(|s| *s == field) else {
+        return (header.to_string(), format!("{msg} (line {line_no})"));
+    };
+    let section = segments[..=i].join(".");
+    if i == 0 {
+        let known: Vec<String> = SECTIONS.iter().map(|s| format!("[{s}]")).collect();
+        return (
+            String::new(),
+            format!(
+                "unknown section [{section}]; known sections: {} (line {line_no})",
+                known.join(", ")
+            ),
+        );
+    }
+    let parent = segments[..i].join(".");
+    let expected = rest.trim_start_matches(',').trim();
+    let expected = if expected.is_empty() {
+        String::new()
+    } else {
+        format!("; {expected} in [{parent}]")
+    };
+    (
+        parent,
+        format!("unknown section [{section}]{expected} (line {line_no})"),
+    )
+}
+
 /// Reads and validates a `robot.toml` file.
 pub fn load(path: impl AsRef<Path>) -> Result<RobotConfig, ConfigError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-        file: Some(path.to_path_buf()),
-        problems: vec![(String::new(), format!("cannot read the file: {e}"))],
-    })?;
+    let text = dcoach_agent::files::read_text_bounded(path, dcoach_agent::files::MAX_TEXT_BYTES)
+        .map_err(|e| ConfigError {
+            file: Some(path.to_path_buf()),
+            problems: vec![(String::new(), format!("cannot read the file: {e}"))],
+        })?;
     parse(&text, path.parent()).map_err(|mut e| {
         e.file = Some(path.to_path_buf());
         e
@@ -793,9 +872,17 @@ pub fn load(path: impl AsRef<Path>) -> Result<RobotConfig, ConfigError> {
 /// `v_max`, `omega_max`). Missing keys keep Duckietown's defaults; other keys
 /// (`calibration_time`, …) are ignored. Nested mappings and lists are not
 /// part of this file and are rejected when they sit under a known key.
+///
+/// Every value must be within its range (`Kinematics::check`; the table is
+/// in `dcoach_hw::kinematics`' docs and in docs/robot-hardware.md): the
+/// error names each bad key with its line, value and allowed range, e.g.
+/// `line 3: gain = -1.0: outside 0.05..=3.0 (the wheels' speed factor,
+/// dimensionless; Duckietown default 1.0)`.
 pub fn parse_kinematics_yaml(text: &str) -> Result<Kinematics, String> {
     let mut k = Kinematics::DUCKIETOWN_DEFAULT;
     let mut under_known = false;
+    // The line each key was read from (0: not in the file), in field order.
+    let mut lines = [0usize; CALIBRATION_RANGES.len()];
     for (n, line) in text.lines().enumerate() {
         let n = n + 1;
         let body = strip_comment(line);
@@ -830,6 +917,9 @@ pub fn parse_kinematics_yaml(text: &str) -> Result<Kinematics, String> {
             }
         };
         under_known = true;
+        if let Some(i) = CALIBRATION_RANGES.iter().position(|r| r.key == key) {
+            lines[i] = n;
+        }
         if value.is_empty() {
             return Err(format!("line {n}: `{key}` has no value; expected a number"));
         }
@@ -837,9 +927,28 @@ pub fn parse_kinematics_yaml(text: &str) -> Result<Kinematics, String> {
             .parse::<f32>()
             .map_err(|_| format!("line {n}: `{key}: {value}` is not a number"))?;
     }
-    k.check()
-        .map_err(|field| format!("`{field}` has an unusable value"))?;
-    Ok(k)
+    let at = |line: usize, e: &dyn fmt::Display| match line {
+        0 => e.to_string(),
+        n => format!("line {n}: {e}"),
+    };
+    let mut problems: Vec<String> = CALIBRATION_RANGES
+        .iter()
+        .zip(k.values())
+        .zip(lines)
+        .filter_map(|((r, x), line)| r.check(x).err().map(|e| at(line, &e)))
+        .collect();
+    if problems.is_empty() {
+        if let Err(e) = k.check() {
+            // Only |trim| < gain is left to fail: name the trim's line.
+            let line = if lines[1] > 0 { lines[1] } else { lines[0] };
+            problems.push(at(line, &e));
+        }
+    }
+    if problems.is_empty() {
+        Ok(k)
+    } else {
+        Err(problems.join("; "))
+    }
 }
 
 fn strip_comment(line: &str) -> &str {
@@ -982,6 +1091,175 @@ launch = 3
         assert!(
             e.to_string()
                 .contains("calibration.kinematics: cannot read"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn unknown_section_is_named_not_blamed_on_the_previous_one() {
+        // Issue 32: this said "paths: unknown field `lidar`".
+        let text =
+            format!("{MIN}[paths]\nlog_dir = \"logs\"\n[lidar]\ndevice = \"/dev/ttyUSB0\"\n");
+        let e = parse(&text, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "robot.toml: unknown section [lidar]; known sections: [camera], [motors], [gamepad], [calibration], [paths] (line 7)"
+        );
+        assert_eq!(e.problems[0].0, "");
+        // First table in the file, with a comment; an array of tables.
+        for (t, line) in [
+            ("[lidar] # the scanner\nrange = 3\n", 1),
+            ("[[lidar]]\nrange = 3\n", 1),
+        ] {
+            let e = parse(&format!("{t}{MIN}"), None).unwrap_err();
+            let s = e.to_string();
+            assert!(
+                s.starts_with("robot.toml: unknown section [lidar]; known sections: [camera]"),
+                "{s}"
+            );
+            assert!(s.ends_with(&format!("(line {line})")), "{s}");
+        }
+        // An unknown sub-section is named under its parent, whatever came before.
+        let e = parse(&format!("{MIN}[paths]\n[motors.lidar]\nx = 1\n"), None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "robot.toml: motors: unknown section [motors.lidar]; expected one of `driver`, `pca9685`, `serial` in [motors] (line 6)"
+        );
+        // A key in a header with a comment after it gets the header's name.
+        let e = parse(
+            &format!("{MIN}[motors.pca9685.gpio]   # HAT v3 only\nchip = 3\n"),
+            None,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("robot.toml: motors.pca9685.gpio.chip: invalid type: integer `3`"),
+            "{e}"
+        );
+        // Unknown keys inside a known section keep their dotted name.
+        let e = parse(&format!("{MIN}[paths]\nlidar = 1\n"), None).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("robot.toml: paths.lidar: unknown field `lidar`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn known_sections_are_the_files_sections() {
+        for s in SECTIONS {
+            let text = format!("preset = \"cartpole\"\n[{s}]\n");
+            if let Err(e) = parse(&text, None) {
+                assert!(!e.to_string().contains("unknown"), "[{s}]: {e}");
+            }
+        }
+        // The list matches what the parser expects at the top level.
+        let e = parse("x = 1\n", None).unwrap_err().to_string();
+        for s in SECTIONS {
+            assert!(e.contains(&format!("`{s}`")), "{s} in {e}");
+        }
+        assert_eq!(header_name("  [1, 2],"), None);
+        assert_eq!(header_name("[ a . \"b\" ] # c").as_deref(), Some("a.b"));
+    }
+
+    #[test]
+    fn a_calibration_path_to_a_device_is_refused_not_read_to_the_end() {
+        // Issue 32: /dev/zero was read into memory without limit.
+        let text = "preset = \"cartpole\"\n[calibration]\nkinematics = \"/dev/zero\"\n";
+        let t0 = std::time::Instant::now();
+        let e = parse(text, None).unwrap_err().to_string();
+        assert!(
+            e.contains("calibration.kinematics") && e.contains("more than 16 MiB"),
+            "{e}"
+        );
+        assert!(t0.elapsed().as_secs() < 20);
+    }
+
+    #[test]
+    fn kinematics_yaml_values_outside_their_range_are_refused() {
+        // Issue 32: all of these were accepted (only finiteness was checked).
+        let e = parse_kinematics_yaml("gain: -1\n").unwrap_err();
+        assert_eq!(
+            e,
+            "line 1: gain = -1.0: outside 0.05..=3.0 (the wheels' speed factor, dimensionless; Duckietown default 1.0)"
+        );
+        let e = parse_kinematics_yaml("baseline: 0.1\ngain: 1e30\n").unwrap_err();
+        assert!(
+            e.starts_with("line 2: gain = 1e30: outside 0.05..=3.0"),
+            "{e}"
+        );
+        let e = parse_kinematics_yaml("trim: 5\n").unwrap_err();
+        assert!(
+            e.starts_with("line 1: trim = 5.0: outside -0.5..=0.5"),
+            "{e}"
+        );
+        let e = parse_kinematics_yaml("v_max: 50\nomega_max: 300\nk: 0.5\n").unwrap_err();
+        for want in [
+            "line 1: v_max = 50.0: outside 0.05..=2.0",
+            "line 2: omega_max = 300.0: outside 0.1..=20.0",
+            "line 3: k = 0.5: outside 10.0..=60.0",
+        ] {
+            assert!(e.contains(want), "{want} in {e}");
+        }
+        let e = parse_kinematics_yaml("gain: 0.3\ntrim: 0.3\n").unwrap_err();
+        assert!(
+            e.starts_with("line 2: trim = 0.3 with gain = 0.3: |trim| must be less than gain"),
+            "{e}"
+        );
+        let e = parse_kinematics_yaml("limit: nan\n").unwrap_err();
+        assert!(e.contains("limit = NaN: not a finite number"), "{e}");
+        // The shipped file and the edges of the ranges are accepted.
+        let shipped = include_str!("../../config/calibrations/kinematics/default.yaml");
+        assert_eq!(
+            parse_kinematics_yaml(shipped),
+            Ok(Kinematics::DUCKIETOWN_DEFAULT)
+        );
+        let k = parse_kinematics_yaml("gain: 3\ntrim: -0.5\nradius: 0.01\n").unwrap();
+        assert_eq!((k.gain, k.trim, k.radius), (3.0, -0.5, 0.01));
+        assert_eq!(k.warnings().count(), 3);
+    }
+
+    #[test]
+    fn calibration_values_in_robot_toml_are_range_checked() {
+        let e = parse(
+            &format!("{MIN}[calibration]\nv_max = 9.0\nomega_max = 90.0\n"),
+            None,
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "robot.toml: calibration.v_max: 9.0: outside 0.05..=2.0 (the forward speed for a velocity action of 1.0, in m/s; Duckietown default 1.0)\n\
+             robot.toml: calibration.omega_max: 90.0: outside 0.1..=20.0 (the turn rate for a steering action of 1.0, in rad/s; Duckietown default 8.0)"
+        );
+        for bad in ["0.0", "-1.0", "1e300", "nan", "inf"] {
+            let e = parse(&format!("{MIN}[calibration]\nv_max = {bad}\n"), None).unwrap_err();
+            assert!(
+                e.to_string().starts_with("robot.toml: calibration.v_max: "),
+                "{bad}: {e}"
+            );
+        }
+        let c = parse(
+            &format!("{MIN}[calibration]\nv_max = 0.05\nomega_max = 20.0\n"),
+            None,
+        )
+        .unwrap();
+        assert_eq!((c.kinematics.v_max, c.kinematics.omega_max), (0.05, 20.0));
+        // A bad calibration file is named with the key, line, value and range.
+        let dir = std::env::temp_dir().join(format!("dcoach-cfg-range-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("bot.yaml"), "baseline: 0.1\ngain: -1\n").unwrap();
+        std::fs::write(
+            dir.join("robot.toml"),
+            format!("{MIN}[calibration]\nkinematics = \"bot.yaml\"\n"),
+        )
+        .unwrap();
+        let e = load(dir.join("robot.toml")).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!(
+                "robot.toml: calibration.kinematics: {}: line 2: gain = -1.0: outside 0.05..=3.0",
+                dir.join("bot.yaml").display()
+            )),
             "{e}"
         );
         let _ = std::fs::remove_dir_all(dir);

@@ -208,7 +208,19 @@ mod drivers {
                     let camera = dcoach_hw::camera::V4lCamera::open(&cam_cfg).map_err(|e| e.to_string())?;
                     let observer = GrayObserver::new(camera, features)?;
                     let input = match dcoach_hw::gamepad::Gamepad::open(gp_cfg.clone()) {
-                        Ok(g) => g,
+                        Ok(mut g) => {
+                            // A path that is no joystick (/dev/zero, an evdev
+                            // node) or never runs dry: refused before the
+                            // motors could move, with the fix.
+                            use dcoach_hw::CorrectionInput;
+                            let mut s = dcoach_hw::TeacherSignals::NONE;
+                            if let Some(e) = (0..=dcoach_hw::gamepad::FLOOD_POLLS)
+                                .find_map(|_| g.poll(&[], &mut s).err())
+                            {
+                                return Err(e.to_string());
+                            }
+                            g
+                        }
                         Err(e) => {
                             eprintln!("dcoach-robot: {e}; waiting for the gamepad (motors stay stopped until START)");
                             dcoach_hw::gamepad::Gamepad::new_disconnected(gp_cfg)

@@ -5,8 +5,11 @@
 //! hw-check --config robot.toml [--frames N] [--gamepad-secs S] [--spin]
 //! ```
 //! Exit status: 0 all devices work, 1 a device failed, 2 bad config/usage.
+//! Calibration values outside their typical band (allowed, but unusual for
+//! a Duckiebot; see `dcoach_hw::kinematics`) are printed as
+//! `  warning: calibration KEY = VALUE is unusual: ...` lines.
 use dcoach_hw::camera::V4lCamera;
-use dcoach_hw::gamepad::Gamepad;
+use dcoach_hw::gamepad::{Gamepad, FLOOD_POLLS};
 use dcoach_hw::pca9685::LinuxPca9685Motors;
 use dcoach_hw::serial::SerialMotors;
 use dcoach_hw::{Actuator, Camera, CorrectionInput, DuckieDrive, TeacherSignals, WheelMotors};
@@ -106,16 +109,29 @@ fn main() {
     match Gamepad::open(cfg.gamepad.clone()) {
         Ok(mut pad) => {
             println!("gamepad {}: open", cfg.gamepad.device);
+            // Back-to-back polls (each reads a bounded number of events):
+            // enough to tell a device that is not a joystick or never runs
+            // dry (a real pad sends its initial state, then nothing).
+            let mut s = TeacherSignals::NONE;
+            let mut pad_failed = (0..=FLOOD_POLLS).find_map(|_| pad.poll(&[], &mut s).err());
             let end = Instant::now() + Duration::from_secs_f64(pad_secs.max(0.0));
             let mut last = TeacherSignals::NONE;
-            let mut s = TeacherSignals::NONE;
-            while Instant::now() < end {
-                let _ = pad.poll(&[], &mut s);
+            while pad_failed.is_none() && Instant::now() < end {
+                if let Err(e) = pad.poll(&[], &mut s) {
+                    pad_failed = Some(e);
+                    break;
+                }
                 if s.held != last.held || !s.events.is_empty() {
                     println!("  held {:#06b} events {:#010b}", s.held, s.events.0);
                     last = s;
                 }
                 std::thread::sleep(Duration::from_millis(10));
+            }
+            if let Some(e) = pad_failed {
+                println!("  FAIL {e}");
+                failed = true;
+            } else {
+                println!("  {} events read", pad.stats().events);
             }
         }
         Err(e) => {
@@ -130,6 +146,11 @@ fn main() {
         "kinematics: gain {} trim {} baseline {} m radius {} m k {} limit {} (v_max {} m/s, omega_max {} rad/s)",
         k.gain, k.trim, k.baseline, k.radius, k.k, k.limit, k.v_max, k.omega_max
     );
+    // The config refuses values outside their ranges; warn about the
+    // unusual ones (outside the typical band of a calibrated Duckiebot).
+    for w in k.warnings() {
+        println!("  warning: calibration {w}");
+    }
     let res = match &cfg.motors {
         MotorsConfig::Pca9685(p) => LinuxPca9685Motors::open(p).map(|m| {
             println!(
