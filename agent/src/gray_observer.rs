@@ -25,7 +25,7 @@ impl Features {
         if spec.as_os_str() == "pooled" {
             return Ok(Features::Pooled);
         }
-        let w = crate::rgb96_observer::load_encoder(spec)?;
+        let w = crate::rgb96_observer::load_encoder_for(spec, model::TrainedFor::Duckie)?;
         Ok(Features::Encoder(Box::new(Encoder::new(w))))
     }
     /// The encoder weights, if any.

@@ -59,6 +59,56 @@ pub enum ModelKind {
     Encoder = 2,
     /// How a pixel policy is driven ([`Deployment`]); descriptor = its code.
     Deployment = 4,
+    /// What an encoder was trained on ([`TrainedFor`]); descriptor = its code.
+    TrainedFor = 8,
+}
+
+/// The frames an encoder was trained on: each world turns its camera into
+/// the encoder's 64×64 gray input its own way, so an encoder serves the
+/// world it was trained for only. Recorded after the encoder in its file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrainedFor {
+    /// Car Racing: 96×96 RGB frames to 64×64 gray (`rgb96::preprocess`).
+    CarRacing = 1,
+    /// The Duckiebot's camera or the lane simulator: gray frames box-averaged
+    /// to 64×64 (`duckie::preprocess_gray`).
+    Duckie = 2,
+}
+
+impl TrainedFor {
+    /// The world's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrainedFor::CarRacing => "car-racing",
+            TrainedFor::Duckie => "duckie",
+        }
+    }
+    /// The world named `s` (`car-racing`, `duckie`).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "car-racing" => Some(TrainedFor::CarRacing),
+            "duckie" => Some(TrainedFor::Duckie),
+            _ => None,
+        }
+    }
+    /// What the frames were, in words.
+    pub fn frames(self) -> &'static str {
+        match self {
+            TrainedFor::CarRacing => "Car Racing frames (96x96 RGB to 64x64 gray)",
+            TrainedFor::Duckie => "Duckie camera frames (gray, box-averaged to 64x64)",
+        }
+    }
+    fn from_code(c: u32) -> Option<Self> {
+        match c {
+            1 => Some(TrainedFor::CarRacing),
+            2 => Some(TrainedFor::Duckie),
+            _ => None,
+        }
+    }
+    /// The record's shape.
+    pub fn shape(self) -> Shape {
+        Shape::new(ModelKind::TrainedFor, &[self as u32])
+    }
 }
 
 /// How a pixel-policy bundle's head is driven after teaching.
@@ -103,6 +153,7 @@ impl ModelKind {
             1 => Some(ModelKind::Policy),
             2 => Some(ModelKind::Encoder),
             4 => Some(ModelKind::Deployment),
+            8 => Some(ModelKind::TrainedFor),
             _ => None,
         }
     }
@@ -151,6 +202,7 @@ impl fmt::Display for Shape {
             ModelKind::Policy => "policy",
             ModelKind::Encoder => "encoder",
             ModelKind::Deployment => "deployment",
+            ModelKind::TrainedFor => "trained-for",
         };
         write!(f, "{k} ")?;
         for (i, d) in self.dims().iter().enumerate() {
@@ -190,6 +242,13 @@ pub enum ModelError {
         index: usize,
         /// How many there are.
         count: usize,
+    },
+    /// An encoder trained for another world than the reader's.
+    TrainedForOther {
+        /// What the file records.
+        file: TrainedFor,
+        /// What the reader needs.
+        expected: TrainedFor,
     },
     /// A bundle claiming more heads than any dcoach writes.
     TooManyHeads {
@@ -233,6 +292,15 @@ impl fmt::Display for ModelError {
             ModelError::NotFinite { file, index, count } => write!(
                 f,
                 "the {file} holds {count} NaN or infinite weights (the first is number {index}): its training diverged or its input held NaN; train it again"
+            ),
+            ModelError::TrainedForOther { file, expected } => write!(
+                f,
+                "the encoder was trained on {} but this run needs one trained on {}; pass the {} encoder (models/encoder-{}.dcm) or train one with `dcoach train-encoder --for {}`",
+                file.frames(),
+                expected.frames(),
+                expected.name(),
+                expected.name(),
+                expected.name()
             ),
             ModelError::TooManyHeads { max } => write!(
                 f,
@@ -345,6 +413,48 @@ pub fn read_model(bytes: &[u8], expected: &Shape, params: &mut [f32]) -> Result<
         });
     }
     Ok(())
+}
+
+/// Writes an encoder file: the encoder's model file, then the record of what
+/// it was trained for; returns the bytes written
+/// (`shape.file_len(params.len()) + ENCODER_RECORD_LEN`).
+pub fn write_encoder(
+    shape: &Shape,
+    params: &[f32],
+    trained: TrainedFor,
+    out: &mut [u8],
+) -> Result<usize, ModelError> {
+    let n = write_model(shape, params, out)?;
+    Ok(n + write_model(&trained.shape(), &[], &mut out[n..])?)
+}
+
+/// Bytes of the trained-for record after an encoder.
+pub const ENCODER_RECORD_LEN: usize = 24;
+
+/// Reads an encoder file into `params` (as [`read_model`] does) and returns
+/// what it records having been trained for (`None`: a file written before
+/// dcoach recorded it).
+pub fn read_encoder(
+    bytes: &[u8],
+    expected: &Shape,
+    params: &mut [f32],
+) -> Result<Option<TrainedFor>, ModelError> {
+    let n = whole_part(bytes)?;
+    read_model(&bytes[..n], expected, params)?;
+    let rest = &bytes[n..];
+    if rest.is_empty() {
+        return Ok(None);
+    }
+    let shape = read_shape(rest)?;
+    match (shape.kind, shape.dims()) {
+        (ModelKind::TrainedFor, [code]) => TrainedFor::from_code(*code)
+            .map(Some)
+            .ok_or(ModelError::BadHeader),
+        _ => Err(ModelError::ShapeMismatch {
+            file: shape,
+            expected: TrainedFor::Duckie.shape(),
+        }),
+    }
 }
 
 /// Total length the model file at the start of `bytes` declares (header

@@ -95,6 +95,41 @@ impl NpyWriter {
     }
 }
 
+/// The description beside a frames file `path`: `path` + `.json`
+/// (`frames.npy.json`), saying which world the frames are from.
+pub fn description_path(path: &Path) -> std::path::PathBuf {
+    let mut p = path.as_os_str().to_owned();
+    p.push(".json");
+    p.into()
+}
+
+/// Writes the description of the frames file `path`: `{"world": WORLD}`
+/// (`car-racing`, `duckie`), which `dcoach train-encoder` records in the
+/// encoder it trains.
+pub fn write_description(path: &Path, world: &str) -> Result<(), String> {
+    let d = description_path(path);
+    let text = serde_json::json!({ "world": world, "frames": "64x64 gray float32 in 0..1" });
+    crate::files::write_atomic(&d, text.to_string().as_bytes())
+        .map_err(|e| format!("{}: {e}", d.display()))
+}
+
+/// The world the description beside the frames file `path` names (`None`:
+/// no description there).
+pub fn read_description(path: &Path) -> Result<Option<String>, String> {
+    let d = description_path(path);
+    if !d.exists() {
+        return Ok(None);
+    }
+    let text = crate::files::read_text_bounded(&d, crate::files::MAX_TEXT_BYTES)
+        .map_err(|e| format!("{}: {e}", d.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: not JSON ({e})", d.display()))?;
+    v["world"]
+        .as_str()
+        .map(|w| Some(w.to_string()))
+        .ok_or_else(|| format!("{}: no \"world\" in it", d.display()))
+}
+
 /// The longest `.npy` header read, bytes (numpy writes at most a few hundred).
 pub const MAX_HEADER: usize = 1 << 16;
 
@@ -222,6 +257,13 @@ mod tests {
         std::fs::write(&p, &big).unwrap();
         let e = read_f32(&p).unwrap_err();
         assert!(e.contains("more than 2^64"), "{e}");
+        // The description beside the frames says their world.
+        assert_eq!(read_description(&p).unwrap(), None);
+        write_description(&p, "duckie").unwrap();
+        assert_eq!(description_path(&p), dir.join("x.npy.json"));
+        assert_eq!(read_description(&p).unwrap().as_deref(), Some("duckie"));
+        std::fs::write(description_path(&p), "{}").unwrap();
+        assert!(read_description(&p).unwrap_err().contains("no \"world\""));
         // A device is not read at all.
         let e = read_f32(Path::new("/dev/zero")).unwrap_err();
         assert!(e.contains("not a regular file"), "{e}");

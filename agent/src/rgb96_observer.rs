@@ -195,9 +195,52 @@ pub fn load_encoder(path: &std::path::Path) -> Result<EncoderWeights, String> {
         )
     })?;
     let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
-    model::read_model(&bytes, &EncoderWeights::shape(), w.params_mut())
+    model::read_encoder(&bytes, &EncoderWeights::shape(), w.params_mut())
         .map_err(|e| format!("encoder {}: {e}", path.display()))?;
     Ok(w)
+}
+
+/// Reads an encoder model file for the world `world`: one recorded as
+/// trained for another world is refused, naming both; one that records
+/// nothing (written before dcoach did) is taken, with a warning.
+pub fn load_encoder_for(
+    path: &std::path::Path,
+    world: model::TrainedFor,
+) -> Result<EncoderWeights, String> {
+    let bytes = crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES).map_err(|e| {
+        format!(
+            "encoder {}: {e}; pass a file written by `dcoach train-encoder`",
+            path.display()
+        )
+    })?;
+    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
+    check_trained_for(
+        model::read_encoder(&bytes, &EncoderWeights::shape(), w.params_mut()),
+        world,
+    )
+    .map_err(|e| format!("encoder {}: {e}", path.display()))?;
+    Ok(w)
+}
+
+/// What [`model::read_encoder`] found, checked against the world `world`.
+pub fn check_trained_for(
+    found: Result<Option<model::TrainedFor>, ModelError>,
+    world: model::TrainedFor,
+) -> Result<(), ModelError> {
+    match found? {
+        Some(t) if t != world => Err(ModelError::TrainedForOther {
+            file: t,
+            expected: world,
+        }),
+        Some(_) => Ok(()),
+        None => {
+            eprintln!(
+                "dcoach: warning: the encoder records nothing of what it was trained on (a file from before dcoach recorded it); it must be one trained on {}",
+                world.frames()
+            );
+            Ok(())
+        }
+    }
 }
 
 /// Reads a pixel-policy bundle (encoder + policy head, and how to drive it)

@@ -312,3 +312,36 @@ fn a_sealed_file_of_nan_weights_is_refused_at_load() {
     assert!(e.to_string().contains("2 NaN or infinite weights"), "{e}");
     assert!(q.params().iter().all(|v| *v == 0.0), "nothing half-loaded");
 }
+
+#[test]
+fn an_encoder_records_the_world_it_was_trained_for_and_another_world_refuses_it() {
+    use dcoach_agent::model::TrainedFor;
+    use dcoach_agent::rgb96_observer::{load_encoder, load_encoder_for};
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+    let car = models.join("encoder-car-racing.dcm");
+    let duckie = models.join("encoder-duckie.dcm");
+    // The shipped encoders say what they are.
+    assert!(load_encoder_for(&car, TrainedFor::CarRacing).is_ok());
+    assert!(load_encoder_for(&duckie, TrainedFor::Duckie).is_ok());
+    // Same shape, other world: refused, both named.
+    let e = load_encoder_for(&car, TrainedFor::Duckie).unwrap_err();
+    assert!(
+        e.contains("trained on Car Racing frames") && e.contains("needs one trained on Duckie"),
+        "{e}"
+    );
+    let e = load_encoder_for(&duckie, TrainedFor::CarRacing).unwrap_err();
+    assert!(e.contains("trained on Duckie camera frames"), "{e}");
+    // An encoder file from before the record still loads (no world to check).
+    let d = std::env::temp_dir().join(format!("dcoach-enc-old-{}.dcm", std::process::id()));
+    let b = std::fs::read(&car).unwrap();
+    std::fs::write(&d, &b[..b.len() - dcoach_agent::model::ENCODER_RECORD_LEN]).unwrap();
+    let old = load_encoder_for(&d, TrainedFor::Duckie).unwrap();
+    assert_eq!(old.params(), load_encoder(&car).unwrap().params());
+    // A damaged record is refused, not ignored.
+    let mut bad = b.clone();
+    let k = bad.len() - 8;
+    bad[k] ^= 1;
+    std::fs::write(&d, &bad).unwrap();
+    assert!(load_encoder_for(&d, TrainedFor::CarRacing).is_err());
+    let _ = std::fs::remove_file(d);
+}

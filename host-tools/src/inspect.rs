@@ -97,6 +97,19 @@ fn inspect_model(bytes: &[u8]) -> Result<(), String> {
                 None => return Err(model::ModelError::UnknownDeployment { code }.to_string()),
             };
             println!("  deployment record: {what}");
+        } else if shape.kind == model::ModelKind::TrainedFor {
+            let code = shape.dims().first().copied().unwrap_or(0);
+            match [model::TrainedFor::CarRacing, model::TrainedFor::Duckie]
+                .into_iter()
+                .find(|t| *t as u32 == code)
+            {
+                Some(t) => println!("  trained for {} ({})", t.name(), t.frames()),
+                None => {
+                    return Err(format!(
+                        "a trained-for record of unknown code {code}; use a matching dcoach"
+                    ))
+                }
+            }
         } else {
             let n = (len - shape.file_len(0)) / 4;
             let mut p = vec![0f32; n];
@@ -107,7 +120,11 @@ fn inspect_model(bytes: &[u8]) -> Result<(), String> {
         parts += 1;
         rest = &rest[len..];
     }
-    if parts > 1 {
+    // An encoder and its trained-for record are one file, not a bundle.
+    let record = bytes.len() > model::ENCODER_RECORD_LEN
+        && model::read_shape(&bytes[bytes.len() - model::ENCODER_RECORD_LEN..])
+            .is_ok_and(|s| s.kind == model::ModelKind::TrainedFor);
+    if parts > 1 + record as usize {
         println!("  a bundle of {parts} parts, {} bytes", bytes.len());
     }
     Ok(())

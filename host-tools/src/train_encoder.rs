@@ -32,6 +32,12 @@ pub struct Args {
     /// Output encoder model file (the agent's model format, kind encoder).
     #[arg(long)]
     pub out: PathBuf,
+    /// The world the frames come from, recorded in the encoder so that no
+    /// other world takes it: car-racing or duckie (default: what the
+    /// frames' FILE.json beside them says, as `dcoach explore` and
+    /// `dcoach-robot --record-frames` write it).
+    #[arg(long = "for")]
+    pub trained_for: Option<String>,
     /// Epochs.
     #[arg(long, default_value_t = 20)]
     pub epochs: usize,
@@ -373,7 +379,11 @@ fn write_png(
 }
 
 /// Writes the encoder of `ae` as an agent model file at `path` (atomically).
-pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderWeights, String> {
+pub fn save_encoder(
+    ae: &Autoencoder,
+    trained: model::TrainedFor,
+    path: &std::path::Path,
+) -> Result<EncoderWeights, String> {
     let w = ae.export().map_err(ce)?;
     if let Some(i) = w.params().iter().position(|p| !p.is_finite()) {
         return Err(format!(
@@ -383,8 +393,9 @@ pub fn save_encoder(ae: &Autoencoder, path: &std::path::Path) -> Result<EncoderW
         ));
     }
     let shape = EncoderWeights::shape();
-    let mut buf = vec![0u8; shape.file_len(EncoderWeights::PARAMS)];
-    let n = model::write_model(&shape, w.params(), &mut buf).map_err(|e| e.to_string())?;
+    let mut buf = vec![0u8; shape.file_len(EncoderWeights::PARAMS) + model::ENCODER_RECORD_LEN];
+    let n =
+        model::write_encoder(&shape, w.params(), trained, &mut buf).map_err(|e| e.to_string())?;
     dcoach_agent::files::write_atomic(path, &buf[..n])
         .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(w)
@@ -408,9 +419,31 @@ pub fn check_frames(path: &std::path::Path, data: &[f32]) -> Result<(), String> 
     }
 }
 
+/// The world the frames are from: `--for`, else their description file.
+fn trained_for(a: &Args) -> Result<model::TrainedFor, String> {
+    let parse = |s: &str, from: &str| {
+        model::TrainedFor::parse(s).ok_or_else(|| {
+            format!("{from}: \"{s}\" is no world with a camera; give car-racing or duckie")
+        })
+    };
+    if let Some(w) = &a.trained_for {
+        return parse(w, "--for");
+    }
+    let desc = dcoach_agent::npy::description_path(&a.data);
+    match dcoach_agent::npy::read_description(&a.data)? {
+        Some(w) => parse(&w, &desc.display().to_string()),
+        None => Err(format!(
+            "{}: nothing says which world these frames are from (no {} beside them); give --for car-racing or --for duckie",
+            a.data.display(),
+            desc.display()
+        )),
+    }
+}
+
 /// Runs `dcoach train-encoder`.
 pub fn run(a: Args) -> Result<(), String> {
     check_latent_l1(a.latent_l1)?;
+    let trained = trained_for(&a)?;
     let (shape, mut data) = dcoach_agent::npy::read_f32(&a.data)?;
     if shape.len() != 3 || shape[1] != 64 || shape[2] != 64 {
         return Err(format!(
@@ -462,7 +495,7 @@ pub fn run(a: Args) -> Result<(), String> {
         100.0 * sp.nonzero,
         sp.mean
     );
-    let w = save_encoder(&ae, &a.out)?;
+    let w = save_encoder(&ae, trained, &a.out)?;
     println!("final MSE over all {n} frames: {full:.6}  (training {secs:.1} s)");
     println!(
         "encoder: {} ({} parameters, sha256 {})",
@@ -531,7 +564,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("dcoach-parity-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("enc.dcm");
-        save_encoder(&ae, &path).unwrap();
+        save_encoder(&ae, model::TrainedFor::CarRacing, &path).unwrap();
         // The agent loads the exported file the way the robot does.
         let weights = dcoach_agent::rgb96_observer::load_encoder(&path).unwrap();
         let mut enc = Box::new(Encoder::new(weights));

@@ -372,7 +372,8 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
     let enc_path = opts.world.encoder.as_ref().ok_or(
         "--sim car-racing needs --encoder MODEL (train one with `dcoach train-encoder`, or use models/encoder-car-racing.dcm)",
     )?;
-    let weights = crate::rgb96_observer::load_encoder(enc_path)?;
+    let weights =
+        crate::rgb96_observer::load_encoder_for(enc_path, crate::model::TrainedFor::CarRacing)?;
     let rate = dcoach_sims::World::CarRacing.tick_rate_hz();
     let ticks = (opts.run.minutes * 60.0 * rate).round() as u64;
     options::check_buffer_capacity(opts, car_racing::K, "car-racing")?;

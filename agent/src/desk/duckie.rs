@@ -52,10 +52,13 @@ pub const SHIPPED_ENCODER_BYTES: &[u8] = include_bytes!(concat!(
 /// The shipped encoder's weights.
 pub fn shipped_encoder() -> Result<EncoderWeights, String> {
     let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
-    crate::model::read_model(
-        SHIPPED_ENCODER_BYTES,
-        &EncoderWeights::shape(),
-        w.params_mut(),
+    crate::rgb96_observer::check_trained_for(
+        crate::model::read_encoder(
+            SHIPPED_ENCODER_BYTES,
+            &EncoderWeights::shape(),
+            w.params_mut(),
+        ),
+        crate::model::TrainedFor::Duckie,
     )
     .map_err(|e| format!("the built-in {SHIPPED_ENCODER}: {e}"))?;
     Ok(w)

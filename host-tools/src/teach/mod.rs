@@ -23,9 +23,9 @@ use dcoach_agent::files::write_atomic;
 use dcoach_agent::gray_observer::{Features, GrayObserver};
 use dcoach_agent::learner::{Learner, LearnerConfig};
 use dcoach_agent::mapping::{FeedbackMapping, MAX_DIMS};
-use dcoach_agent::model::{self, Shape};
+use dcoach_agent::model::{self, Shape, TrainedFor};
 use dcoach_agent::preset::{car_racing, cartpole};
-use dcoach_agent::rgb96_observer::{load_encoder, PixelObserver};
+use dcoach_agent::rgb96_observer::{load_encoder_for, PixelObserver};
 use dcoach_agent::runtime::{
     EpisodeRecord, Hal, Observer, RunConfig, RunReport, StateObserver, StopReason, WorkStats,
 };
@@ -662,7 +662,8 @@ fn frozen_encoder(a: &Args, env: World) -> Result<Option<EncoderWeights>, String
         (Some(_), World::CartPole) => {
             return Err("--encoder: Cart-Pole has no camera; drop --encoder".into())
         }
-        (Some(e), _) => Some(load_encoder(e)?),
+        (Some(e), World::Duckie) => Some(load_encoder_for(e, TrainedFor::Duckie)?),
+        (Some(e), _) => Some(load_encoder_for(e, TrainedFor::CarRacing)?),
         (None, World::CartPole) => None,
         // The robot's built-in Duckie encoder (models/encoder-duckie.dcm).
         (None, World::Duckie) => Some(dcoach_agent::desk::duckie::shipped_encoder()?),
@@ -671,7 +672,7 @@ fn frozen_encoder(a: &Args, env: World) -> Result<Option<EncoderWeights>, String
             let shipped = PathBuf::from("models/encoder-car-racing.dcm");
             if shipped.exists() {
                 eprintln!("teach: using the encoder {}", shipped.display());
-                Some(load_encoder(&shipped)?)
+                Some(load_encoder_for(&shipped, TrainedFor::CarRacing)?)
             } else {
                 None
             }
