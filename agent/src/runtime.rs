@@ -655,7 +655,10 @@ where
         signals.clear();
         let listened = hal.input.poll(&a, &mut signals).is_ok();
         let ev = signals.events;
-        if ev.contains(ControlEvents::EMERGENCY_STOP) {
+        // The teacher's input lost (a gamepad unplugged): without it the
+        // teacher has no emergency stop, so the robot stops as for one, until
+        // START from the input when it is back.
+        if ev.contains(ControlEvents::EMERGENCY_STOP) || ev.contains(ControlEvents::LINK_LOST) {
             estopped = true;
             let _ = hal.actuator.stop();
         }

@@ -19,14 +19,15 @@ const LAYERS: &[&[&str]] = &[
         "model",
         "buffer",
         "mapping",
-        "npy",
     ],
     &["gemm"],
     &["nn", "optim", "encoder"],
     // Algorithm 1, and what an observation is made of.
     &["learner", "motion", "rgb96"],
-    // The presets (learner data), the checkpoint format, hashes and atomic writes.
+    // The presets (learner data), the checkpoint format, hashes, atomic and
+    // bounded file access, the frames files read through it.
     &["preset", "duckie", "checkpoint", "files"],
+    &["npy"],
     &["offload"],
     &["runtime"],
     // Observers (RGB 96x96, gray camera), the session log, the console.

@@ -234,14 +234,23 @@ fn the_emergency_stop_holds_the_motors_until_start() {
 }
 
 fn the_emergency_stop_holds_the_motors_until_start_body() {
+    held_from_50_to_start_at_120(ControlEvents::EMERGENCY_STOP);
+}
+
+#[test]
+fn a_lost_gamepad_stops_the_motors_as_an_emergency_stop_until_start() {
+    // Without its input the teacher has no emergency stop: the robot must not drive on.
+    big_stack(|| held_from_50_to_start_at_120(ControlEvents::LINK_LOST));
+}
+
+/// `event` at tick 50, START at 120: the motors stopped within tick 50,
+/// held (nothing learnt) to 120, driving again after.
+fn held_from_50_to_start_at_120(event: ControlEvents) {
     let w = world(2);
     let log = RefCell::new(Vec::with_capacity(10_000));
     let kin = Kinematics::DUCKIETOWN_DEFAULT;
     let mut learner = Box::new(preset::Learner::new(light(), 2));
-    let script = vec![
-        (50, ControlEvents::EMERGENCY_STOP),
-        (120, ControlEvents::START),
-    ];
+    let script = vec![(50, event), (120, ControlEvents::START)];
     let mut hal = logged_hal(
         &w,
         &log,
