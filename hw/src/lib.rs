@@ -27,6 +27,7 @@ pub mod signals;
 pub mod camera;
 #[cfg(feature = "std")]
 pub mod device;
+pub mod fault;
 pub mod frame;
 #[cfg(feature = "gamepad")]
 pub mod gamepad;
