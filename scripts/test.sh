@@ -129,6 +129,8 @@ if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; the
 else
   echo "(armv7-unknown-linux-musleabihf not installed: armv7 run skipped)"
 fi
+stage "soak: the robot binary on the Duckie simulator with the real clock for 2 minutes: flat memory, no allocation in ticks, bounded folders (bench/soak.sh; an hour by hand)" 2:10
+SOAK_BIN="$native_bin" bash bench/soak.sh 2
 stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:30
 bash scripts/doc_commands.sh
 if (( long )); then
