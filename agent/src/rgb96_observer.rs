@@ -186,18 +186,10 @@ impl<C: Camera, const S: usize> Observer<S> for PixelObserver<C> {
     }
 }
 
-/// Reads an encoder model file.
+/// Reads an encoder model file, whatever world it records (research and
+/// tests; the product reads with [`load_encoder_for`]).
 pub fn load_encoder(path: &std::path::Path) -> Result<EncoderWeights, String> {
-    let bytes = crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES).map_err(|e| {
-        format!(
-            "encoder {}: {e}; pass a file written by `dcoach train-encoder`",
-            path.display()
-        )
-    })?;
-    let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
-    model::read_encoder(&bytes, &EncoderWeights::shape(), w.params_mut())
-        .map_err(|e| format!("encoder {}: {e}", path.display()))?;
-    Ok(w)
+    read_encoder_file(path, |found| found.map(|_| ()))
 }
 
 /// Reads an encoder model file for the world `world`: one recorded as
@@ -207,6 +199,14 @@ pub fn load_encoder_for(
     path: &std::path::Path,
     world: model::TrainedFor,
 ) -> Result<EncoderWeights, String> {
+    read_encoder_file(path, |found| check_trained_for(found, world))
+}
+
+/// The encoder file at `path`, its record judged by `check`.
+fn read_encoder_file(
+    path: &std::path::Path,
+    check: impl FnOnce(Result<Option<model::TrainedFor>, ModelError>) -> Result<(), ModelError>,
+) -> Result<EncoderWeights, String> {
     let bytes = crate::files::read_bounded(path, crate::files::MAX_MODEL_BYTES).map_err(|e| {
         format!(
             "encoder {}: {e}; pass a file written by `dcoach train-encoder`",
@@ -214,10 +214,11 @@ pub fn load_encoder_for(
         )
     })?;
     let mut w: EncoderWeights = bytemuck::Zeroable::zeroed();
-    check_trained_for(
-        model::read_encoder(&bytes, &EncoderWeights::shape(), w.params_mut()),
-        world,
-    )
+    check(model::read_encoder(
+        &bytes,
+        &EncoderWeights::shape(),
+        w.params_mut(),
+    ))
     .map_err(|e| format!("encoder {}: {e}", path.display()))?;
     Ok(w)
 }
