@@ -572,3 +572,40 @@ fn a_log_with_a_flipped_byte_in_the_middle_is_read_past_the_damage_and_said_dama
     assert!(err.contains("NOT EXACT"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn eval_names_a_plain_policy_or_a_lone_encoder_given_as_a_pixel_policy() {
+    use dcoach_agent::model::write_model;
+    use dcoach_agent::preset::cartpole;
+    let d = tmp("not-a-bundle");
+    let shape = cartpole::shape();
+    let mut plain = vec![0u8; shape.file_len(cartpole::Policy::PARAMS)];
+    write_model(&shape, &vec![0.01; cartpole::Policy::PARAMS], &mut plain).unwrap();
+    let plain_path = d.join("plain.dcm");
+    std::fs::write(&plain_path, &plain).unwrap();
+    let enc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/encoder-car-racing.dcm");
+    for (file, want) in [
+        (
+            plain_path.as_path(),
+            "a whole model of its own (policy 4-64-64-1)",
+        ),
+        (
+            enc.as_path(),
+            "a whole model of its own (encoder 64-64-1-3-16-8-4)",
+        ),
+    ] {
+        let (ok, _, err) = run(&[
+            "eval",
+            "--env",
+            "car-racing",
+            "--policy",
+            file.to_str().unwrap(),
+            "--tracks",
+            "1",
+        ]);
+        assert!(!ok);
+        assert!(err.contains(want), "{err}");
+        assert!(!err.contains("truncated"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -250,7 +250,16 @@ pub fn policy_input(path: &std::path::Path) -> Result<usize, String> {
     let enc = model::declared_len(&bytes)
         .map_err(|e| pixel_policy_error(path, e))?
         .min(bytes.len());
+    let first = model::read_shape(&bytes[..enc]).map_err(|e| pixel_policy_error(path, e))?;
     let rest = &bytes[enc..];
+    // A plain policy, or an encoder alone (perhaps with its trained-for
+    // record): a whole model of its own, not a bundle.
+    if first.kind != model::ModelKind::Encoder || rest.len() <= model::ENCODER_RECORD_LEN {
+        return Err(pixel_policy_error(
+            path,
+            model::ModelError::NotABundle { file: first },
+        ));
+    }
     let head = model::declared_len(rest)
         .map_err(|e| pixel_policy_error(path, e))?
         .min(rest.len());
