@@ -646,7 +646,8 @@ impl SessionLog {
             let mut pending: Option<(usize, usize)> = None;
             let mut note = |gap: (usize, usize), before: Option<u64>, after: Option<u64>| {
                 let lost = match (before, after) {
-                    (Some(b), Some(a)) if a > b + 1 => format!("ticks {}..{} lost", b + 1, a - 1),
+                    (Some(b), Some(a)) if a == b + 2 => format!("tick {} lost", b + 1),
+                    (Some(b), Some(a)) if a > b + 2 => format!("ticks {}..={} lost", b + 1, a - 1),
                     (_, Some(_)) => "no tick lost".to_string(),
                     (_, None) => "the ticks after it in this file lost".to_string(),
                 };

@@ -542,7 +542,7 @@ fn a_log_with_a_flipped_byte_in_the_middle_is_read_past_the_damage_and_said_dama
     let (ok, out, err) = run(&["inspect", &log_s]);
     assert!(ok, "{err}");
     assert!(
-        out.contains("DAMAGE: ") && out.contains("bytes skipped, ticks "),
+        out.contains("DAMAGE: ") && out.contains(" bytes skipped, tick"),
         "{out}"
     );
     assert!(
