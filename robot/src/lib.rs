@@ -9,4 +9,6 @@
 
 pub mod config;
 pub mod frames;
+#[cfg(feature = "desk")]
+pub mod recipe;
 pub mod robot;

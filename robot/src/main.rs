@@ -10,7 +10,7 @@ mod cli;
 #[cfg(feature = "desk")]
 mod desk_cli;
 #[cfg(feature = "desk")]
-mod recipe;
+use dcoach_robot::recipe;
 
 use cli::{Cli, Command, RunArgs};
 
