@@ -317,6 +317,12 @@ mod drivers {
                 saved.last_checkpoint_tick.map_or("none".into(), |t| t.to_string())
             );
         }
+        if saved.log_failures > 0 {
+            eprintln!(
+                "dcoach-robot: {} session-log writes failed: the log cannot replay this session",
+                saved.log_failures
+            );
+        }
         match (policy_saved, saved.final_checkpoint_failed) {
             (Ok(()), false) => Ok(()),
             (p, _) => Err(format!(

@@ -240,3 +240,49 @@ fn a_full_disk_under_save_and_summary_keeps_the_teaching_in_the_checkpoint() {
     );
     let _ = std::fs::remove_dir_all(ck);
 }
+
+#[test]
+fn a_session_log_on_a_full_disk_is_reported_and_the_checkpoints_keep_the_teaching() {
+    let ck = tmp("log-ck");
+    let o = run_on_small_disk(
+        "log",
+        64,
+        "true",
+        &[
+            "--sim",
+            "cartpole",
+            "--minutes",
+            "1",
+            "--checkpoint-dir",
+            &ck.display().to_string(),
+            "--eval-episodes",
+            "1",
+            "--score-every",
+            "0",
+            "--log",
+            "DISK/log",
+            "--out",
+            &ck.join("run").display().to_string(),
+        ],
+    );
+    assert_eq!(o.rc, 3, "stdout:\n{}\nstderr:\n{}", o.stdout, o.stderr);
+    // Said once when it starts (then every 1,000th), not per record.
+    let said: Vec<&str> = o
+        .stderr
+        .lines()
+        .filter(|l| l.contains("session log:"))
+        .collect();
+    assert!(!said.is_empty() && said.len() <= 3, "{said:?}");
+    assert!(said[0].contains("No space left on device"), "{}", said[0]);
+    assert!(
+        o.stderr.contains("NOT KEPT: the session log: "),
+        "{}",
+        o.stderr
+    );
+    // The teaching itself is whole in the checkpoint, and the policy saved.
+    let newest = dcoach_agent::session::list_checkpoints(&ck).unwrap();
+    let b = std::fs::read(&newest[0].1).unwrap();
+    assert_eq!(checkpoint::inspect(&b).unwrap().meta.tick, 1350);
+    assert!(o.stdout.contains("policy saved to"), "{}", o.stdout);
+    let _ = std::fs::remove_dir_all(ck);
+}

@@ -186,6 +186,17 @@ pub fn finish(
             }
         ));
     }
+    if let Some(n) = ss["log_failures"].as_u64().filter(|n| *n > 0) {
+        unsaved.push(format!(
+            "the session log: {n} writes failed ({}); the log cannot replay the session",
+            ss["errors"]
+                .as_array()
+                .and_then(|e| e
+                    .iter()
+                    .find_map(|m| m.as_str().filter(|m| m.starts_with("session log"))))
+                .unwrap_or("write failed")
+        ));
+    }
     summary["unsaved"] = json!(unsaved);
     if let Some(path) = &opts.run.summary {
         let text = serde_json::to_string_pretty(&summary).unwrap_or_default();
