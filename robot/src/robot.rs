@@ -323,21 +323,30 @@ mod drivers {
                 saved.log_failures
             );
         }
-        match (policy_saved, saved.final_checkpoint_failed) {
-            (Ok(()), false) => Ok(()),
-            (p, _) => Err(format!(
-                "{}:{}{}; free space and restart: it resumes from the newest checkpoint",
-                super::NOT_KEPT,
-                match p {
-                    Err(e) => format!(" policy {}: {e};", path.display()),
-                    Ok(()) => String::new(),
-                },
-                match (&saved.last_checkpoint_error, saved.final_checkpoint_failed) {
-                    (Some(e), true) => format!(" the final checkpoint was not written ({e})"),
-                    _ => String::new(),
-                }
-            )),
+        let mut lost = Vec::new();
+        if let Err(e) = policy_saved {
+            lost.push(format!("policy {}: {e}", path.display()));
         }
+        if saved.final_checkpoint_failed {
+            lost.push(format!(
+                "the final checkpoint was not written ({})",
+                saved
+                    .last_checkpoint_error
+                    .as_deref()
+                    .unwrap_or("write failed")
+            ));
+        }
+        if saved.log_failures > 0 {
+            lost.push(format!("{} session-log writes failed", saved.log_failures));
+        }
+        if lost.is_empty() {
+            return Ok(());
+        }
+        Err(format!(
+            "{}: {}; free space and restart: it resumes from the newest checkpoint",
+            super::NOT_KEPT,
+            lost.join("; ")
+        ))
     }
 }
 
