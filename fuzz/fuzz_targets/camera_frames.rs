@@ -15,7 +15,11 @@ fuzz_target!(|data: &[u8]| {
     };
     let w = 64 + u32::from(data[1] % 8) * 32;
     let h = 64 + u32::from(data[2] % 8) * 32;
-    let stride = if data[3] & 1 == 1 { 0 } else { w * if format == CaptureFormat::Yuyv { 2 } else { 1 } + u32::from(data[4] % 16) };
+    let stride = if data[3] & 1 == 1 {
+        0
+    } else {
+        w * if format == CaptureFormat::Yuyv { 2 } else { 1 } + u32::from(data[4] % 16)
+    };
     let Ok(mut c) = FrameConverter::new(format, w, h, stride, 64, 64, 1 << 20, "fuzz") else {
         return;
     };

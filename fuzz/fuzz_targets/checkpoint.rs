@@ -15,7 +15,11 @@ fuzz_target!(|data: &[u8]| {
     if let Ok(i) = checkpoint::inspect(&b) {
         let mut p = vec![0f32; i.preset.params()];
         let _ = checkpoint::read_policy(&b, &mut p);
-        let _ = format!("{:?} {:?}", i.preset, &i.config.label_low_slack[..i.preset.a as usize]);
+        let _ = format!(
+            "{:?} {:?}",
+            i.preset,
+            &i.config.label_low_slack[..i.preset.a as usize]
+        );
     }
     let mut g = LEARNER.lock().unwrap();
     let l = g.get_or_insert_with(|| Box::new(cartpole::Learner::new(cartpole::config(), 0)));

@@ -83,7 +83,12 @@ fn main() {
             sequence: t as u32,
             held: (t % 2) as u32,
             events: 0,
-            flags: session_log::flags::LEARNING | if t == 2 { session_log::flags::CORRECTED } else { 0 },
+            flags: session_log::flags::LEARNING
+                | if t == 2 {
+                    session_log::flags::CORRECTED
+                } else {
+                    0
+                },
             updates: (t == 2) as u8,
             end: 0,
             reward: 1.0,
@@ -111,7 +116,11 @@ fn main() {
         &mut payload,
     );
     session_log::frame(kind::EPISODE, &payload, &mut seg);
-    session_log::frame(kind::CHECKPOINT, br#"{"file":"ckpt-00000000.dck","tick":4}"#, &mut seg);
+    session_log::frame(
+        kind::CHECKPOINT,
+        br#"{"file":"ckpt-00000000.dck","tick":4}"#,
+        &mut seg,
+    );
     session_log::frame(kind::DROPPED, &3u64.to_le_bytes(), &mut seg);
     session_log::frame(kind::END, br#"{"ticks":4,"weights_sha256":"00"}"#, &mut seg);
     put_modes("session_log", "segment", &seg);
@@ -206,7 +215,8 @@ fn main() {
         let mut jpg = vec![0u8, 0, 0, 1, 0];
         let mut enc = jpeg_encoder::Encoder::new(&mut jpg, 80);
         enc.set_sampling_factor(sampling);
-        enc.encode(&rgb, 64, 64, jpeg_encoder::ColorType::Rgb).unwrap();
+        enc.encode(&rgb, 64, 64, jpeg_encoder::ColorType::Rgb)
+            .unwrap();
         put("camera_frames", name, &jpg);
     }
     println!("seed corpora written to fuzz/corpus/");
