@@ -13,28 +13,28 @@ case ${1:-} in
 esac
 # Each stage prints the time since the start and how long it took from a
 # fresh checkout on the 2-core development machine (crates downloaded,
-# nothing built: 17.9 minutes in all; README), most of it compiling; after a
+# nothing built: 26.4 minutes in all; README), most of it compiling; after a
 # change to the agent, stages take about half as long.
 stage() { printf '== [%d:%02d] %s (cold: %s)\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1" "$2"; }
 trap 'printf "== [%d:%02d] the suite ends\n" $((SECONDS / 60)) $((SECONDS % 60))' EXIT
 bash scripts/setup.sh
 
-stage "no_std core for a microcontroller target (thumbv7em-none-eabihf)" 0:45
+stage "no_std core for a microcontroller target (thumbv7em-none-eabihf)" 0:47
 cargo build -p dcoach-agent --no-default-features --target thumbv7em-none-eabihf
 
-stage "workspace tests" 8:40
+stage "workspace tests" 11:48
 cargo test --workspace
 
-stage "hardware drivers (dcoach-hw, every driver feature): pty, FIFO, I2C mock, generated frames" 1:20
+stage "hardware drivers (dcoach-hw, every driver feature): pty, FIFO, I2C mock, generated frames" 1:55
 cargo test -p dcoach-hw --all-features
 
-stage "the robot app's robot build (every driver, no simulator): robot.toml files, hw-check against this machine" 0:45
+stage "the robot app's robot build (every driver, no simulator): robot.toml files, hw-check against this machine" 1:12
 cargo test -p dcoach-robot --no-default-features --features drivers
 robot_tree=$(cargo tree -p dcoach-robot --no-default-features --features drivers -e normal --target aarch64-unknown-linux-musl)
 if grep -q "dcoach-sims" <<<"$robot_tree"; then echo "the robot build links dcoach-sims" >&2; exit 1; fi
 echo "cargo tree: the robot build depends on $(grep -o 'dcoach-[a-z]*' <<<"$robot_tree" | sort -u | tr '\n' ' ')(no dcoach-sims)"
 
-stage "the robot build, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi): dcoach-robot and hw-check" 0:45
+stage "the robot build, static for aarch64-unknown-linux-musl (DB21, 64-bit Pi): dcoach-robot and hw-check" 1:18
 cargo build --release -p dcoach-robot --no-default-features --features drivers --target aarch64-unknown-linux-musl
 xdir=$(mktemp -d)
 for b in dcoach-robot hw-check; do
@@ -50,12 +50,12 @@ fi
 grep -q "robot build" "$xdir/refused" || { cat "$xdir/refused" >&2; exit 1; }
 echo "robot build: static, refuses --sim with: $(cat "$xdir/refused")"
 
-stage "the desk build for aarch64 (the simulated worlds, for the exactness checks below)" 0:15
+stage "the desk build for aarch64 (the simulated worlds, for the exactness checks below)" 0:29
 cargo build --release -p dcoach-robot --bin dcoach-robot --target aarch64-unknown-linux-musl
 robot_bin="${CARGO_TARGET_DIR:-target}/aarch64-unknown-linux-musl/release/dcoach-robot"
 file "$robot_bin" | grep -q "statically linked" || { echo "dcoach-robot (desk) is not statically linked" >&2; exit 1; }
 
-stage "cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu" 2:35
+stage "cross-architecture exactness: the same Cart-Pole desk run natively (x86-64) and as the aarch64 build under qemu" 3:28
 # (debug builds: the workspace tests built them; the numeric crates are optimised in dev too)
 cargo build -p dcoach-robot --bin dcoach-robot -p dcoach-host --bin dcoach
 native_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach-robot"
@@ -74,7 +74,7 @@ done
 [[ "$(field "$xdir/x86_64.json" weights_sha256)" == "$(field "$xdir/aarch64.json" weights_sha256)" ]] \
   || { echo "weights differ between x86-64 and aarch64" >&2; exit 1; }
 echo "identical weights_sha256 on x86-64 and aarch64 (qemu)"
-stage "the same Cart-Pole run with the mini-batch steps on a worker thread (--learner offload), replayed here from the aarch64 log" 0:05
+stage "the same Cart-Pole run with the mini-batch steps on a worker thread (--learner offload), replayed here from the aarch64 log" 0:06
 off_args=("${desk_args[@]}" --learner offload)
 "$native_bin" "${off_args[@]}" --summary "$xdir/off-x86_64.json"
 qemu-aarch64-static "$robot_bin" "${off_args[@]}" --summary "$xdir/off-aarch64.json" --checkpoint-dir "$xdir/off-ck" --log "$xdir/off-log"
@@ -89,7 +89,7 @@ done
   || { echo "the offload run learnt the inline run's weights: not deferred?" >&2; exit 1; }
 "$dcoach_bin" replay "$xdir/off-log" --checkpoint "$(ls "$xdir"/off-ck/ckpt-*.dck | tail -1)"
 echo "identical offload weights_sha256 on x86-64 and aarch64 (qemu), replayed exactly"
-stage "the same for short Car Racing (pixels, refined settings: two heads, motion, mirror twins) and Duckie runs" 2:15
+stage "the same for short Car Racing (pixels, refined settings: two heads, motion, mirror twins) and Duckie runs" 3:01
 # Short, because every float operation is emulated: 0.1 simulated minutes of
 # Car Racing take about a minute under qemu.
 short_run() { # short_run NAME SIM MINUTES [FLAGS...]
@@ -129,9 +129,9 @@ if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; the
 else
   echo "(armv7-unknown-linux-musleabihf not installed: armv7 run skipped)"
 fi
-stage "soak: the robot binary on the Duckie simulator with the real clock for 2 minutes: flat memory, no allocation in ticks, bounded folders (bench/soak.sh; an hour by hand)" 2:10
+stage "soak: the robot binary on the Duckie simulator with the real clock for 2 minutes: flat memory, no allocation in ticks, bounded folders (bench/soak.sh; an hour by hand)" 2:05
 SOAK_BIN="$native_bin" bash bench/soak.sh 2
-stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:30
+stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:14
 bash scripts/doc_commands.sh
 if (( long )); then
   stage "long tier: Cart-Pole's paper curve over seeds 0..29 and Duckie alone on fresh seeds 100..109, 10 minutes each (release)" "7:00 after the rest"
