@@ -28,7 +28,7 @@ struct Outcome {
 /// Runs `dcoach-robot ARGS` with `DISK` (in the arguments) replaced by a
 /// fresh tmpfs of `kib` KiB, after `prepare` (shell commands on the mounted
 /// file system, e.g. a filler file).
-fn run_on_small_disk(name: &str, kib: u32, prepare: &str, args: &[&str]) -> Outcome {
+fn run_on_small_disk(name: &str, kib: u32, prepare: &str, args: &[String]) -> Outcome {
     let d = tmp(name);
     let disk = d.join("disk");
     let out = d.join("out");
@@ -79,6 +79,26 @@ fn run_on_small_disk(name: &str, kib: u32, prepare: &str, args: &[&str]) -> Outc
     o
 }
 
+/// A short Cart-Pole desk run checkpointing into `ck`, plus `rest`.
+fn cartpole(minutes: &str, ck: &str, rest: &[&str]) -> Vec<String> {
+    let mut a: Vec<String> = [
+        "--sim",
+        "cartpole",
+        "--minutes",
+        minutes,
+        "--checkpoint-dir",
+        ck,
+        "--eval-episodes",
+        "1",
+        "--score-every",
+        "0",
+    ]
+    .map(String::from)
+    .to_vec();
+    a.extend(rest.iter().map(|r| r.to_string()));
+    a
+}
+
 fn names(o: &Outcome) -> Vec<&str> {
     o.files.iter().map(|(n, _)| n.as_str()).collect()
 }
@@ -92,33 +112,27 @@ fn checkpoints_on_a_full_disk_are_reported_at_once_and_the_run_fails_with_the_tr
         "ck",
         300,
         "true",
-        &[
-            "--sim",
-            "cartpole",
-            "--minutes",
+        &cartpole(
             "1",
-            "--checkpoint-dir",
             "DISK/ck",
-            "--checkpoint-every",
-            "10",
-            "--eval-episodes",
-            "1",
-            "--score-every",
-            "0",
-            "--save",
-            &std::env::temp_dir()
-                .join(format!("dcoach-fulldisk-policy-{}.dcm", std::process::id()))
-                .display()
-                .to_string(),
-            "--summary",
-            &std::env::temp_dir()
-                .join(format!(
-                    "dcoach-fulldisk-summary-{}.json",
-                    std::process::id()
-                ))
-                .display()
-                .to_string(),
-        ],
+            &[
+                "--checkpoint-every",
+                "10",
+                "--save",
+                &std::env::temp_dir()
+                    .join(format!("dcoach-fulldisk-policy-{}.dcm", std::process::id()))
+                    .display()
+                    .to_string(),
+                "--summary",
+                &std::env::temp_dir()
+                    .join(format!(
+                        "dcoach-fulldisk-summary-{}.json",
+                        std::process::id()
+                    ))
+                    .display()
+                    .to_string(),
+            ],
+        ),
     );
     assert_eq!(o.rc, 3, "stdout:\n{}\nstderr:\n{}", o.stdout, o.stderr);
     // Reported at once (one line for the run of failures), naming the cause.
@@ -200,20 +214,7 @@ fn a_full_disk_under_save_and_summary_keeps_the_teaching_in_the_checkpoint() {
         64,
         // Fill the disk to the last block.
         "dd if=/dev/zero of=filler bs=4k 2>/dev/null || true",
-        &[
-            "--sim",
-            "cartpole",
-            "--minutes",
-            "0.5",
-            "--checkpoint-dir",
-            &ck.display().to_string(),
-            "--eval-episodes",
-            "1",
-            "--score-every",
-            "0",
-            "--out",
-            "DISK/run",
-        ],
+        &cartpole("0.5", &ck.display().to_string(), &["--out", "DISK/run"]),
     );
     assert_eq!(o.rc, 3, "stdout:\n{}\nstderr:\n{}", o.stdout, o.stderr);
     for flag in ["--save", "--summary"] {
@@ -248,22 +249,16 @@ fn a_session_log_on_a_full_disk_is_reported_and_the_checkpoints_keep_the_teachin
         "log",
         64,
         "true",
-        &[
-            "--sim",
-            "cartpole",
-            "--minutes",
+        &cartpole(
             "1",
-            "--checkpoint-dir",
             &ck.display().to_string(),
-            "--eval-episodes",
-            "1",
-            "--score-every",
-            "0",
-            "--log",
-            "DISK/log",
-            "--out",
-            &ck.join("run").display().to_string(),
-        ],
+            &[
+                "--log",
+                "DISK/log",
+                "--out",
+                &ck.join("run").display().to_string(),
+            ],
+        ),
     );
     assert_eq!(o.rc, 3, "stdout:\n{}\nstderr:\n{}", o.stdout, o.stderr);
     // Said once when it starts (then every 1,000th), not per record.
