@@ -16,7 +16,7 @@ esac
 # nothing built: 26.4 minutes in all; README), most of it compiling; after a
 # change to the agent, stages take about half as long.
 stage() { printf '== [%d:%02d] %s (cold: %s)\n' $((SECONDS / 60)) $((SECONDS % 60)) "$1" "$2"; }
-trap 'printf "== [%d:%02d] the suite ends\n" $((SECONDS / 60)) $((SECONDS % 60))' EXIT
+trap 'if [[ -n "${soak_pid:-}" ]]; then kill "$soak_pid" 2>/dev/null || true; fi; printf "== [%d:%02d] the suite ends\n" $((SECONDS / 60)) $((SECONDS % 60))' EXIT
 bash scripts/setup.sh
 
 stage "no_std core for a microcontroller target (thumbv7em-none-eabihf)" 0:47
@@ -60,6 +60,10 @@ stage "cross-architecture exactness: the same Cart-Pole desk run natively (x86-6
 cargo build -p dcoach-robot --bin dcoach-robot -p dcoach-host --bin dcoach
 native_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach-robot"
 dcoach_bin="${CARGO_TARGET_DIR:-target}/debug/dcoach"
+# The 2-minute real-clock soak mostly sleeps: it runs beside the qemu stages
+# and is reported by its own stage below.
+SOAK_BIN="$native_bin" bash bench/soak.sh 2 >"$xdir/soak.log" 2>&1 &
+soak_pid=$!
 desk_args=(--sim cartpole --minutes 2 --seed 7 --quiet --eval-episodes 3 --checkpoint-every 20 --out "$xdir/runs")
 "$native_bin" "${desk_args[@]}" --summary "$xdir/x86_64.json" --checkpoint-dir "$xdir/x86_64-ck" --log "$xdir/x86_64-log"
 qemu-aarch64-static "$robot_bin" "${desk_args[@]}" --summary "$xdir/aarch64.json" --checkpoint-dir "$xdir/aarch64-ck" --log "$xdir/aarch64-log"
@@ -129,8 +133,11 @@ if rustup target list --installed | grep -qx armv7-unknown-linux-musleabihf; the
 else
   echo "(armv7-unknown-linux-musleabihf not installed: armv7 run skipped)"
 fi
-stage "soak: the robot binary on the Duckie simulator with the real clock for 2 minutes: flat memory, no allocation in ticks, bounded folders (bench/soak.sh; an hour by hand)" 2:05
-SOAK_BIN="$native_bin" bash bench/soak.sh 2
+stage "soak: the robot binary on the Duckie simulator with the real clock for 2 minutes beside the qemu stages: flat memory, no allocation in ticks, bounded folders (bench/soak.sh; an hour by hand)" "0:00 (ran beside)"
+soak_rc=0
+wait "$soak_pid" || soak_rc=$?
+cat "$xdir/soak.log"
+(( soak_rc == 0 )) || { echo "the soak failed" >&2; exit 1; }
 stage "every command of README.md and docs/usage.md that needs no robot and no person, shortened (scripts/doc_commands.sh)" 0:14
 bash scripts/doc_commands.sh
 if (( long )); then
