@@ -391,6 +391,9 @@ pub struct RunReport {
     pub sense_failures: u64,
     /// Ticks the actuator reported an error.
     pub actuator_errors: u64,
+    /// Ticks the teacher's input reported an error (no correction taken):
+    /// an unplugged, flooding or wrong device.
+    pub input_errors: u64,
     /// Allocations made on the control thread during ticks.
     pub allocations_during_ticks: u64,
     /// Frees made on the control thread during ticks.
@@ -569,6 +572,7 @@ where
         batch_wait_ns: 0,
         sense_failures: 0,
         actuator_errors: 0,
+        input_errors: 0,
         allocations_during_ticks: 0,
         frees_during_ticks: 0,
         allocation_counting: counting,
@@ -654,6 +658,9 @@ where
         // 3. listen
         signals.clear();
         let listened = hal.input.poll(&a, &mut signals).is_ok();
+        if !listened {
+            report.input_errors += 1;
+        }
         let ev = signals.events;
         // The teacher's input lost (a gamepad unplugged): without it the
         // teacher has no emergency stop, so the robot stops as for one, until

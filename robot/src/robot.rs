@@ -287,10 +287,12 @@ mod drivers {
                 .map_err(|_| "the control thread panicked (the motors were stopped)".to_string())?
         })?;
         eprintln!(
-            "dcoach-robot: stopped ({:?}) after {} ticks; {} sense failures; wake-up lateness p99 {:.0} us; tick work p99 {:.0} us; {} allocations during ticks",
+            "dcoach-robot: stopped ({:?}) after {} ticks; {} sense failures, {} motor errors, {} gamepad errors (no correction taken: unplugged, flooding or not a joystick; `hw-check` says which); wake-up lateness p99 {:.0} us; tick work p99 {:.0} us; {} allocations during ticks",
             report.stop,
             report.ticks,
             report.sense_failures,
+            report.actuator_errors,
+            report.input_errors,
             report.lateness.quantile_ns(0.99) as f64 / 1e3,
             report.work.quantile_ns(0.99) as f64 / 1e3,
             report.allocations_during_ticks

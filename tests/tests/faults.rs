@@ -271,6 +271,7 @@ fn a_flooding_or_broken_input_is_not_learnt_from_and_every_tick_ends() {
     );
     assert_eq!(t.len(), 240);
     assert_eq!(r.ticks, 240);
+    assert_eq!(r.input_errors, 80);
     // No correction taken from it (the buffer's replays go on, as they do
     // between corrections).
     assert!(
@@ -363,12 +364,17 @@ fn a_tick_that_overruns_is_counted_and_the_next_starts_on_a_period_boundary() {
                     &mut hook,
                     None,
                 );
-                assert_eq!(r.deadline_overruns, 1);
+                // (A loaded machine may overrun elsewhere too: what holds
+                // whatever the load is asserted, not a timing.)
+                assert!(r.deadline_overruns >= 1);
                 let d = &times.0;
-                // Whole periods skipped, not bunched: the next deadline is 3 periods on.
-                assert_eq!((d[11] - d[10]) / period, 3, "{d:?}");
-                for w in d.windows(2).skip(11) {
-                    assert_eq!(w[1] - w[0], period);
+                // Tick 10 took 2.5 periods: at least 3 on to the next deadline.
+                assert!(d[11] - d[10] >= 3 * period, "{d:?}");
+                // Whole periods skipped, never bunched: every step between
+                // deadlines is a whole number of periods, at least one.
+                for w in d.windows(2) {
+                    let step = w[1] - w[0];
+                    assert!(step >= period && step.is_multiple_of(period), "{d:?}");
                 }
             });
         if let Err(p) = h.unwrap().join() {

@@ -140,6 +140,8 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
         "batch_overruns": r.batch_overruns,
         "batch_wait_us": r.batch_wait_ns as f64 / 1e3,
         "sense_failures": r.sense_failures,
+        "actuator_errors": r.actuator_errors,
+        "input_errors": r.input_errors,
         "allocations_during_ticks": r.allocations_during_ticks,
         "frees_during_ticks": r.frees_during_ticks,
         "allocation_counting": r.allocation_counting,
