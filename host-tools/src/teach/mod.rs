@@ -1028,6 +1028,9 @@ fn report(
                 "log_records": r.session.log_records,
                 "log_dropped": r.session.log_dropped,
                 "errors": r.session.errors,
+                "checkpoint_failures": r.session.checkpoint_failures,
+                "last_checkpoint_tick": r.session.last_checkpoint_tick,
+                "final_checkpoint_failed": r.session.final_checkpoint_failed,
             },
             "checkpoint_requests": r.saves,
             "checkpoint_errors": save_errors,
@@ -1056,6 +1059,17 @@ fn report(
         let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
         write_atomic(path, text.as_bytes())
             .map_err(|e| format!("--summary {}: {e}", path.display()))?;
+    }
+    if r.session.final_checkpoint_failed {
+        // The policy file above holds the weights; the session (buffer,
+        // optimiser, counters) is only as far as the newest checkpoint.
+        return Err(format!(
+            "the final checkpoint was not written ({}); the newest checkpoint holds tick {}; free space and resume with --resume",
+            r.session.last_checkpoint_error.as_deref().unwrap_or("write failed"),
+            r.session
+                .last_checkpoint_tick
+                .map_or("none".into(), |t| t.to_string())
+        ));
     }
     Ok(())
 }
