@@ -545,6 +545,29 @@ fn whole_part(bytes: &[u8]) -> Result<usize, ModelError> {
     Ok(n)
 }
 
+/// The length of a pixel-policy bundle's encoder part and the shape of the
+/// part after it; [`ModelError::NotABundle`] for a whole model of its own
+/// (a plain policy, or an encoder alone, with or without its trained-for
+/// record).
+fn bundle_start(bytes: &[u8]) -> Result<(usize, Shape), ModelError> {
+    let n = whole_part(bytes)?;
+    let first = read_shape(&bytes[..n])?;
+    let rest = &bytes[n..];
+    if first.kind != ModelKind::Encoder || rest.is_empty() {
+        return Err(ModelError::NotABundle { file: first });
+    }
+    let next = read_shape(&rest[..whole_part(rest)?])?;
+    if next.kind == ModelKind::TrainedFor {
+        return Err(ModelError::NotABundle { file: first });
+    }
+    Ok((n, next))
+}
+
+/// The shape of a pixel-policy bundle's first head (its input size first).
+pub fn first_head_shape(bytes: &[u8]) -> Result<Shape, ModelError> {
+    bundle_start(bytes).map(|(_, head)| head)
+}
+
 /// Policy heads in a pixel-policy bundle: the policy files after its
 /// encoder, each checked whole (length, checksum) before a caller sizes
 /// anything by the count, at most [`MAX_BUNDLE_HEADS`].
@@ -576,22 +599,13 @@ pub fn read_bundle(
     heads: &mut [&mut [f32]],
 ) -> Result<Deployment, ModelError> {
     let found = bundle_heads(bytes)?;
-    let n = declared_len(bytes)?.min(bytes.len());
-    let first = read_shape(&bytes[..n])?;
-    if first.kind != ModelKind::Encoder {
-        // A whole model file of its own, not a bundle.
-        return Err(ModelError::NotABundle { file: first });
-    }
+    let (n, next) = bundle_start(bytes)?;
     read_model(&bytes[..n], enc_shape, enc_params)?;
     let mut rest = &bytes[n..];
     if found == 0 {
-        if rest.is_empty() {
-            return Err(ModelError::NotABundle { file: first });
-        }
         // No policy file after the encoder: say what is there instead.
-        let m = declared_len(rest)?.min(rest.len());
         return Err(ModelError::ShapeMismatch {
-            file: read_shape(&rest[..m])?,
+            file: next,
             expected: *pol_shape,
         });
     }

@@ -246,6 +246,26 @@ fn a_bundle_of_several_heads_reads_back_whole_and_a_one_head_reader_refuses_it()
     let e = read(enc_only).unwrap_err();
     assert!(matches!(e, ModelError::NotABundle { .. }), "{e:?}");
     assert!(e.to_string().contains("paths.encoder"), "{e}");
+    // An encoder with its trained-for record is still an encoder alone.
+    let mut recorded = enc_only.to_vec();
+    let mut rec = [0u8; dcoach_agent::model::ENCODER_RECORD_LEN];
+    write_model(
+        &dcoach_agent::model::TrainedFor::Duckie.shape(),
+        &[],
+        &mut rec,
+    )
+    .unwrap();
+    recorded.extend_from_slice(&rec);
+    let e = read(&recorded).unwrap_err();
+    assert!(matches!(e, ModelError::NotABundle { .. }), "{e:?}");
+    assert!(matches!(
+        dcoach_agent::model::first_head_shape(&recorded),
+        Err(ModelError::NotABundle { .. })
+    ));
+    assert_eq!(
+        dcoach_agent::model::first_head_shape(&two).unwrap(),
+        cartpole::shape()
+    );
     // A plain policy file where a bundle is read: named, not "truncated".
     let (_, plain) = policy_file();
     let e = read(&plain).unwrap_err();

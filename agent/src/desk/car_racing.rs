@@ -247,24 +247,8 @@ pub fn load_policy_as<const S: usize>(path: &std::path::Path) -> Result<LoadedPo
 pub fn policy_input(path: &std::path::Path) -> Result<usize, String> {
     use crate::rgb96_observer::{pixel_policy_error, read_pixel_policy};
     let bytes = read_pixel_policy(path)?;
-    let enc = model::declared_len(&bytes)
-        .map_err(|e| pixel_policy_error(path, e))?
-        .min(bytes.len());
-    let first = model::read_shape(&bytes[..enc]).map_err(|e| pixel_policy_error(path, e))?;
-    let rest = &bytes[enc..];
-    // A plain policy, or an encoder alone (perhaps with its trained-for
-    // record): a whole model of its own, not a bundle.
-    if first.kind != model::ModelKind::Encoder || rest.len() <= model::ENCODER_RECORD_LEN {
-        return Err(pixel_policy_error(
-            path,
-            model::ModelError::NotABundle { file: first },
-        ));
-    }
-    let head = model::declared_len(rest)
-        .map_err(|e| pixel_policy_error(path, e))?
-        .min(rest.len());
-    let shape = model::read_shape(&rest[..head]).map_err(|e| pixel_policy_error(path, e))?;
-    Ok(shape.dims().first().copied().unwrap_or(0) as usize)
+    let head = model::first_head_shape(&bytes).map_err(|e| pixel_policy_error(path, e))?;
+    Ok(head.dims().first().copied().unwrap_or(0) as usize)
 }
 
 /// Scores `policy` seen through `encoder` on each track seed without a
