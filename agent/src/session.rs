@@ -71,7 +71,6 @@ pub struct SessionOptions {
 #[derive(Debug)]
 pub struct SaveHealth {
     failing: AtomicBool,
-    failures: AtomicU64,
     saved_tick: AtomicU64,
 }
 
@@ -79,7 +78,6 @@ impl Default for SaveHealth {
     fn default() -> Self {
         SaveHealth {
             failing: AtomicBool::new(false),
-            failures: AtomicU64::new(0),
             saved_tick: AtomicU64::new(u64::MAX),
         }
     }
@@ -90,10 +88,6 @@ impl SaveHealth {
     /// [`SaveHealth::saved_tick`] would be lost).
     pub fn failing(&self) -> bool {
         self.failing.load(Ordering::Acquire)
-    }
-    /// Checkpoint writes failed so far.
-    pub fn failures(&self) -> u64 {
-        self.failures.load(Ordering::Relaxed)
     }
     /// The tick the newest written checkpoint resumes at (`None`: none yet).
     pub fn saved_tick(&self) -> Option<u64> {
@@ -107,7 +101,6 @@ impl SaveHealth {
         self.failing.store(false, Ordering::Release);
     }
     fn failed(&self) {
-        self.failures.fetch_add(1, Ordering::Relaxed);
         self.failing.store(true, Ordering::Release);
     }
 }
@@ -217,6 +210,9 @@ pub struct SessionStats {
     pub final_checkpoint_failed: bool,
     /// The newest checkpoint write's error, if it failed.
     pub last_checkpoint_error: Option<String>,
+    /// The tick the newest checkpoint asked for (written or not) holds: at
+    /// the end, the session's final tick.
+    pub last_asked_tick: Option<u64>,
     /// Log records written.
     pub log_records: u64,
     /// Log records dropped because the queue was full.
@@ -225,8 +221,43 @@ pub struct SessionStats {
     pub log_segments: u32,
     /// Log writes that failed (a full disk).
     pub log_failures: u64,
+    /// The first failed log write's error.
+    pub log_error: Option<String>,
     /// I/O errors (the first few), e.g. a full disk.
     pub errors: Vec<String>,
+}
+
+impl SessionStats {
+    /// What the session did not keep, in words: the final checkpoint (and
+    /// the tick the newest written one holds), the session log; empty when
+    /// all was kept.
+    pub fn not_kept(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if self.final_checkpoint_failed {
+            v.push(format!(
+                "the final checkpoint: {}; {}",
+                self.last_checkpoint_error
+                    .as_deref()
+                    .unwrap_or("write failed"),
+                match (&self.last_checkpoint, self.last_checkpoint_tick) {
+                    (Some(p), Some(t)) => format!(
+                        "the newest checkpoint written ({}) holds tick {t} of {}",
+                        p.display(),
+                        self.last_asked_tick.unwrap_or(t)
+                    ),
+                    _ => "no checkpoint of this run was written".into(),
+                }
+            ));
+        }
+        if self.log_failures > 0 {
+            v.push(format!(
+                "the session log: {} writes failed ({}); the log cannot replay the session",
+                self.log_failures,
+                self.log_error.as_deref().unwrap_or("write failed")
+            ));
+        }
+        v
+    }
 }
 
 /// The control thread's log side: a [`TickSink`] that queues fixed-size records.
@@ -652,6 +683,9 @@ fn note_err(stats: &mut SessionStats, what: &str, e: impl std::fmt::Display) {
             stats.log_failures
         );
     }
+    if stats.log_error.is_none() {
+        stats.log_error = Some(msg.clone());
+    }
     if stats.errors.len() < 8 {
         stats.errors.push(msg);
     }
@@ -817,6 +851,7 @@ pub fn with_session<
                     while let Some(mut job) = full_c.dequeue() {
                         busy = true;
                         if let Some(dir) = &ck_dir {
+                            st.last_asked_tick = Some(job.meta.tick);
                             let t0 = std::time::Instant::now();
                             let name = checkpoint_name(job.meta.sequence);
                             let path = dir.join(&name);
@@ -834,7 +869,7 @@ pub fn with_session<
                                             "dcoach session: checkpoint {} written: teaching is kept again (tick {}, after {} failed writes)",
                                             path.display(),
                                             job.meta.tick,
-                                            health.failures()
+                                            st.checkpoint_failures
                                         );
                                     }
                                     health.written(job.meta.tick);

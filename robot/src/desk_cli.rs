@@ -479,10 +479,6 @@ pub fn fresh_run_dir(root: &Path, world: World, unix_s: u64) -> PathBuf {
     dir
 }
 
-/// Exit status of a run that could not keep all of its teaching (a full
-/// disk): its final checkpoint, `--save` or `--summary` was not written.
-pub const EXIT_UNSAVED: u8 = 3;
-
 /// Puts the run's policy and summary into `out`, or into a fresh folder
 /// under `runs/` when the flags do not name both files; returns the folder.
 fn place_files(opts: &mut DeskOptions, out: Option<PathBuf>) -> Result<Option<PathBuf>, String> {
@@ -629,7 +625,7 @@ pub fn run(
             eprintln!(
                 "dcoach-robot: the run did not keep all of its teaching; free space (or fix the path) and resume from the newest checkpoint, which the lines above name"
             );
-            ExitCode::from(EXIT_UNSAVED)
+            ExitCode::from(dcoach_robot::robot::EXIT_NOT_KEPT)
         }
         Err(e) => {
             eprintln!("dcoach-robot: {e}");

@@ -55,7 +55,7 @@ fn robot_main(r: &RunArgs) -> ExitCode {
         Err(e) => {
             eprintln!("dcoach-robot: {e}");
             if e.starts_with(dcoach_robot::robot::NOT_KEPT) {
-                ExitCode::from(3)
+                ExitCode::from(dcoach_robot::robot::EXIT_NOT_KEPT)
             } else {
                 ExitCode::FAILURE
             }

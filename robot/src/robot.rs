@@ -65,6 +65,10 @@ pub use drivers::{robot_session, run_robot, RobotOptions};
 /// teaching (`dcoach-robot` then exits with status 3, as a desk run does).
 pub const NOT_KEPT: &str = "the session did not keep all of its teaching";
 
+/// The exit status of a run, desk or robot, that could not keep all of its
+/// teaching (a full disk): its final checkpoint, policy, summary or log.
+pub const EXIT_NOT_KEPT: u8 = 3;
+
 #[cfg(all(feature = "camera-v4l", feature = "gamepad"))]
 mod drivers {
     use super::*;
@@ -319,28 +323,11 @@ mod drivers {
                 saved.last_checkpoint_tick.map_or("none".into(), |t| t.to_string())
             );
         }
-        if saved.log_failures > 0 {
-            eprintln!(
-                "dcoach-robot: {} session-log writes failed: the log cannot replay this session",
-                saved.log_failures
-            );
-        }
         let mut lost = Vec::new();
         if let Err(e) = policy_saved {
             lost.push(format!("policy {}: {e}", path.display()));
         }
-        if saved.final_checkpoint_failed {
-            lost.push(format!(
-                "the final checkpoint was not written ({})",
-                saved
-                    .last_checkpoint_error
-                    .as_deref()
-                    .unwrap_or("write failed")
-            ));
-        }
-        if saved.log_failures > 0 {
-            lost.push(format!("{} session-log writes failed", saved.log_failures));
-        }
+        lost.extend(saved.not_kept());
         if lost.is_empty() {
             return Ok(());
         }

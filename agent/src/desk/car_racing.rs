@@ -571,6 +571,7 @@ fn run_car_racing_as<const S: usize>(opts: &DeskOptions) -> Result<DeskResult, S
         report,
         final_returns,
         sha,
+        &session_stats,
     ))
 }
 

@@ -186,5 +186,6 @@ pub fn run_cartpole(opts: &DeskOptions) -> Result<DeskResult, String> {
         report,
         final_returns,
         sha,
+        &session_stats,
     ))
 }

@@ -287,6 +287,7 @@ pub fn run_duckie(opts: &DeskOptions) -> Result<DeskResult, String> {
         report,
         final_returns,
         sha,
+        &session_stats,
     ))
 }
 

@@ -156,7 +156,8 @@ pub fn summary_json(p: &SummaryParts<'_>) -> Value {
 /// Writes `--save` (the policy file's bytes, or why they could not be made)
 /// when asked, then the summary, each whatever became of the other (a full
 /// disk must not cost the summary or the policy); the summary's `unsaved`
-/// lists what was not kept, with the final checkpoint when it failed.
+/// lists what was not kept, with what the session did not keep
+/// ([`crate::session::SessionStats::not_kept`]).
 pub fn finish(
     opts: &DeskOptions,
     policy: impl FnOnce() -> Result<Vec<u8>, String>,
@@ -164,6 +165,7 @@ pub fn finish(
     report: RunReport,
     final_returns: Vec<f64>,
     weights_sha256: String,
+    session: &crate::session::SessionStats,
 ) -> DeskResult {
     let mut unsaved = Vec::new();
     if let Some(path) = &opts.run.save {
@@ -171,34 +173,7 @@ pub fn finish(
             unsaved.push(format!("--save {}: {e}", path.display()));
         }
     }
-    let ss = &summary["session"];
-    if ss["final_checkpoint_failed"] == true {
-        unsaved.push(format!(
-            "the final checkpoint: {}; {}",
-            ss["last_checkpoint_error"]
-                .as_str()
-                .unwrap_or("write failed"),
-            match ss["last_checkpoint_tick"].as_u64() {
-                Some(t) => format!(
-                    "the newest checkpoint written ({}) holds tick {t} of {}",
-                    ss["last_checkpoint"].as_str().unwrap_or("?"),
-                    ss["final_tick"]
-                ),
-                None => "no checkpoint of this run was written".into(),
-            }
-        ));
-    }
-    if let Some(n) = ss["log_failures"].as_u64().filter(|n| *n > 0) {
-        unsaved.push(format!(
-            "the session log: {n} writes failed ({}); the log cannot replay the session",
-            ss["errors"]
-                .as_array()
-                .and_then(|e| e
-                    .iter()
-                    .find_map(|m| m.as_str().filter(|m| m.starts_with("session log"))))
-                .unwrap_or("write failed")
-        ));
-    }
+    unsaved.extend(session.not_kept());
     summary["unsaved"] = json!(unsaved);
     if let Some(path) = &opts.run.summary {
         let text = serde_json::to_string_pretty(&summary).unwrap_or_default();

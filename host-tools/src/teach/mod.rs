@@ -1064,11 +1064,8 @@ fn report(
         // The policy file above holds the weights; the session (buffer,
         // optimiser, counters) is only as far as the newest checkpoint.
         return Err(format!(
-            "the final checkpoint was not written ({}); the newest checkpoint holds tick {}; free space and resume with --resume",
-            r.session.last_checkpoint_error.as_deref().unwrap_or("write failed"),
-            r.session
-                .last_checkpoint_tick
-                .map_or("none".into(), |t| t.to_string())
+            "{}; free space and resume with --resume",
+            r.session.not_kept().join("; ")
         ));
     }
     Ok(())
