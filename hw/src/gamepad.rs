@@ -260,6 +260,18 @@ impl Gamepad {
         }
     }
 
+    /// Polls [`FLOOD_POLLS`] + 1 times back to back, as at start-up: the
+    /// first error, for a device that is no joystick or never runs dry (a
+    /// real pad sends its initial state, then nothing). Events read are
+    /// dropped.
+    pub fn check(&mut self) -> Result<(), DeviceError> {
+        let mut s = TeacherSignals::NONE;
+        for _ in 0..=FLOOD_POLLS {
+            self.poll(&[], &mut s)?;
+        }
+        Ok(())
+    }
+
     /// True while the device is open.
     pub fn is_connected(&self) -> bool {
         self.file.is_some()

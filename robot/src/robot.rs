@@ -216,13 +216,7 @@ mod drivers {
                             // A path that is no joystick (/dev/zero, an evdev
                             // node) or never runs dry: refused before the
                             // motors could move, with the fix.
-                            use dcoach_hw::CorrectionInput;
-                            let mut s = dcoach_hw::TeacherSignals::NONE;
-                            if let Some(e) = (0..=dcoach_hw::gamepad::FLOOD_POLLS)
-                                .find_map(|_| g.poll(&[], &mut s).err())
-                            {
-                                return Err(e.to_string());
-                            }
+                            g.check().map_err(|e| e.to_string())?;
                             g
                         }
                         Err(e) => {

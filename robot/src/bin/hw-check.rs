@@ -9,7 +9,7 @@
 //! a Duckiebot; see `dcoach_hw::kinematics`) are printed as
 //! `  warning: calibration KEY = VALUE is unusual: ...` lines.
 use dcoach_hw::camera::V4lCamera;
-use dcoach_hw::gamepad::{Gamepad, FLOOD_POLLS};
+use dcoach_hw::gamepad::Gamepad;
 use dcoach_hw::pca9685::LinuxPca9685Motors;
 use dcoach_hw::serial::SerialMotors;
 use dcoach_hw::{Actuator, Camera, CorrectionInput, DuckieDrive, TeacherSignals, WheelMotors};
@@ -113,7 +113,7 @@ fn main() {
             // enough to tell a device that is not a joystick or never runs
             // dry (a real pad sends its initial state, then nothing).
             let mut s = TeacherSignals::NONE;
-            let mut pad_failed = (0..=FLOOD_POLLS).find_map(|_| pad.poll(&[], &mut s).err());
+            let mut pad_failed = pad.check().err();
             let end = Instant::now() + Duration::from_secs_f64(pad_secs.max(0.0));
             let mut last = TeacherSignals::NONE;
             while pad_failed.is_none() && Instant::now() < end {
