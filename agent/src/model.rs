@@ -98,7 +98,8 @@ impl TrainedFor {
             TrainedFor::Duckie => "Duckie camera frames (gray, box-averaged to 64x64)",
         }
     }
-    fn from_code(c: u32) -> Option<Self> {
+    /// The world of the record's code.
+    pub fn from_code(c: u32) -> Option<Self> {
         match c {
             1 => Some(TrainedFor::CarRacing),
             2 => Some(TrainedFor::Duckie),

@@ -104,11 +104,11 @@ pub fn description_path(path: &Path) -> std::path::PathBuf {
 }
 
 /// Writes the description of the frames file `path`: `{"world": WORLD}`
-/// (`car-racing`, `duckie`), which `dcoach train-encoder` records in the
-/// encoder it trains.
-pub fn write_description(path: &Path, world: &str) -> Result<(), String> {
+/// (the world's name, `car-racing` or `duckie`), which `dcoach
+/// train-encoder` records in the encoder it trains.
+pub fn write_description(path: &Path, world: crate::model::TrainedFor) -> Result<(), String> {
     let d = description_path(path);
-    let text = serde_json::json!({ "world": world, "frames": "64x64 gray float32 in 0..1" });
+    let text = serde_json::json!({ "world": world.name(), "frames": "64x64 gray float32 in 0..1" });
     crate::files::write_atomic(&d, text.to_string().as_bytes())
         .map_err(|e| format!("{}: {e}", d.display()))
 }
@@ -259,7 +259,7 @@ mod tests {
         assert!(e.contains("more than 2^64"), "{e}");
         // The description beside the frames says their world.
         assert_eq!(read_description(&p).unwrap(), None);
-        write_description(&p, "duckie").unwrap();
+        write_description(&p, crate::model::TrainedFor::Duckie).unwrap();
         assert_eq!(description_path(&p), dir.join("x.npy.json"));
         assert_eq!(read_description(&p).unwrap().as_deref(), Some("duckie"));
         std::fs::write(description_path(&p), "{}").unwrap();

@@ -64,7 +64,7 @@ pub fn run(a: Args) -> Result<(), String> {
     let mut teacher = PathFollower::new(PursuitParams::default());
     let mut rng = Pcg64Mcg::seed_from_u64(a.seed ^ 0xE8F1_0BE5_0000_0001);
     let mut out = NpyWriter::create(&a.out, a.frames, &[64, 64])?;
-    dcoach_agent::npy::write_description(&a.out, "car-racing")?;
+    dcoach_agent::npy::write_description(&a.out, dcoach_agent::model::TrainedFor::CarRacing)?;
     let mut frame = [0u8; FRAME_BYTES];
     let mut gray = [0.0f32; INPUT];
     let mut preview: Vec<([u8; FRAME_BYTES], [f32; INPUT])> = Vec::new();

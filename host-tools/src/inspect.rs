@@ -68,7 +68,7 @@ fn is_checkpoint_dir(dir: &Path) -> bool {
 fn inspect_model(bytes: &[u8]) -> Result<(), String> {
     println!("dcoach model file, format {}", model::FORMAT_VERSION);
     let mut rest = bytes;
-    let mut parts = 0;
+    let (mut parts, mut records) = (0, 0);
     while !rest.is_empty() {
         let len = model::declared_len(rest)
             .map_err(|e| {
@@ -99,10 +99,8 @@ fn inspect_model(bytes: &[u8]) -> Result<(), String> {
             println!("  deployment record: {what}");
         } else if shape.kind == model::ModelKind::TrainedFor {
             let code = shape.dims().first().copied().unwrap_or(0);
-            match [model::TrainedFor::CarRacing, model::TrainedFor::Duckie]
-                .into_iter()
-                .find(|t| *t as u32 == code)
-            {
+            records += 1;
+            match model::TrainedFor::from_code(code) {
                 Some(t) => println!("  trained for {} ({})", t.name(), t.frames()),
                 None => {
                     return Err(format!(
@@ -121,10 +119,7 @@ fn inspect_model(bytes: &[u8]) -> Result<(), String> {
         rest = &rest[len..];
     }
     // An encoder and its trained-for record are one file, not a bundle.
-    let record = bytes.len() > model::ENCODER_RECORD_LEN
-        && model::read_shape(&bytes[bytes.len() - model::ENCODER_RECORD_LEN..])
-            .is_ok_and(|s| s.kind == model::ModelKind::TrainedFor);
-    if parts > 1 + record as usize {
+    if parts - records > 1 {
         println!("  a bundle of {parts} parts, {} bytes", bytes.len());
     }
     Ok(())
@@ -202,7 +197,8 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
             size,
         );
     }
-    for d in log.damage() {
+    let damage = log.damage();
+    for d in &damage {
         println!("  DAMAGE: {d}");
     }
     println!(
@@ -244,7 +240,7 @@ fn inspect_log(path: &std::path::Path) -> Result<(), String> {
             "  ended: {} after {} ticks, weights_sha256 {}",
             e["stop"], e["ticks"], e["weights_sha256"]
         ),
-        None if log.damage().is_empty() => {
+        None if damage.is_empty() => {
             println!("  no end record: the session did not close cleanly (crash, power loss)")
         }
         None => println!(

@@ -25,7 +25,7 @@ pub fn record_camera<C: Camera>(
     let f = camera.format();
     dcoach_agent::duckie::check_frame(f.width, f.height).map_err(|e| e.to_string())?;
     let mut w = NpyWriter::create(out, frames, &[64, 64])?;
-    dcoach_agent::npy::write_description(out, "duckie")?;
+    dcoach_agent::npy::write_description(out, dcoach_agent::model::TrainedFor::Duckie)?;
     let mut buf = vec![0u8; f.len()];
     let mut input = Box::new([0.0f32; INPUT]);
     let (mut kept, mut n, mut errors) = (0usize, 0u64, 0u64);
@@ -62,7 +62,7 @@ pub fn record_sim(frames: usize, seed: u64, out: &Path) -> Result<(), String> {
     use dcoach_sims::duckie::explore::{ExploreNoise, Explorer};
     let mut e = Explorer::new(ExploreNoise::default(), seed);
     let mut w = NpyWriter::create(out, frames, &[64, 64])?;
-    dcoach_agent::npy::write_description(out, "duckie")?;
+    dcoach_agent::npy::write_description(out, dcoach_agent::model::TrainedFor::Duckie)?;
     let mut buf = vec![0u8; e.world.frame_len()];
     let m = *e.world.renderer().model();
     let mut input = Box::new([0.0f32; INPUT]);
