@@ -287,38 +287,6 @@ fn held_from_50_to_start_at_120(event: ControlEvents) {
     }
 }
 
-/// Panics inside the tick, right after learning (it sees the learner).
-struct PanicAt(u64);
-impl
-    runtime::LearnerHook<
-        { preset::S },
-        { preset::H1 },
-        { preset::H2 },
-        { preset::A },
-        { preset::K },
-        0,
-    > for PanicAt
-{
-    fn after_tick(
-        &mut self,
-        end: &TickEnd,
-        _l: &preset::Learner,
-        _d: Option<
-            &mut dcoach_agent::offload::Offload<
-                { preset::S },
-                { preset::H1 },
-                { preset::H2 },
-                { preset::A },
-                0,
-            >,
-        >,
-    ) {
-        if end.next_tick == self.0 {
-            panic!("injected learner fault");
-        }
-    }
-}
-
 #[test]
 fn a_panic_in_the_learner_stops_the_motors_before_unwinding() {
     big_stack(a_panic_in_the_learner_stops_the_motors_before_unwinding_body);
@@ -343,7 +311,12 @@ fn a_panic_in_the_learner_stops_the_motors_before_unwinding_body() {
             &cfg(200),
             &RunControl::default(),
             &mut (),
-            &mut PanicAt(80),
+            // Panics inside the tick, right after learning.
+            &mut dcoach_tests::AtTickEnd(|end: &TickEnd| {
+                if end.next_tick == 80 {
+                    panic!("injected learner fault");
+                }
+            }),
             None,
         )
     }));

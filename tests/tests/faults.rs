@@ -281,41 +281,6 @@ fn a_flooding_or_broken_input_is_not_learnt_from_and_every_tick_ends() {
     assert!(t[141..].iter().any(|k| k.corrected));
 }
 
-/// Sleeps `ms` in the hook after tick `at`: a learning step that overruns.
-struct Overrun {
-    at: u64,
-    ms: u64,
-}
-impl
-    runtime::LearnerHook<
-        { preset::S },
-        { preset::H1 },
-        { preset::H2 },
-        { preset::A },
-        { preset::K },
-        0,
-    > for Overrun
-{
-    fn after_tick(
-        &mut self,
-        end: &TickEnd,
-        _: &preset::Learner,
-        _: Option<
-            &mut dcoach_agent::offload::Offload<
-                { preset::S },
-                { preset::H1 },
-                { preset::H2 },
-                { preset::A },
-                0,
-            >,
-        >,
-    ) {
-        if end.next_tick == self.at + 1 {
-            std::thread::sleep(std::time::Duration::from_millis(self.ms));
-        }
-    }
-}
-
 /// The deadline of each tick, ns.
 struct Times(Vec<u64>);
 impl TickSink for Times {
@@ -350,11 +315,13 @@ fn a_tick_that_overruns_is_counted_and_the_next_starts_on_a_period_boundary() {
                     episode_capacity: 10,
                 };
                 let mut times = Times(Vec::new());
-                // Tick 10's work takes 2.5 periods.
-                let mut hook = Overrun {
-                    at: 10,
-                    ms: period * 5 / 2 / 1_000_000,
-                };
+                // Tick 10's work takes 2.5 periods (a learning step that overruns).
+                let slow = std::time::Duration::from_nanos(period * 5 / 2);
+                let mut hook = dcoach_tests::AtTickEnd(|end: &TickEnd| {
+                    if end.next_tick == 11 {
+                        std::thread::sleep(slow);
+                    }
+                });
                 let r = runtime::run_with(
                     &mut learner,
                     &mut hal,
